@@ -1,0 +1,188 @@
+# Rules of the kitchen world: what each non-move action needs and does, and what each
+# task's goal is. Interpreted by kitchen_sim/rules.py; a new task is a new entry under
+# `tasks`, with no code change.
+#
+# A rule variant:  at: <appliance the robot must stand next to>
+#                  requires: {fact: bool, ...}      all must hold
+#                  requires_any: [fact, ...]        at least one must be true (optional)
+#                  sets: {fact: bool, ...}          written after the transfers
+#                  transfer: {src_fact: dst_fact}   for every true src: src := false, dst := true
+# The variants of one action must exclude each other (for every pair, some fact is required
+# true by one and false by the other), so at most one can apply; an action whose matching
+# variant changes nothing, or with no matching variant, is inadequate. Facts are the 22
+# observed flags (kitchen_sim/vocabulary.py) plus the hidden facts declared here (what is
+# inside which vessel).
+version: 1
+
+hidden_facts:
+  - pot_water        # the saucepan holds water
+  - pot_tea          # tea brewed in the saucepan
+  - pot_soup         # soup poured into the saucepan
+  - pot_pasta        # pasta in the saucepan
+  - pot_sauce        # sauce added to the drained pasta
+  - pot_cooked       # the saucepan's content is cooked
+  - bowl_eggs        # eggs whisked into the bowl
+  - bowl_milk
+  - bowl_mix
+  - pan_batter       # the bowl's content poured into the frying pan
+  - pan_heated
+  - pan_flipped
+
+actions:
+  open_door:
+    - {at: cabinet, requires: {cabinet_door_open: false}, sets: {cabinet_door_open: true}}
+  close_door:
+    - {at: cabinet, requires: {cabinet_door_open: true}, sets: {cabinet_door_open: false}}
+  open_tap:
+    - {at: sink, requires: {tap_open: false}, sets: {tap_open: true}}
+  close_tap:
+    - {at: sink, requires: {tap_open: true}, sets: {tap_open: false}}
+  fill:
+    - at: sink
+      requires: {tap_open: true, saucepan_in_hand: true, saucepan_full: false}
+      sets: {saucepan_full: true, pot_water: true}
+  add_and_mix:
+    # A whisked bowl is always poured first; saucepan variants wait until it is.
+    - at: stove   # the whisked bowl into the frying pan
+      requires: {frying_pan_in_hand: true, whisked: true, pan_batter: false}
+      sets: {whisked: false, pan_batter: true}
+    - at: stove   # tea into boiling water (tea goes in first when pasta is held too)
+      requires: {has_tea: true, has_boiling_water: true, saucepan_full: true, whisked: false}
+      sets: {has_tea: false, pot_tea: true, item_cooked: true}
+    - at: stove   # pasta into boiling water
+      requires: {has_pasta: true, has_tea: false, has_boiling_water: true, saucepan_full: true,
+                 pot_pasta: false, whisked: false}
+      sets: {has_pasta: false, pot_pasta: true}
+    - at: stove   # sauce onto the drained pasta
+      requires: {has_sauce: true, pasta_drained: true, has_boiling_water: false,
+                 pot_sauce: false, whisked: false}
+      sets: {has_sauce: false, pot_sauce: true}
+    - at: stove   # soup into the empty saucepan
+      requires: {has_soup_jar: true, saucepan_in_hand: true, saucepan_full: false,
+                 pasta_drained: false, whisked: false}
+      sets: {has_soup_jar: false, saucepan_full: true, pot_soup: true}
+  turn_on_fire:
+    - {at: stove, requires: {fire_on: false}, sets: {fire_on: true}}
+  turn_off_fire:
+    - {at: stove, requires: {fire_on: true}, sets: {fire_on: false}}
+  heat_up:
+    # Batter in the frying pan takes the heat; a saucepan cannot be heated once batter is in
+    # the frying pan (so that exactly one variant can ever match).
+    - at: stove   # heat the batter
+      requires: {fire_on: true, pan_batter: true, pan_heated: false}
+      sets: {pan_heated: true, heated_up: true}
+    - at: stove   # boil the water
+      requires: {fire_on: true, saucepan_in_hand: true, pot_water: true,
+                 has_boiling_water: false, pan_batter: false}
+      sets: {has_boiling_water: true, heated_up: true}
+    - at: stove   # cook the pasta in boiling water
+      requires: {fire_on: true, pot_pasta: true, pot_water: true, has_boiling_water: true,
+                 pot_cooked: false, pan_batter: false}
+      sets: {pot_cooked: true, item_cooked: true}
+    - at: stove   # heat the soup
+      requires: {fire_on: true, pot_soup: true, pot_water: false, pot_cooked: false,
+                 pan_batter: false}
+      sets: {pot_cooked: true, heated_up: true, item_cooked: true}
+  drain:
+    - at: sink
+      requires: {pot_pasta: true, pot_cooked: true, pasta_drained: false}
+      sets: {pasta_drained: true, has_boiling_water: false, saucepan_full: false, pot_water: false}
+  scrub:
+    - at: stove
+      requires: {has_cleaning_cloth: true, has_cleaning_product: true, fire_on: false,
+                 stove_cleaned: false}
+      sets: {stove_cleaned: true}
+  rinse_and_dry:
+    - {at: stove, requires: {stove_cleaned: true, rinsed: false}, sets: {rinsed: true}}
+  get_saucepan:
+    - {at: pan_shelf, requires: {saucepan_in_hand: false}, sets: {saucepan_in_hand: true}}
+  get_frying_pan:
+    - {at: pan_shelf, requires: {frying_pan_in_hand: false}, sets: {frying_pan_in_hand: true}}
+  get_tea:
+    - {at: cabinet, requires: {cabinet_door_open: true, has_tea: false}, sets: {has_tea: true}}
+  get_soup_jar:
+    - at: cabinet
+      requires: {cabinet_door_open: true, has_soup_jar: false}
+      sets: {has_soup_jar: true}
+  get_pasta:
+    - {at: cabinet, requires: {cabinet_door_open: true, has_pasta: false}, sets: {has_pasta: true}}
+  get_sauce:
+    - {at: cabinet, requires: {cabinet_door_open: true, has_sauce: false}, sets: {has_sauce: true}}
+  get_cleaning_cloth:
+    - at: cabinet
+      requires: {cabinet_door_open: true, has_cleaning_cloth: false}
+      sets: {has_cleaning_cloth: true}
+  get_cleaning_product:
+    - at: cabinet
+      requires: {cabinet_door_open: true, has_cleaning_product: false}
+      sets: {has_cleaning_product: true}
+  get_eggs:
+    - {at: cabinet, requires: {cabinet_door_open: true, has_eggs: false}, sets: {has_eggs: true}}
+  get_milk:
+    - {at: cabinet, requires: {cabinet_door_open: true, has_milk: false}, sets: {has_milk: true}}
+  get_pancake_mix:
+    - at: cabinet
+      requires: {cabinet_door_open: true, has_pancake_mix: false}
+      sets: {has_pancake_mix: true}
+  whisk:
+    - at: pan_shelf   # whatever batter ingredient is held goes into the bowl
+      requires: {pan_batter: false}
+      requires_any: [has_eggs, has_milk, has_pancake_mix]
+      transfer: {has_eggs: bowl_eggs, has_milk: bowl_milk, has_pancake_mix: bowl_mix}
+      sets: {whisked: true}
+  flip:
+    - {at: stove, requires: {pan_heated: true, pan_flipped: false},
+       sets: {pan_flipped: true, item_cooked: true}}
+
+# Goal fragments shared by several tasks (merged into goals with YAML's `<<: *name`).
+fragments:
+  safe_kitchen: &safe_kitchen {cabinet_door_open: false, tap_open: false, fire_on: false}
+
+tasks:
+  clean_stove:
+    id: 1
+    goal: {<<: *safe_kitchen, stove_cleaned: true, rinsed: true}
+    canonical:
+      - [cabinet, [open_door, get_cleaning_cloth, get_cleaning_product, close_door]]
+      - [stove, [scrub, rinse_and_dry]]
+  make_tea:
+    id: 2
+    goal: {<<: *safe_kitchen, pot_tea: true}
+    canonical:
+      - [cabinet, [open_door, get_tea, close_door]]
+      - [pan_shelf, [get_saucepan]]
+      - [sink, [open_tap, fill, close_tap]]
+      - [stove, [turn_on_fire, heat_up, add_and_mix, turn_off_fire]]
+  make_soup:
+    id: 3
+    goal: {<<: *safe_kitchen, pot_soup: true, pot_cooked: true}
+    canonical:
+      - [cabinet, [open_door, get_soup_jar, close_door]]
+      - [pan_shelf, [get_saucepan]]
+      - [stove, [turn_on_fire, add_and_mix, heat_up, turn_off_fire]]
+  make_pasta:
+    id: 4
+    goal: {<<: *safe_kitchen, pasta_drained: true, pot_sauce: true}
+    canonical:
+      - [cabinet, [open_door, get_pasta, get_sauce, close_door]]
+      - [pan_shelf, [get_saucepan]]
+      - [sink, [open_tap, fill, close_tap]]
+      - [stove, [turn_on_fire, heat_up, add_and_mix, heat_up, turn_off_fire]]
+      - [sink, [drain]]
+      - [stove, [add_and_mix]]
+  make_omelette:
+    id: 5
+    goal: {<<: *safe_kitchen, pan_flipped: true, bowl_eggs: true, bowl_milk: false,
+           bowl_mix: false}
+    canonical:
+      - [cabinet, [open_door, get_eggs, close_door]]
+      - [pan_shelf, [get_frying_pan, whisk]]
+      - [stove, [turn_on_fire, add_and_mix, heat_up, flip, turn_off_fire]]
+  make_pancakes:
+    id: 6
+    goal: {<<: *safe_kitchen, pan_flipped: true, bowl_eggs: true, bowl_milk: true,
+           bowl_mix: true}
+    canonical:
+      - [cabinet, [open_door, get_pancake_mix, get_milk, get_eggs, close_door]]
+      - [pan_shelf, [get_frying_pan, whisk]]
+      - [stove, [turn_on_fire, add_and_mix, heat_up, flip, turn_off_fire]]

@@ -1,0 +1,50 @@
+"""Install the kitchen_sim ROS 2 package (ament_python): the world, the agents, the nodes."""
+
+import glob
+import os
+
+from setuptools import setup
+
+PACKAGE = 'kitchen_sim'
+
+
+def config_files():
+    """(install dir, files) pairs for everything under config/, keeping sub-folders."""
+    pairs = {}
+    for path in glob.glob('config/**/*.yaml', recursive=True):
+        target = os.path.join('share', PACKAGE, os.path.dirname(path))
+        pairs.setdefault(target, []).append(path)
+    return sorted(pairs.items())
+
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=['kitchen_sim', 'hrl_agent'],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/launch', glob.glob('launch/*.py')),
+    ] + config_files(),
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Kitchen HRL maintainers',
+    maintainer_email='maintainers@kitchen-sim.org',
+    description='Lifelong hierarchical RL for a household robot, as a ROS 2 node suite.',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'sim_node = kitchen_sim.sim_node:main',
+            'master_node = hrl_agent.master_node:main',
+            'subpolicy_node = hrl_agent.subpolicy_node:main',
+            'trainer_node = hrl_agent.trainer_node:main',
+            'rollout = hrl_agent.rollout_graph:main',
+            'kitchen_difficulty = kitchen_sim.difficulty:main',
+            'kitchen_bench = kitchen_sim.bench:main',
+            'hrl_train = hrl_agent.train:main',
+            'hrl_bench = hrl_agent.bench:main',
+            'hrl_experiments = hrl_agent.experiments:main',
+        ],
+    },
+)
