@@ -1,0 +1,96 @@
+"""The world's transition function: canonical sequences, rewards, encoding, memoisation."""
+
+import numpy as np
+import pytest
+
+from kitchen_sim import Planner, World
+from kitchen_sim.rules import MOVE_ACTIONS
+from kitchen_sim.vocabulary import Action, OBS_SIZE, REWARD_ADEQUATE, REWARD_BUMP, \
+    REWARD_INADEQUATE, REWARD_MOVE
+
+
+def run(world, state, actions):
+    """Step through ``actions``; return the states and the (reward, adequate) pairs."""
+    states, outcomes = [state], []
+    for action in actions:
+        state, reward, adequate = world.step(state, action)
+        states.append(state)
+        outcomes.append((reward, adequate))
+    return states, outcomes
+
+
+@pytest.mark.parametrize('layout', ['compact_kitchen', 'open_house'])
+def test_canonical_sequences_complete_their_task_from_every_kitchen_cell(layout, canonical):
+    world = World.load(layout)
+    planner = Planner(world)
+    for task in world.recipes.tasks:
+        for cell in world.layout.kitchen_cells():
+            actions = canonical(world, planner, task, cell)
+            states, outcomes = run(world, world.initial_state(cell), actions)
+            assert all(adequate for _, adequate in outcomes), (task.name, cell)
+            reached = [task.holds(world.facts(s)) for s in states]
+            assert reached == [False] * len(actions) + [True], (task.name, cell)
+            for action, (reward, _) in zip(actions, outcomes):
+                assert reward == (REWARD_MOVE if action in MOVE_ACTIONS else REWARD_ADEQUATE)
+
+
+def test_bumps_and_inadequate_actions_cost_three_and_change_nothing(world):
+    start = world.initial_state((1, 2))  # top-left corner of the compact kitchen
+    assert world.step(start, Action.MOVE_LEFT) == (start, REWARD_BUMP, False)
+    assert world.step(start, Action.MOVE_UP) == (start, REWARD_BUMP, False)  # the cabinet
+    assert world.step(start, Action.GET_TEA) == (start, REWARD_INADEQUATE, False)  # door shut
+    assert world.step(start, Action.OPEN_TAP) == (start, REWARD_INADEQUATE, False)  # no sink
+    opened, reward, adequate = world.step(start, Action.OPEN_DOOR)
+    assert (reward, adequate) == (REWARD_ADEQUATE, True)
+    assert world.fact_names(opened) == ['cabinet_door_open']
+    assert world.step(opened, Action.OPEN_DOOR) == (opened, REWARD_INADEQUATE, False)
+    moved, reward, adequate = world.step(start, Action.MOVE_RIGHT)
+    assert (world.cell(moved), reward, adequate) == ((2, 2), REWARD_MOVE, True)
+
+
+def test_state_encoding_round_trips(world):
+    for cell in world.layout.reachable:
+        for bits in (0, 1, world.fact_mask):
+            state = world.encode(cell, bits)
+            assert world.cell(state) == cell and world.facts(state) == bits
+
+
+def test_step_is_memoised_and_deterministic(world):
+    actions = np.random.default_rng(1).integers(0, 29, 2000).tolist()
+
+    def rollout(w):
+        state, out = w.initial_state(), []
+        for action in actions:
+            out.append(w.step(state, action))
+            state = out[-1][0]
+        return out
+
+    warm = rollout(world)
+    assert rollout(world) == warm  # answered from the cache
+    assert rollout(World.load()) == warm  # computed afresh
+
+
+def test_observation_layout(world):
+    state = world.encode((4, 3), world.recipes.fact_mask('fire_on')
+                         | world.recipes.fact_mask('pot_water'))
+    obs = world.observe(state, 6)
+    assert obs.shape == (OBS_SIZE,) == (29,) and obs.dtype == np.float32
+    assert obs[:2].tolist() == [4, 3]
+    flags = obs[2:24]
+    assert flags.sum() == 1 and flags[14] == 1  # fire_on is flag 14; pot_water is hidden
+    assert obs[24:].tolist() == [0, 0, 1, 1, 0]  # task 6, most significant bit first
+    obs[0] = 99  # the caller's copy; the world's cache is untouched
+    assert world.observe(state, 6)[0] == 4
+
+
+def test_goals_met_names_the_completed_tasks(world, planner):
+    plan = planner.plan(world.initial_state(), 'make_soup')
+    assert world.goals_met(plan.states[-1]) == ['make_soup']
+    assert world.goals_met(plan.states[-2]) == []
+
+
+def test_adequate_mask_agrees_with_step(world, planner):
+    for state in planner.plan(world.initial_state(), 'make_pasta').states:
+        mask = world.adequate_mask(state)
+        assert mask.dtype == bool and mask.shape == (29,)
+        assert mask.tolist() == [world.step(state, a)[2] for a in range(29)]
