@@ -1,0 +1,315 @@
+"""Training throughput of the DQN and HRL agents, beside the thesis and Stable-Baselines3.
+
+``hrl_bench`` measures, with the thesis hyperparameter sets unchanged (1000/500 MLPs, batch
+32), environment steps per second and network updates per second during training, over a
+fixed window after warm-up: the DQN for ``--dqn-window`` steps once its replay buffer can fill
+a batch, the HRL for ``--hrl-cycles`` whole cycles after its first. In the same run it
+measures Stable-Baselines3's DQN on the same environment with the same hyperparameters (when
+``stable-baselines3`` is installed; see ``requirements-bench.txt``) and breaks one Q-network
+update into its pieces (sampling, target computation, forward, backward, optimizer step, and
+the action selection of one environment step). ``--quick`` runs everything smoke-sized.
+"""
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+
+import numpy as np
+import torch
+
+from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
+
+# Table 4.1 (make_pancakes, one task): steps to threshold and wall time on a V100.
+THESIS_RUNS = {
+    'dqn': {'steps': 4.98e5, 'seconds': 34 * 60},
+    'hrl': {'steps': 4.88e6, 'seconds': 3 * 3600 + 32 * 60},
+}
+TARGET_FACTORS = {'dqn': 2.0, 'hrl': 3.0}
+TARGET_VS_SB3 = 2.0
+BENCH_TASK = 'make_pancakes'
+
+
+def thesis_steps_per_second(agent: str) -> float:
+    """Environment steps per second implied by the thesis's table 4.1."""
+    run = THESIS_RUNS[agent]
+    return run['steps'] / run['seconds']
+
+
+# --- per-update breakdown ---------------------------------------------------------------
+def _mlp(hidden):
+    layers, width = [], OBS_SIZE
+    for size in hidden:
+        layers += [torch.nn.Linear(width, size), torch.nn.ReLU()]
+        width = size
+    layers.append(torch.nn.Linear(width, NUM_ACTIONS))
+    return torch.nn.Sequential(*layers)
+
+
+def update_breakdown(hidden=(1000, 500), batch_size=32, capacity=1_000_000, gamma=0.85,
+                     lr=2.5e-4, repeats=300, optimizer='foreach', seed=0) -> dict:
+    """Time each piece of one DQN update of a ``hidden`` MLP, in milliseconds (mean).
+
+    The pieces are the ones every update of both agents runs: ``sample`` (a uniform batch
+    from a preallocated ring buffer, to tensors), ``target`` (the target network's max over
+    the next observations and the TD target), ``forward`` (Q of the taken actions and the
+    Huber loss), ``backward`` (zero_grad and backprop), ``optimizer`` (one Adam step), and
+    ``act`` (one greedy action for one observation, the per-step network cost).
+
+    :param optimizer: Adam implementation: ``foreach``, ``fused`` or ``single`` (for-loop).
+    """
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    online, target = _mlp(hidden), _mlp(hidden)
+    target.load_state_dict(online.state_dict())
+    flags = {'foreach': {'foreach': True}, 'fused': {'fused': True},
+             'single': {'foreach': False}}
+    if optimizer not in flags:
+        raise ValueError(f'optimizer {optimizer!r} not in {sorted(flags)}')
+    adam = torch.optim.Adam(online.parameters(), lr=lr, **flags[optimizer])
+    observations = rng.random((capacity, OBS_SIZE), dtype=np.float32)
+    next_observations = rng.random((capacity, OBS_SIZE), dtype=np.float32)
+    actions = rng.integers(NUM_ACTIONS, size=capacity).astype(np.int64)
+    rewards = rng.random(capacity, dtype=np.float32)
+    dones = (rng.random(capacity) < 0.01).astype(np.float32)
+    one_obs = torch.from_numpy(observations[:1].copy())
+    pieces = ('act', 'sample', 'target', 'forward', 'backward', 'optimizer')
+    totals = dict.fromkeys(pieces, 0.0)
+    clock = time.perf_counter
+    for rep in range(repeats + 20):
+        marks = [clock()]
+        with torch.no_grad():
+            int(online(one_obs).argmax())
+        marks.append(clock())
+        idx = rng.integers(capacity, size=batch_size)
+        obs = torch.from_numpy(observations[idx])
+        nxt = torch.from_numpy(next_observations[idx])
+        act = torch.from_numpy(actions[idx])
+        rew = torch.from_numpy(rewards[idx])
+        done = torch.from_numpy(dones[idx])
+        marks.append(clock())
+        with torch.no_grad():
+            td_target = rew + gamma * (1.0 - done) * target(nxt).max(dim=1).values
+        marks.append(clock())
+        q_taken = online(obs).gather(1, act.unsqueeze(1)).squeeze(1)
+        loss = torch.nn.functional.smooth_l1_loss(q_taken, td_target)
+        marks.append(clock())
+        adam.zero_grad(set_to_none=True)
+        loss.backward()
+        marks.append(clock())
+        adam.step()
+        marks.append(clock())
+        if rep >= 20:
+            for name, start, end in zip(pieces, marks, marks[1:]):
+                totals[name] += end - start
+    result = {name: 1e3 * total / repeats for name, total in totals.items()}
+    result['update'] = sum(result[name] for name in pieces if name != 'act')
+    params = sum(p.numel() for p in online.parameters())
+    result['parameters'] = params
+    # Adam reads param, grad, both moments and writes param and both moments: 7 float32 each.
+    result['optimizer_gb_per_s'] = 7 * 4 * params / (result['optimizer'] * 1e-3) / 1e9
+    # forward + backward of a batch: about 3 x 2 x batch x params multiply-adds.
+    flops = 6 * batch_size * params
+    result['forward_backward_gflop_per_s'] = flops / (
+        (result['forward'] + result['backward']) * 1e-3) / 1e9
+    return result
+
+
+# --- our agents ---------------------------------------------------------------------------
+def _window_rate(marks, warm_steps, window_steps, warm_cycles=None, window_cycles=None):
+    """Steps/s and updates/s between the first mark past warm-up and the window's end.
+
+    :param marks: (wall time, steps, updates, cycles) after each ``on_progress`` call.
+    """
+    if warm_cycles is None:
+        start = next((m for m in marks if m[1] >= warm_steps), None)
+        end = None if start is None else next(
+            (m for m in marks if m[1] >= start[1] + window_steps), None)
+    else:
+        start = next((m for m in marks if m[3] >= warm_cycles), None)
+        end = None if start is None else next(
+            (m for m in marks if m[3] >= start[3] + window_cycles), None)
+    if start is None or end is None or end[0] <= start[0]:
+        raise RuntimeError('the run ended before the measurement window was complete')
+    seconds = end[0] - start[0]
+    return {'steps_per_s': (end[1] - start[1]) / seconds,
+            'updates_per_s': (end[2] - start[2]) / seconds,
+            'window_steps': end[1] - start[1], 'window_s': seconds}
+
+
+def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int = 1,
+                seed: int = 0) -> dict:
+    """Train ``agent`` briefly on make_pancakes and measure the throughput after warm-up."""
+    from hrl_agent.trainer import build_trainer
+    with tempfile.TemporaryDirectory() as out_dir:
+        trainer = build_trainer(agent=agent, hparams=hparams, tasks=[BENCH_TASK],
+                                out_dir=out_dir, seed=seed)
+        hp = trainer.hparams
+        marks = []
+
+        def record(metrics):
+            marks.append((time.perf_counter(), int(metrics['steps']),
+                          int(metrics.get('updates', 0)), int(metrics.get('cycles', 0))))
+
+        if agent == 'dqn':
+            warm = max(int(hp.batch_size), int(getattr(hp, 'learning_starts', 0)))
+            trainer.run(max_steps=warm + window_steps + 2 * 1000, on_progress=record)
+            result = _window_rate(marks, warm, window_steps)
+        else:
+            steps_per_cycle = int(hp.collect_steps)
+            trainer.run(max_steps=(cycles + 1) * steps_per_cycle, on_progress=record)
+            result = _window_rate(marks, 0, 0, warm_cycles=1, window_cycles=cycles)
+    result['thesis_steps_per_s'] = thesis_steps_per_second(agent)
+    result['vs_thesis'] = result['steps_per_s'] / result['thesis_steps_per_s']
+    return result
+
+
+# --- Stable-Baselines3 -------------------------------------------------------------------
+def load_sb3():
+    """Return the ``stable_baselines3`` module, or ``None`` with a message when missing."""
+    try:
+        import stable_baselines3
+    except ImportError:
+        print('hrl_bench: stable-baselines3 is not installed, skipping its DQN '
+              '(pip install --no-deps -r requirements-bench.txt)', file=sys.stderr)
+        return None
+    return stable_baselines3
+
+
+def bench_sb3_dqn(sb3, hparams, learning_starts: int, window_steps: int = 3000,
+                  seed: int = 0) -> dict:
+    """Stable-Baselines3's DQN with the thesis DQN hyperparameters on the same environment."""
+    import gymnasium
+
+    import kitchen_sim  # noqa: F401  (registers KitchenSim-v0)
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    warm = learning_starts + 1000
+    total = warm + window_steps
+
+    class Clock(BaseCallback):
+        marks = {}
+
+        def _on_step(self):
+            if self.num_timesteps in (warm, total):
+                self.marks[self.num_timesteps] = time.perf_counter()
+            return True
+
+    env = gymnasium.make('KitchenSim-v0', task=BENCH_TASK)
+    model = sb3.DQN(
+        'MlpPolicy', env, learning_rate=float(hparams.lr), buffer_size=int(hparams.buffer_size),
+        learning_starts=learning_starts, batch_size=int(hparams.batch_size),
+        gamma=float(hparams.gamma), target_update_interval=int(hparams.target_update),
+        train_freq=1, gradient_steps=1, exploration_initial_eps=float(hparams.eps_start),
+        exploration_final_eps=float(hparams.eps_end),
+        exploration_fraction=min(1.0, float(hparams.eps_decay) / total),
+        policy_kwargs={'net_arch': list(hparams.hidden)}, seed=seed, device='cpu', verbose=0)
+    clock = Clock()
+    model.learn(total_timesteps=total, callback=clock)
+    seconds = clock.marks[total] - clock.marks[warm]
+    return {'steps_per_s': window_steps / seconds, 'updates_per_s': window_steps / seconds,
+            'window_steps': window_steps, 'window_s': seconds, 'version': sb3.__version__}
+
+
+# --- report -------------------------------------------------------------------------------
+def machine() -> dict:
+    """What the numbers were measured on."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open('/proc/cpuinfo') as handle:
+            cpu = next(line.split(':', 1)[1].strip() for line in handle
+                       if line.startswith('model name'))
+    except (OSError, StopIteration):
+        pass
+    return {'cpu': cpu, 'cores': os.cpu_count(), 'torch_threads': torch.get_num_threads(),
+            'torch': torch.__version__, 'load_average': list(os.getloadavg())}
+
+
+def format_report(report: dict) -> str:
+    """The benchmark's table as text."""
+    lines = [f'machine: {report["machine"]["cpu"]}, {report["machine"]["cores"]} cores, '
+             f'torch {report["machine"]["torch"]} with {report["machine"]["torch_threads"]} '
+             f'threads; load average {report["machine"]["load_average"]} before, '
+             f'{report["load_after"]} after',
+             f'{"agent":<12}{"env steps/s":>12}{"updates/s":>11}{"thesis":>9}{"x thesis":>10}'
+             f'{"target":>8}']
+    for name, row in report['agents'].items():
+        lines.append(f'{name:<12}{row["steps_per_s"]:>12.0f}{row["updates_per_s"]:>11.0f}'
+                     f'{row["thesis_steps_per_s"]:>9.0f}{row["vs_thesis"]:>10.2f}'
+                     f'{TARGET_FACTORS[name]:>7.0f}x')
+    sb3 = report.get('sb3_dqn')
+    if sb3:
+        lines.append(f'{"sb3 dqn":<12}{sb3["steps_per_s"]:>12.0f}{sb3["updates_per_s"]:>11.0f}'
+                     f'{"":>9}{"":>10}')
+        if 'dqn' in report['agents']:
+            ratio = report['agents']['dqn']['steps_per_s'] / sb3['steps_per_s']
+            lines.append(f'dqn / sb3 dqn: {ratio:.2f} (target {TARGET_VS_SB3:.0f}x)')
+    breakdown = report['breakdown']
+    lines.append(f'one update of a {breakdown["hidden"]} MLP, batch {breakdown["batch_size"]} '
+                 f'({breakdown["parameters"]} parameters), ms:')
+    for variant, times in breakdown['per_optimizer'].items():
+        pieces = ', '.join(f'{k} {times[k]:.3f}' for k in
+                           ('sample', 'target', 'forward', 'backward', 'optimizer'))
+        lines.append(f'  adam {variant:<8} update {times["update"]:.3f} = {pieces}; '
+                     f'act {times["act"]:.3f}; adam {times["optimizer_gb_per_s"]:.1f} GB/s, '
+                     f'fwd+bwd {times["forward_backward_gflop_per_s"]:.1f} GFLOP/s')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    """Entry point of ``hrl_bench``."""
+    parser = argparse.ArgumentParser(prog='hrl_bench', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--quick', action='store_true',
+                        help='smoke-sized: the smoke hyperparameters, short windows')
+    parser.add_argument('--agents', nargs='+', choices=('dqn', 'hrl'), default=['dqn', 'hrl'])
+    parser.add_argument('--dqn-window', type=int, default=3000,
+                        help='DQN steps measured after warm-up (default 3000)')
+    parser.add_argument('--hrl-cycles', type=int, default=1,
+                        help='HRL cycles measured after the first (default 1)')
+    parser.add_argument('--no-sb3', action='store_true', help='skip Stable-Baselines3')
+    parser.add_argument('--repeats', type=int, default=300, help='updates per breakdown')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--json', metavar='PATH', help='also write the report as JSON here')
+    args = parser.parse_args(argv)
+    for name in ('dqn_window', 'hrl_cycles', 'repeats'):
+        if getattr(args, name) < 1:
+            parser.error(f'--{name.replace("_", "-")} must be at least 1')
+
+    from hrl_agent.config import load_hparams
+    sets = {'dqn': 'smoke' if args.quick else 'thesis_dqn',
+            'hrl': 'smoke' if args.quick else 'thesis_hrl'}
+    window = min(args.dqn_window, 300) if args.quick else args.dqn_window
+    report = {'machine': machine(), 'quick': args.quick, 'agents': {}}
+    for agent in args.agents:
+        report['agents'][agent] = bench_agent(agent, sets[agent], window_steps=window,
+                                              cycles=args.hrl_cycles, seed=args.seed)
+    sb3 = None if (args.no_sb3 or args.quick) else load_sb3()
+    if sb3 is not None:
+        dqn_hp = load_hparams('thesis_dqn', agent='dqn')
+        report['sb3_dqn'] = bench_sb3_dqn(sb3, dqn_hp, _learning_starts(dqn_hp),
+                                          window_steps=window, seed=args.seed)
+    hidden = (64, 32) if args.quick else (1000, 500)
+    repeats = min(args.repeats, 20) if args.quick else args.repeats
+    report['breakdown'] = {'hidden': list(hidden), 'batch_size': 32, 'per_optimizer': {}}
+    for variant in ('foreach', 'fused', 'single'):
+        times = update_breakdown(hidden, capacity=10_000 if args.quick else 1_000_000,
+                                 repeats=repeats, optimizer=variant, seed=args.seed)
+        report['breakdown']['parameters'] = times['parameters']
+        report['breakdown']['per_optimizer'][variant] = times
+    report['load_after'] = list(os.getloadavg())
+    print(format_report(report))
+    if args.json:
+        with open(args.json, 'w') as handle:
+            json.dump(report, handle, indent=2)
+    return 0
+
+
+def _learning_starts(hparams) -> int:
+    return max(int(hparams.batch_size), int(getattr(hparams, 'learning_starts', 0)))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

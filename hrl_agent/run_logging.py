@@ -1,0 +1,207 @@
+"""The run folder's logs: a CSV file and a TensorBoard event file, fed by ``on_progress``.
+
+The trainer calls ``on_progress(metrics)`` after every HRL cycle or DQN episode.
+:class:`RunLogger` is that callable: it flattens the metrics into namespaced scalar keys
+(``train/td_loss``, ``train/success_rate/make_pancakes``, ``hrl/subpolicy_usage/1``), writes one
+CSV row and one TensorBoard step per call, logs every finished episode's reward and the
+cumulative reward on an episode axis, and notes when every task first reaches the success
+threshold. A resumed run appends to the same files and continues the wall-clock and
+cumulative-reward counters from the CSV's last row.
+"""
+
+import csv
+import math
+import numbers
+import os
+import time
+
+CSV_NAME = 'progress.csv'
+EPISODE_CSV_NAME = 'episodes.csv'
+TENSORBOARD_DIR = 'tensorboard'
+
+# Top-level metric names of the trainer and the namespace each goes under.
+NAMESPACES = {
+    'steps': 'time/steps',
+    'episodes': 'time/episodes',
+    'cycles': 'time/cycles',
+    'success_rate': 'train/success_rate',
+    'losses': 'train',
+    'epsilon': 'train/epsilon',
+    'epsilons': 'train/epsilon',
+    'subpolicy_usage': 'hrl/subpolicy_usage',
+}
+# Metrics that are per-episode lists: logged on the episode axis, not as scalars.
+EPISODE_LISTS = ('episode_rewards', 'episode_tasks', 'episode_lengths', 'episode_successes')
+
+
+def flatten(metrics: dict, namespaces: dict = None) -> dict:
+    """Flatten nested metrics into ``{'a/b/c': float}``; non-numeric leaves are dropped.
+
+    :param metrics: the trainer's metrics dict (nested dicts allowed).
+    :param namespaces: top-level renames, default :data:`NAMESPACES`.
+    """
+    namespaces = NAMESPACES if namespaces is None else namespaces
+    flat = {}
+
+    def visit(prefix, value):
+        if isinstance(value, dict):
+            for key, sub in value.items():
+                visit(f'{prefix}/{key}' if prefix else str(key), sub)
+        elif isinstance(value, numbers.Number) and not isinstance(value, complex):
+            flat[prefix] = float(value)
+        elif hasattr(value, 'item') and getattr(value, 'ndim', None) == 0:
+            flat[prefix] = float(value.item())
+
+    for key, value in metrics.items():
+        if key in EPISODE_LISTS:
+            continue
+        visit(namespaces.get(key, key), value)
+    return flat
+
+
+class _GrowingCsv:
+    """A CSV file whose header grows when a new column appears (the file is rewritten then)."""
+
+    def __init__(self, path: str, first_columns: tuple):
+        self.path = path
+        self.columns = list(first_columns)
+        if os.path.exists(path) and os.path.getsize(path) > 0:
+            with open(path, newline='') as handle:
+                header = next(csv.reader(handle), [])
+            self.columns += [c for c in header if c not in self.columns]
+
+    def last_row(self) -> dict:
+        """The file's last row as a dict of strings ({} when empty or missing)."""
+        if not os.path.exists(self.path):
+            return {}
+        last = {}
+        with open(self.path, newline='') as handle:
+            for last in csv.DictReader(handle):
+                pass
+        return dict(last)
+
+    def append(self, row: dict):
+        """Append one row; grow and rewrite the header if the row brings new columns."""
+        new = [key for key in row if key not in self.columns]
+        exists = os.path.exists(self.path) and os.path.getsize(self.path) > 0
+        if new and exists:
+            with open(self.path, newline='') as handle:
+                old_rows = list(csv.DictReader(handle))
+            self.columns += new
+            with open(self.path, 'w', newline='') as handle:
+                writer = csv.DictWriter(handle, self.columns)
+                writer.writeheader()
+                writer.writerows(old_rows)
+        elif new:
+            self.columns += new
+        with open(self.path, 'a', newline='') as handle:
+            writer = csv.DictWriter(handle, self.columns)
+            if not exists:
+                writer.writeheader()
+            writer.writerow(row)
+
+
+class RunLogger:
+    """CSV and TensorBoard logging of one run folder; call it with each metrics dict.
+
+    :param run_dir: the run folder (created if missing).
+    :param threshold: success rate (0..1) every task must reach, for ``steps_to_threshold``.
+    :param tensorboard: write a TensorBoard event file under ``run_dir/tensorboard``.
+    """
+
+    def __init__(self, run_dir: str, threshold: float = 0.75, tensorboard: bool = True):
+        os.makedirs(run_dir, exist_ok=True)
+        self.run_dir = run_dir
+        self.threshold = threshold
+        self.progress = _GrowingCsv(os.path.join(run_dir, CSV_NAME),
+                                    ('time/steps', 'time/wall_s'))
+        self.episodes = _GrowingCsv(os.path.join(run_dir, EPISODE_CSV_NAME),
+                                    ('episode', 'step', 'task', 'reward', 'cumulative_reward',
+                                     'length', 'success'))
+        last = self.progress.last_row()
+        self.wall_offset = float(last.get('time/wall_s') or 0.0)
+        self.steps_to_threshold = _maybe_int(last.get('time/steps_to_threshold'))
+        self.time_to_threshold = _maybe_float(last.get('time/time_to_threshold_s'))
+        last_episode = self.episodes.last_row()
+        self.episode_count = int(last_episode.get('episode') or 0)
+        self.cumulative_reward = float(last_episode.get('cumulative_reward') or 0.0)
+        self.latest = {}
+        self._start = time.monotonic()
+        self._writer = None
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+            self._writer = SummaryWriter(os.path.join(run_dir, TENSORBOARD_DIR))
+
+    def wall_time(self) -> float:
+        """Training wall time in seconds, summed over resumed sessions."""
+        return self.wall_offset + time.monotonic() - self._start
+
+    def __call__(self, metrics: dict):
+        """Log one ``on_progress`` metrics dict."""
+        step = int(metrics.get('steps', 0))
+        wall = self.wall_time()
+        self._log_episodes(metrics, step)
+        scalars = flatten(metrics)
+        rates = {k.rsplit('/', 1)[1]: v for k, v in scalars.items()
+                 if k.startswith('train/success_rate/')}
+        if (self.steps_to_threshold is None and rates
+                and min(rates.values()) >= self.threshold):
+            self.steps_to_threshold = step
+            self.time_to_threshold = wall
+        scalars['time/wall_s'] = wall
+        scalars['time/steps'] = step
+        scalars['train/cumulative_reward'] = self.cumulative_reward
+        if self.steps_to_threshold is not None:
+            scalars['time/steps_to_threshold'] = self.steps_to_threshold
+            scalars['time/time_to_threshold_s'] = self.time_to_threshold
+        self.latest = scalars
+        self.progress.append(_format_row(scalars))
+        if self._writer is not None:
+            for key, value in scalars.items():
+                if key not in ('time/steps',) and math.isfinite(value):
+                    self._writer.add_scalar(key, value, step)
+
+    def _log_episodes(self, metrics, step):
+        rewards = list(metrics.get('episode_rewards') or [])
+        tasks = list(metrics.get('episode_tasks') or [None] * len(rewards))
+        lengths = list(metrics.get('episode_lengths') or [None] * len(rewards))
+        successes = list(metrics.get('episode_successes') or [None] * len(rewards))
+        for reward, task, length, success in zip(rewards, tasks, lengths, successes):
+            self.episode_count += 1
+            self.cumulative_reward += float(reward)
+            self.episodes.append({
+                'episode': self.episode_count, 'step': step, 'task': task,
+                'reward': float(reward), 'cumulative_reward': self.cumulative_reward,
+                'length': length, 'success': None if success is None else int(bool(success)),
+            })
+            if self._writer is not None:
+                self._writer.add_scalar('train/episode_reward', float(reward),
+                                        self.episode_count)
+                self._writer.add_scalar('train/cumulative_reward_per_episode',
+                                        self.cumulative_reward, self.episode_count)
+
+    def log_scalars(self, scalars: dict, step: int):
+        """Write extra scalars (e.g. ``eval/accuracy/<task>``) to TensorBoard only."""
+        if self._writer is not None:
+            for key, value in scalars.items():
+                self._writer.add_scalar(key, float(value), step)
+
+    def close(self):
+        """Flush and close the TensorBoard writer."""
+        if self._writer is not None:
+            self._writer.flush()
+            self._writer.close()
+            self._writer = None
+
+
+def _format_row(scalars: dict) -> dict:
+    return {k: (int(v) if float(v).is_integer() and abs(v) < 2 ** 53 else repr(v))
+            for k, v in scalars.items()}
+
+
+def _maybe_int(text):
+    return None if text in (None, '') else int(float(text))
+
+
+def _maybe_float(text):
+    return None if text in (None, '') else float(text)

@@ -1,0 +1,254 @@
+"""Command-line training of the HRL agent or the DQN baseline (``hrl_train``).
+
+One run folder holds everything of a run: ``config.yaml`` (the resolved configuration: the
+command's arguments and every hyperparameter), ``progress.csv`` and ``episodes.csv`` (see
+:mod:`hrl_agent.run_logging`), ``tensorboard/`` (event file), the trainer's checkpoint, and
+``summary.json`` (steps and time to threshold, evaluation accuracy per task, optimality
+ratio) once the run ends. ``--resume`` continues a run folder from its checkpoint; Ctrl-C
+(SIGINT) or SIGTERM saves a checkpoint and exits with status 130.
+
+Examples::
+
+    hrl_train --agent dqn --tasks make_pancakes --hparams thesis_dqn --out runs/dqn_pancakes \\
+        --stop-at-threshold --max-steps 2e6
+    hrl_train --agent hrl --tasks make_pasta make_tea --out runs/hrl_two
+    hrl_train --agent hrl --tasks make_pasta make_tea --new-task make_soup \\
+        --init-checkpoint runs/hrl_two/checkpoint.pt --out runs/hrl_soup
+"""
+
+import argparse
+import dataclasses
+import datetime
+import json
+import os
+import signal
+import sys
+import threading
+
+import yaml
+
+INTERRUPTED_EXIT = 130
+SUMMARY_NAME = 'summary.json'
+CONFIG_NAME = 'config.yaml'
+
+
+class UsageError(Exception):
+    """A bad flag value or input file, reported on stderr with exit status 2."""
+
+
+def _step_count(text: str) -> int:
+    """Parse a step count such as ``2000000`` or ``2e6``."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not value.is_integer() or value < 1:
+        raise argparse.ArgumentTypeError(f'must be a positive whole number, got {text!r}')
+    return int(value)
+
+
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'must be >= 0, got {value}')
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``hrl_train`` argument parser."""
+    parser = argparse.ArgumentParser(
+        prog='hrl_train', description=__doc__.split('\n\n')[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--agent', choices=('hrl', 'dqn'), default='hrl',
+                        help='hierarchical agent (default) or the flat DQN baseline')
+    parser.add_argument('--tasks', nargs='+', metavar='TASK', default=['make_pancakes'],
+                        help='tasks trained together (names or ids; default make_pancakes)')
+    parser.add_argument('--new-task', metavar='TASK',
+                        help='learn one new task on top of --init-checkpoint (thesis '
+                             'algorithm 3 for the HRL; lifelong DQN), keeping --tasks')
+    parser.add_argument('--hparams', metavar='NAME_OR_PATH',
+                        help='hyperparameter set: a name in config/hparams (thesis_hrl, '
+                             'thesis_dqn, smoke) or a YAML file; default thesis_<agent>')
+    parser.add_argument('--init-checkpoint', metavar='PATH',
+                        help='checkpoint whose networks the run starts from')
+    parser.add_argument('--out', '--out-dir', dest='out', metavar='DIR',
+                        help='run folder (default runs/<agent>_<tasks>_<date-time>)')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--max-steps', type=_step_count, metavar='N',
+                        help='environment step budget (e.g. 2e6); default: the set\'s own')
+    parser.add_argument('--resume', action='store_true',
+                        help='continue the run folder --out from its checkpoint')
+    parser.add_argument('--stop-at-threshold', action='store_true',
+                        help='stop once every task succeeds in rho of the last 100 episodes')
+    parser.add_argument('--eval-episodes', type=_non_negative, default=100, metavar='N',
+                        help='greedy evaluation episodes per task at the end (0: none)')
+    parser.add_argument('--no-tensorboard', action='store_true',
+                        help='CSV logs only')
+    parser.add_argument('--progress', choices=('auto', 'on', 'off'), default='auto',
+                        help='progress bar: auto (only on a terminal), on, off')
+    return parser
+
+
+def _check_inputs(args):
+    """Refuse bad tasks, files and flag combinations before any training starts."""
+    from hrl_agent import config
+    from kitchen_sim.world import World
+    recipes = World.load().recipes
+    for task in args.tasks + ([args.new_task] if args.new_task else []):
+        try:
+            recipes.task(int(task) if str(task).isdigit() else task)
+        except ValueError as error:
+            raise UsageError(f'unknown task {task!r}: {error}') from None
+    if args.new_task and args.new_task in args.tasks:
+        raise UsageError(f'--new-task {args.new_task} is already in --tasks')
+    if args.hparams is None:
+        args.hparams = f'thesis_{args.agent}'
+    try:
+        hparams = config.load_hparams(args.hparams, agent=args.agent)
+    except (OSError, ValueError, TypeError, KeyError, yaml.YAMLError) as error:
+        raise UsageError(f'bad hyperparameter set {args.hparams!r}: {error}') from None
+    if args.init_checkpoint and not os.path.isfile(args.init_checkpoint):
+        raise UsageError(f'checkpoint not found: {args.init_checkpoint}')
+    if args.new_task and not args.init_checkpoint and not args.resume:
+        raise UsageError('--new-task needs --init-checkpoint (the agent that knows --tasks)')
+    if args.resume:
+        if not args.out:
+            raise UsageError('--resume needs --out (the run folder to continue)')
+        if not os.path.isdir(args.out):
+            raise UsageError(f'--resume: run folder not found: {args.out}')
+    elif args.out and os.path.exists(os.path.join(args.out, CONFIG_NAME)):
+        raise UsageError(f'{args.out} already holds a run; use --resume or another --out')
+    return hparams
+
+
+def _default_out(args) -> str:
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    tasks = '+'.join(args.tasks + ([args.new_task] if args.new_task else []))
+    return os.path.join('runs', f'{args.agent}_{tasks}_{stamp}')
+
+
+def _resolved_config(args, hparams) -> dict:
+    values = dataclasses.asdict(hparams) if dataclasses.is_dataclass(hparams) else dict(hparams)
+    return {'command': sys.argv[:1] + [a for a in sys.argv[1:]],
+            'args': {k: v for k, v in vars(args).items() if k != 'progress'},
+            'hparams': values}
+
+
+class _Progress:
+    """tqdm bar over environment steps, showing success rates and epsilon."""
+
+    def __init__(self, total, mode, initial=0):
+        from tqdm import tqdm
+        disable = {'auto': None, 'on': False, 'off': True}[mode]
+        self.bar = tqdm(total=total, initial=initial, unit='step', dynamic_ncols=True,
+                        disable=disable, mininterval=1.0, smoothing=0.05)
+
+    def update(self, scalars):
+        steps = int(scalars.get('time/steps', 0))
+        self.bar.update(max(0, steps - self.bar.n))
+        post = {k.rsplit('/', 1)[1][:12]: f'{v:.2f}' for k, v in scalars.items()
+                if k.startswith('train/success_rate/')}
+        eps = [v for k, v in scalars.items() if k.startswith('train/epsilon')]
+        if eps:
+            post['eps'] = f'{eps[0]:.3f}'
+        self.bar.set_postfix(post, refresh=False)
+
+    def close(self):
+        self.bar.close()
+
+
+def run(args) -> int:
+    """Train as ``args`` say; return the exit status."""
+    hparams = _check_inputs(args)
+    from hrl_agent.run_logging import RunLogger
+    from hrl_agent.trainer import build_trainer
+    args.out = args.out or _default_out(args)
+    os.makedirs(args.out, exist_ok=True)
+    try:
+        trainer = build_trainer(
+            agent=args.agent, hparams=args.hparams, tasks=list(args.tasks),
+            new_task=args.new_task, out_dir=args.out, seed=args.seed,
+            init_checkpoint=args.init_checkpoint, resume=args.resume)
+    except FileNotFoundError as error:
+        raise UsageError(f'cannot start: {error}') from None
+    except (ValueError, RuntimeError, KeyError, EOFError) as error:
+        raise UsageError(f'cannot start from the given files: {error}') from None
+    if not args.resume:
+        with open(os.path.join(args.out, CONFIG_NAME), 'w') as handle:
+            yaml.safe_dump(_resolved_config(args, trainer.hparams), handle, sort_keys=False)
+    threshold = float(getattr(hparams, 'threshold', 0.75))
+    threshold = threshold / 100 if threshold > 1 else threshold
+    logger = RunLogger(args.out, threshold=threshold, tensorboard=not args.no_tensorboard)
+    status = trainer.status()
+    budget = args.max_steps or getattr(hparams, 'max_steps', None)
+    progress = _Progress(budget, args.progress, initial=int(status.get('steps', 0)))
+
+    def on_progress(metrics):
+        logger(metrics)
+        progress.update(logger.latest)
+
+    stop = threading.Event()
+
+    def request_stop(signum, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        result = trainer.run(max_steps=args.max_steps, stop_event=stop,
+                             on_progress=on_progress, stop_at_threshold=args.stop_at_threshold)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        progress.close()
+    checkpoint = trainer.save()
+    if stop.is_set():
+        logger.close()
+        print(f'hrl_train: interrupted at step {trainer.status().get("steps")}; checkpoint '
+              f'{checkpoint}; continue with --resume --out {args.out}', file=sys.stderr)
+        return INTERRUPTED_EXIT
+    summary = _summary(trainer, result, logger, args)
+    logger.log_scalars({f'eval/accuracy/{t}': a for t, a in summary['accuracy'].items()},
+                       int(summary['steps']))
+    logger.close()
+    with open(os.path.join(args.out, SUMMARY_NAME), 'w') as handle:
+        json.dump(summary, handle, indent=2)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _summary(trainer, result, logger, args) -> dict:
+    evaluation = trainer.evaluate(episodes=args.eval_episodes) if args.eval_episodes else {}
+    status = trainer.status()
+    return {
+        'agent': args.agent,
+        'tasks': list(args.tasks) + ([args.new_task] if args.new_task else []),
+        'steps': int(status.get('steps', result.get('steps', 0))),
+        'episodes': int(status.get('episodes', result.get('episodes', 0))),
+        'wall_s': logger.wall_time(),
+        'steps_to_threshold': result.get('steps_to_threshold', logger.steps_to_threshold),
+        'time_to_threshold_s': logger.time_to_threshold,
+        'accuracy': dict(evaluation.get('accuracy', {})),
+        'optimality_ratio': dict(evaluation.get('optimality_ratio', {})),
+        'evaluation_episodes': args.eval_episodes,
+        'result': result,
+    }
+
+
+def main(argv=None) -> int:
+    """Entry point of ``hrl_train``."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except UsageError as error:
+        print(f'hrl_train: error: {error}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())
