@@ -56,7 +56,7 @@ def update_breakdown(hidden=(1000, 500), batch_size=32, capacity=1_000_000, gamm
     The pieces are the ones every update of both agents runs: ``sample`` (a uniform batch
     from a preallocated ring buffer, to tensors), ``target`` (the target network's max over
     the next observations and the TD target), ``forward`` (Q of the taken actions and the
-    Huber loss), ``backward`` (zero_grad and backprop), ``optimizer`` (one Adam step), and
+    squared TD error), ``backward`` (zero_grad and backprop), ``optimizer`` (one Adam step), and
     ``act`` (one greedy action for one observation, the per-step network cost).
 
     :param optimizer: Adam implementation: ``foreach``, ``fused`` or ``single`` (for-loop).
@@ -70,23 +70,24 @@ def update_breakdown(hidden=(1000, 500), batch_size=32, capacity=1_000_000, gamm
     if optimizer not in flags:
         raise ValueError(f'optimizer {optimizer!r} not in {sorted(flags)}')
     adam = torch.optim.Adam(online.parameters(), lr=lr, **flags[optimizer])
-    observations = rng.random((capacity, OBS_SIZE), dtype=np.float32)
-    next_observations = rng.random((capacity, OBS_SIZE), dtype=np.float32)
+    # like the agents' replay buffers: uint8 observations, converted per batch
+    observations = rng.integers(2, size=(capacity, OBS_SIZE), dtype=np.uint8)
+    next_observations = rng.integers(2, size=(capacity, OBS_SIZE), dtype=np.uint8)
     actions = rng.integers(NUM_ACTIONS, size=capacity).astype(np.int64)
     rewards = rng.random(capacity, dtype=np.float32)
     dones = (rng.random(capacity) < 0.01).astype(np.float32)
-    one_obs = torch.from_numpy(observations[:1].copy())
+    one_obs = torch.from_numpy(observations[:1]).float()
     pieces = ('act', 'sample', 'target', 'forward', 'backward', 'optimizer')
     totals = dict.fromkeys(pieces, 0.0)
     clock = time.perf_counter
     for rep in range(repeats + 20):
         marks = [clock()]
-        with torch.no_grad():
+        with torch.inference_mode():
             int(online(one_obs).argmax())
         marks.append(clock())
         idx = rng.integers(capacity, size=batch_size)
-        obs = torch.from_numpy(observations[idx])
-        nxt = torch.from_numpy(next_observations[idx])
+        obs = torch.from_numpy(observations[idx]).float()
+        nxt = torch.from_numpy(next_observations[idx]).float()
         act = torch.from_numpy(actions[idx])
         rew = torch.from_numpy(rewards[idx])
         done = torch.from_numpy(dones[idx])
@@ -95,7 +96,7 @@ def update_breakdown(hidden=(1000, 500), batch_size=32, capacity=1_000_000, gamm
             td_target = rew + gamma * (1.0 - done) * target(nxt).max(dim=1).values
         marks.append(clock())
         q_taken = online(obs).gather(1, act.unsqueeze(1)).squeeze(1)
-        loss = torch.nn.functional.smooth_l1_loss(q_taken, td_target)
+        loss = torch.nn.functional.mse_loss(q_taken, td_target)
         marks.append(clock())
         adam.zero_grad(set_to_none=True)
         loss.backward()
@@ -143,11 +144,12 @@ def _window_rate(marks, warm_steps, window_steps, warm_cycles=None, window_cycle
 def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int = 1,
                 seed: int = 0) -> dict:
     """Train ``agent`` briefly on make_pancakes and measure the throughput after warm-up."""
+    from hrl_agent.config import load_hparams
     from hrl_agent.trainer import build_trainer
     with tempfile.TemporaryDirectory() as out_dir:
         trainer = build_trainer(agent=agent, hparams=hparams, tasks=[BENCH_TASK],
                                 out_dir=out_dir, seed=seed)
-        hp = trainer.hparams
+        hp = load_hparams(hparams, agent=agent)
         marks = []
 
         def record(metrics):
@@ -155,12 +157,11 @@ def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int 
                           int(metrics.get('updates', 0)), int(metrics.get('cycles', 0))))
 
         if agent == 'dqn':
-            warm = max(int(hp.batch_size), int(getattr(hp, 'learning_starts', 0)))
+            warm = hp.q.learning_starts
             trainer.run(max_steps=warm + window_steps + 2 * 1000, on_progress=record)
             result = _window_rate(marks, warm, window_steps)
         else:
-            steps_per_cycle = int(hp.collect_steps)
-            trainer.run(max_steps=(cycles + 1) * steps_per_cycle, on_progress=record)
+            trainer.run(max_steps=(cycles + 1) * hp.collect_steps, on_progress=record)
             result = _window_rate(marks, 0, 0, warm_cycles=1, window_cycles=cycles)
     result['thesis_steps_per_s'] = thesis_steps_per_second(agent)
     result['vs_thesis'] = result['steps_per_s'] / result['thesis_steps_per_s']
@@ -179,15 +180,18 @@ def load_sb3():
     return stable_baselines3
 
 
-def bench_sb3_dqn(sb3, hparams, learning_starts: int, window_steps: int = 3000,
-                  seed: int = 0) -> dict:
-    """Stable-Baselines3's DQN with the thesis DQN hyperparameters on the same environment."""
+def bench_sb3_dqn(sb3, q, window_steps: int = 3000, seed: int = 0) -> dict:
+    """Stable-Baselines3's DQN with our DQN's hyperparameters on the same environment.
+
+    :param q: the ``QLearnerConfig`` of our DQN (``load_hparams('thesis_dqn').q``). SB3 keeps
+        its own Huber loss and gradient clipping at norm 10; its epsilon decays linearly.
+    """
     import gymnasium
 
     import kitchen_sim  # noqa: F401  (registers KitchenSim-v0)
     from stable_baselines3.common.callbacks import BaseCallback
 
-    warm = learning_starts + 1000
+    warm = q.learning_starts + 1000
     total = warm + window_steps
 
     class Clock(BaseCallback):
@@ -200,13 +204,12 @@ def bench_sb3_dqn(sb3, hparams, learning_starts: int, window_steps: int = 3000,
 
     env = gymnasium.make('KitchenSim-v0', task=BENCH_TASK)
     model = sb3.DQN(
-        'MlpPolicy', env, learning_rate=float(hparams.lr), buffer_size=int(hparams.buffer_size),
-        learning_starts=learning_starts, batch_size=int(hparams.batch_size),
-        gamma=float(hparams.gamma), target_update_interval=int(hparams.target_update),
-        train_freq=1, gradient_steps=1, exploration_initial_eps=float(hparams.eps_start),
-        exploration_final_eps=float(hparams.eps_end),
-        exploration_fraction=min(1.0, float(hparams.eps_decay) / total),
-        policy_kwargs={'net_arch': list(hparams.hidden)}, seed=seed, device='cpu', verbose=0)
+        'MlpPolicy', env, learning_rate=q.learning_rate, buffer_size=q.buffer_size,
+        learning_starts=q.learning_starts, batch_size=q.batch_size, gamma=q.gamma,
+        target_update_interval=q.target_update, train_freq=1, gradient_steps=1,
+        exploration_initial_eps=q.eps_start, exploration_final_eps=q.eps_end,
+        exploration_fraction=min(1.0, q.eps_decay / total),
+        policy_kwargs={'net_arch': list(q.hidden_sizes)}, seed=seed, device='cpu', verbose=0)
     clock = Clock()
     model.learn(total_timesteps=total, callback=clock)
     seconds = clock.marks[total] - clock.marks[warm]
@@ -288,8 +291,7 @@ def main(argv=None) -> int:
                                               cycles=args.hrl_cycles, seed=args.seed)
     sb3 = None if (args.no_sb3 or args.quick) else load_sb3()
     if sb3 is not None:
-        dqn_hp = load_hparams('thesis_dqn', agent='dqn')
-        report['sb3_dqn'] = bench_sb3_dqn(sb3, dqn_hp, _learning_starts(dqn_hp),
+        report['sb3_dqn'] = bench_sb3_dqn(sb3, load_hparams('thesis_dqn', agent='dqn').q,
                                           window_steps=window, seed=args.seed)
     hidden = (64, 32) if args.quick else (1000, 500)
     repeats = min(args.repeats, 20) if args.quick else args.repeats
@@ -306,9 +308,6 @@ def main(argv=None) -> int:
             json.dump(report, handle, indent=2)
     return 0
 
-
-def _learning_starts(hparams) -> int:
-    return max(int(hparams.batch_size), int(getattr(hparams, 'learning_starts', 0)))
 
 
 if __name__ == '__main__':

@@ -17,7 +17,6 @@ Examples::
 """
 
 import argparse
-import dataclasses
 import datetime
 import json
 import os
@@ -62,9 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='hrl_train', description=__doc__.split('\n\n')[0],
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--agent', choices=('hrl', 'dqn'), default='hrl',
+    parser.add_argument('--agent', choices=('hrl', 'dqn'),
                         help='hierarchical agent (default) or the flat DQN baseline')
-    parser.add_argument('--tasks', nargs='+', metavar='TASK', default=['make_pancakes'],
+    parser.add_argument('--tasks', nargs='+', metavar='TASK',
                         help='tasks trained together (names or ids; default make_pancakes)')
     parser.add_argument('--new-task', metavar='TASK',
                         help='learn one new task on top of --init-checkpoint (thesis '
@@ -76,11 +75,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help='checkpoint whose networks the run starts from')
     parser.add_argument('--out', '--out-dir', dest='out', metavar='DIR',
                         help='run folder (default runs/<agent>_<tasks>_<date-time>)')
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--seed', type=int, help='default 0')
     parser.add_argument('--max-steps', type=_step_count, metavar='N',
                         help='environment step budget (e.g. 2e6); default: the set\'s own')
     parser.add_argument('--resume', action='store_true',
-                        help='continue the run folder --out from its checkpoint')
+                        help='continue the run folder --out from its checkpoint, with the '
+                             'agent, tasks, hyperparameters and seed saved in its config.yaml')
     parser.add_argument('--stop-at-threshold', action='store_true',
                         help='stop once every task succeeds in rho of the last 100 episodes')
     parser.add_argument('--eval-episodes', type=_non_negative, default=100, metavar='N',
@@ -92,10 +92,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Flags a resumed run takes from its config.yaml when the command line leaves them out.
+RESUMED_FLAGS = ('agent', 'tasks', 'new_task', 'hparams', 'init_checkpoint', 'seed')
+DEFAULTS = {'agent': 'hrl', 'tasks': ['make_pancakes'], 'seed': 0}
+
+
+def _fill_from_run(args):
+    """For ``--resume``: take the saved run's flags and resolved hyperparameters."""
+    if not args.out:
+        raise UsageError('--resume needs --out (the run folder to continue)')
+    path = os.path.join(args.out, CONFIG_NAME)
+    if not os.path.isfile(path):
+        raise UsageError(f'--resume: no run to continue in {args.out} ({CONFIG_NAME} missing)')
+    try:
+        with open(path) as handle:
+            saved = yaml.safe_load(handle)
+        saved_args, saved_hparams = saved['args'], saved['hparams']
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as error:
+        raise UsageError(f'--resume: unreadable {path}: {error}') from None
+    for name in RESUMED_FLAGS:
+        if getattr(args, name) is None:
+            setattr(args, name, saved_args.get(name))
+    if args.hparams == saved_args.get('hparams'):
+        args.hparams = saved_hparams
+
+
 def _check_inputs(args):
     """Refuse bad tasks, files and flag combinations before any training starts."""
     from hrl_agent import config
     from kitchen_sim.world import World
+    if args.resume:
+        _fill_from_run(args)
+    for name, value in DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
     recipes = World.load().recipes
     for task in args.tasks + ([args.new_task] if args.new_task else []):
         try:
@@ -114,12 +144,7 @@ def _check_inputs(args):
         raise UsageError(f'checkpoint not found: {args.init_checkpoint}')
     if args.new_task and not args.init_checkpoint and not args.resume:
         raise UsageError('--new-task needs --init-checkpoint (the agent that knows --tasks)')
-    if args.resume:
-        if not args.out:
-            raise UsageError('--resume needs --out (the run folder to continue)')
-        if not os.path.isdir(args.out):
-            raise UsageError(f'--resume: run folder not found: {args.out}')
-    elif args.out and os.path.exists(os.path.join(args.out, CONFIG_NAME)):
+    if not args.resume and args.out and os.path.exists(os.path.join(args.out, CONFIG_NAME)):
         raise UsageError(f'{args.out} already holds a run; use --resume or another --out')
     return hparams
 
@@ -131,10 +156,10 @@ def _default_out(args) -> str:
 
 
 def _resolved_config(args, hparams) -> dict:
-    values = dataclasses.asdict(hparams) if dataclasses.is_dataclass(hparams) else dict(hparams)
-    return {'command': sys.argv[:1] + [a for a in sys.argv[1:]],
+    from hrl_agent import config
+    return {'command': ['hrl_train'] + sys.argv[1:],
             'args': {k: v for k, v in vars(args).items() if k != 'progress'},
-            'hparams': values}
+            'hparams': config.to_dict(hparams)}
 
 
 class _Progress:
@@ -178,13 +203,11 @@ def run(args) -> int:
         raise UsageError(f'cannot start from the given files: {error}') from None
     if not args.resume:
         with open(os.path.join(args.out, CONFIG_NAME), 'w') as handle:
-            yaml.safe_dump(_resolved_config(args, trainer.hparams), handle, sort_keys=False)
-    threshold = float(getattr(hparams, 'threshold', 0.75))
-    threshold = threshold / 100 if threshold > 1 else threshold
-    logger = RunLogger(args.out, threshold=threshold, tensorboard=not args.no_tensorboard)
+            yaml.safe_dump(_resolved_config(args, hparams), handle, sort_keys=False)
+    logger = RunLogger(args.out, threshold=hparams.success_threshold,
+                       tensorboard=not args.no_tensorboard)
     status = trainer.status()
-    budget = args.max_steps or getattr(hparams, 'max_steps', None)
-    progress = _Progress(budget, args.progress, initial=int(status.get('steps', 0)))
+    progress = _Progress(args.max_steps, args.progress, initial=int(status.get('steps', 0)))
 
     def on_progress(metrics):
         logger(metrics)
