@@ -1,0 +1,64 @@
+"""ROS 2 node of the master policy: picks the sub-policy index for every observation."""
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from std_msgs.msg import Float32MultiArray, Int32MultiArray
+
+from hrl_agent import ros_interface as ri
+from hrl_agent.graph_core import observation_array
+
+
+class MasterNode(ri.CheckpointedNode):
+    """Answers each observation ``[episode, step, obs]`` with ``[episode, step, k]``.
+
+    The checkpoint holds one master per task; the task bits of the observation choose it,
+    so this node needs no task input. A re-published observation is answered again (the
+    answer is the same: the master is greedy), which lets a restarted executor catch up.
+
+    :param policy_loader: ``path -> policy`` (tests inject small policies)
+    """
+
+    def __init__(self, policy_loader=None, **kwargs):
+        super().__init__(ri.MASTER_NODE, policy_loader, **kwargs)
+        self.choice_pub = self.create_publisher(Int32MultiArray, ri.SUBPOLICY_TOPIC,
+                                                ri.LOCKSTEP_QOS)
+        self.create_subscription(Float32MultiArray, ri.OBSERVATION_TOPIC,
+                                 self.observation_callback, ri.LOCKSTEP_QOS)
+
+    def observation_callback(self, msg):
+        """Publish the sub-policy index for this observation."""
+        try:
+            episode, step, values = ri.unpack_observation(msg)
+        except ValueError as error:
+            self.get_logger().error(f'malformed observation: {error}')
+            return
+        if self.policy is None:
+            self.get_logger().warning('no checkpoint loaded: observation not answered',
+                                      throttle_duration_sec=5.0)
+            return
+        try:
+            k = self.policy.master_action(observation_array(values))
+        except ValueError as error:
+            self.get_logger().error(f'episode {episode} step {step}: {error}',
+                                    throttle_duration_sec=1.0)
+            return
+        self.choice_pub.publish(ri.pack_index('subpolicy', episode, step, k))
+
+
+def main(args=None):
+    """Run the master node until interrupted."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MasterNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

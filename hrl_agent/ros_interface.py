@@ -1,0 +1,234 @@
+"""Names, QoS profiles and message packing shared by every node of the kitchen graph.
+
+Every lockstep message is a standard ``std_msgs`` multi-array whose first two numbers are
+the episode and the step it belongs to (``layout.data_offset == 2``, the multi-array's own
+field for a header before the data); the payload follows. A receiver drops a message that
+is malformed, stale or a duplicate by looking at those two numbers.
+"""
+
+import json
+
+from geometry_msgs.msg import Pose2D
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, \
+    MultiArrayDimension, MultiArrayLayout, String
+from std_srvs.srv import Trigger
+
+from hrl_agent.graph_core import load_checked
+from kitchen_sim.vocabulary import OBS_SIZE
+
+NAMESPACE = '/kitchen'
+
+# Topics, relative to the namespace.
+OBSERVATION_TOPIC = 'observation'       # Float32MultiArray [episode, step, 29 numbers]
+REWARD_TOPIC = 'reward'                 # Float64MultiArray [episode, step, reward]
+POSE_TOPIC = 'pose'                     # geometry_msgs/Pose2D (grid cell; theta 0)
+EPISODE_TOPIC = 'episode'               # String, JSON episode start / end events
+SUBPOLICY_TOPIC = 'subpolicy'           # Int32MultiArray [episode, step, k]
+ACTION_TOPIC = 'action'                 # Int32MultiArray [episode, step, action]
+PROGRESS_TOPIC = 'training/progress'    # String, JSON progress of the trainer
+CHECKPOINT_TOPIC = 'checkpoint_updated'  # String, path of a freshly saved checkpoint
+
+SIM_NODE = 'sim_node'
+MASTER_NODE = 'master_node'
+SUBPOLICY_NODE = 'subpolicy_node'
+TRAINER_NODE = 'trainer_node'
+
+HEADER = 2  # episode, step
+
+# Lockstep traffic: reliable, so a step is never silently dropped; keep-last 10, a few
+# steps of slack for a receiver that is briefly busy; volatile, because an observation
+# that was pending before a node joined is re-published by the simulator anyway.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+# Episode events and training progress: reliable and deeper (100), so a slow watcher
+# still sees every episode end; volatile, a late watcher wants news, not history.
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+# The latest checkpoint: reliable, keep-last 1, transient-local, so that a master or
+# executor started (or restarted) after a save still learns of the newest weights.
+CHECKPOINT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _layout(label, size):
+    return MultiArrayLayout(
+        dim=[MultiArrayDimension(label=label, size=size, stride=size)], data_offset=HEADER)
+
+
+_OBS_LAYOUT = _layout('observation', OBS_SIZE)
+_INT_LAYOUTS = {name: _layout(name, 1) for name in ('action', 'subpolicy')}
+_REWARD_LAYOUT = _layout('reward', 1)
+
+
+def pack_observation(episode, step, obs):
+    """Observation message: ``[episode, step, obs...]`` (floats, exact for integers)."""
+    msg = Float32MultiArray(layout=_OBS_LAYOUT)
+    msg.data = [float(episode), float(step)] + [float(v) for v in obs]
+    return msg
+
+
+def unpack_observation(msg):
+    """``(episode, step, obs list)`` of an observation message; ValueError if malformed."""
+    data = msg.data
+    if len(data) != HEADER + OBS_SIZE:
+        raise ValueError(f'observation message has {len(data)} numbers, expected '
+                         f'{HEADER + OBS_SIZE} (episode, step, {OBS_SIZE} observation values)')
+    episode, step = _header(data[0], data[1])
+    return episode, step, data[HEADER:]
+
+
+def pack_index(kind, episode, step, value):
+    """``Int32MultiArray [episode, step, value]``; ``kind`` is 'action' or 'subpolicy'."""
+    msg = Int32MultiArray(layout=_INT_LAYOUTS[kind])
+    msg.data = [int(episode), int(step), int(value)]
+    return msg
+
+
+def unpack_index(msg):
+    """``(episode, step, value)`` of an action or sub-policy message; ValueError if malformed."""
+    data = msg.data
+    if len(data) != HEADER + 1:
+        raise ValueError(f'message has {len(data)} numbers, expected 3 (episode, step, value)')
+    episode, step = _header(data[0], data[1])
+    return episode, step, int(data[2])
+
+
+def pack_reward(episode, step, reward):
+    """``Float64MultiArray [episode, step, reward]``; ``step`` counts the actions applied."""
+    msg = Float64MultiArray(layout=_REWARD_LAYOUT)
+    msg.data = [float(episode), float(step), float(reward)]
+    return msg
+
+
+def unpack_reward(msg):
+    """``(episode, step, reward)`` of a reward message; ValueError if malformed."""
+    data = msg.data
+    if len(data) != HEADER + 1:
+        raise ValueError(f'reward message has {len(data)} numbers, expected 3')
+    episode, step = _header(data[0], data[1])
+    return episode, step, float(data[2])
+
+
+def pose_message(cell):
+    """The robot's grid cell as a ``Pose2D`` (x, y in cells; the robot has no heading)."""
+    return Pose2D(x=float(cell[0]), y=float(cell[1]), theta=0.0)
+
+
+def to_json(payload):
+    """``payload`` as compact, key-sorted JSON (service answers, event messages)."""
+    return json.dumps(payload, sort_keys=True, default=_plain)
+
+
+def _plain(value):
+    """JSON form of numpy scalars and arrays (and, as a last resort, ``str``)."""
+    if hasattr(value, 'tolist'):
+        return value.tolist()
+    return str(value)
+
+
+def json_message(payload):
+    """A ``std_msgs/String`` holding ``payload`` as JSON."""
+    return String(data=to_json(payload))
+
+
+def _header(episode, step):
+    if not (float(episode).is_integer() and float(step).is_integer()) \
+            or episode < 0 or step < 0:
+        raise ValueError(f'episode and step must be non-negative integers, got '
+                         f'{episode!r}, {step!r}')
+    return int(episode), int(step)
+
+
+def descriptor(description, integer_range=None, float_range=None, read_only=False):
+    """A ``ParameterDescriptor``; ranges are ``(low, high)`` pairs, both included."""
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    if integer_range is not None:
+        desc.integer_range = [IntegerRange(from_value=integer_range[0],
+                                           to_value=integer_range[1], step=1)]
+    if float_range is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
+                                                        to_value=float(float_range[1]),
+                                                        step=0.0)]
+    return desc
+
+
+class CheckpointedNode(Node):
+    """A node that acts with a policy checkpoint and reloads it without a restart.
+
+    It declares the ``checkpoint`` parameter (setting it loads the file; a file that is
+    missing or unreadable is rejected with the reason), serves ``~/reload`` (std_srvs/Trigger:
+    read the file again) and follows ``checkpoint_updated`` (a new path from the trainer).
+
+    :param name: node name
+    :param policy_loader: ``path -> policy``; default ``hrl_agent.policy.load_policy``
+    """
+
+    def __init__(self, name, policy_loader=None, **kwargs):
+        kwargs.setdefault('namespace', NAMESPACE)
+        super().__init__(name, **kwargs)
+        self._loader = policy_loader
+        self.policy = None
+        self._candidate = None
+        self.declare_parameter('checkpoint', '', descriptor(
+            'Policy checkpoint file; setting it loads the file (rejected if it cannot).'))
+        path = self.get_parameter('checkpoint').value
+        if path:
+            try:
+                self.policy = load_checked(path, self._loader)
+                self.get_logger().info(f'loaded checkpoint {path}')
+            except ValueError as error:
+                self.get_logger().error(f'{error}; waiting for a valid checkpoint')
+        self.add_on_set_parameters_callback(self._checkpoint_validate_callback)
+        self.add_post_set_parameters_callback(self._checkpoint_apply_callback)
+        self.create_service(Trigger, '~/reload', self.reload_callback)
+        self.create_subscription(String, CHECKPOINT_TOPIC, self.checkpoint_updated_callback,
+                                 CHECKPOINT_QOS)
+
+    def _checkpoint_validate_callback(self, params):
+        for p in params:
+            if p.name == 'checkpoint':
+                try:
+                    self._candidate = load_checked(p.value, self._loader) if p.value else None
+                except ValueError as error:
+                    return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _checkpoint_apply_callback(self, params):
+        for p in params:
+            if p.name == 'checkpoint':
+                self.policy, self._candidate = self._candidate, None
+                self.on_policy_changed()
+                self.get_logger().info(f'now acting with checkpoint {p.value!r}')
+
+    def on_policy_changed(self):
+        """Hook for subclasses: ``self.policy`` was replaced."""
+
+    def reload_callback(self, request, response):
+        """Read the checkpoint file again; on failure keep the weights in use."""
+        path = self.get_parameter('checkpoint').value
+        try:
+            self.policy = load_checked(path, self._loader)
+        except ValueError as error:
+            response.success = False
+            response.message = f'{error}; still acting with the previous weights'
+            return response
+        self.on_policy_changed()
+        response.success = True
+        response.message = to_json({'checkpoint': path,
+                                    'num_subpolicies': self.policy.num_subpolicies})
+        return response
+
+    def checkpoint_updated_callback(self, msg):
+        """Switch to the checkpoint the trainer just saved."""
+        result = self.set_parameters([Parameter('checkpoint', Parameter.Type.STRING,
+                                                msg.data)])[0]
+        if not result.successful:
+            self.get_logger().error(f'checkpoint_updated {msg.data!r} refused: {result.reason}')
