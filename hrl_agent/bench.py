@@ -119,6 +119,25 @@ def update_breakdown(hidden=(1000, 500), batch_size=32, capacity=1_000_000, gamm
     return result
 
 
+def machine_limits(size_mb: int = 64, repeats: int = 20) -> dict:
+    """Copy bandwidth (GB/s, read + write) and large float32 matmul rate (GFLOP/s) here."""
+    source = torch.ones(size_mb * 2 ** 18)
+    target = torch.empty_like(source)
+    target.copy_(source)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        target.copy_(source)
+    copy_s = (time.perf_counter() - start) / repeats
+    left, right = torch.rand(1024, 1024), torch.rand(1024, 1024)
+    torch.mm(left, right)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        torch.mm(left, right)
+    mm_s = (time.perf_counter() - start) / repeats
+    return {'copy_gb_per_s': 2 * source.numel() * 4 / copy_s / 1e9,
+            'matmul_gflop_per_s': 2 * 1024 ** 3 / mm_s / 1e9}
+
+
 # --- our agents ---------------------------------------------------------------------------
 def _window_rate(marks, warm_steps, window_steps, warm_cycles=None, window_cycles=None):
     """Steps/s and updates/s between the first mark past warm-up and the window's end.
@@ -259,6 +278,9 @@ def format_report(report: dict) -> str:
         lines.append(f'  adam {variant:<8} update {times["update"]:.3f} = {pieces}; '
                      f'act {times["act"]:.3f}; adam {times["optimizer_gb_per_s"]:.1f} GB/s, '
                      f'fwd+bwd {times["forward_backward_gflop_per_s"]:.1f} GFLOP/s')
+    limits = report['limits']
+    lines.append(f'this machine: copy {limits["copy_gb_per_s"]:.1f} GB/s, 1024x1024 matmul '
+                 f'{limits["matmul_gflop_per_s"]:.1f} GFLOP/s')
     return '\n'.join(lines)
 
 
@@ -301,6 +323,7 @@ def main(argv=None) -> int:
                                  repeats=repeats, optimizer=variant, seed=args.seed)
         report['breakdown']['parameters'] = times['parameters']
         report['breakdown']['per_optimizer'][variant] = times
+    report['limits'] = machine_limits(size_mb=8 if args.quick else 64)
     report['load_after'] = list(os.getloadavg())
     print(format_report(report))
     if args.json:

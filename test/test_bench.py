@@ -1,0 +1,63 @@
+"""The throughput benchmark: thesis figures, the window arithmetic, the breakdown, --quick."""
+
+import json
+import sys
+
+import pytest
+
+from hrl_agent import bench
+
+
+def test_thesis_rates_follow_table_4_1():
+    # 4.98e5 steps in 34 min; 4.88e6 steps in 3 h 32 min
+    assert bench.thesis_steps_per_second('dqn') == pytest.approx(4.98e5 / 2040)
+    assert bench.thesis_steps_per_second('hrl') == pytest.approx(4.88e6 / 12720)
+
+
+def test_window_rate_starts_after_warm_up():
+    # (time, steps, updates, cycles) marks: warm-up ends at step 100
+    marks = [(0.0, 50, 0, 0), (1.0, 100, 60, 0), (2.0, 300, 260, 0), (3.0, 500, 460, 0)]
+    rate = bench._window_rate(marks, warm_steps=100, window_steps=300)
+    assert rate['steps_per_s'] == pytest.approx(400 / 2.0)
+    assert rate['updates_per_s'] == pytest.approx(400 / 2.0)
+    cycles = [(0.0, 10, 5, 1), (4.0, 20, 10, 2), (6.0, 30, 15, 3)]
+    rate = bench._window_rate(cycles, 0, 0, warm_cycles=1, window_cycles=2)
+    assert rate['steps_per_s'] == pytest.approx(20 / 6.0)
+    with pytest.raises(RuntimeError, match='window'):
+        bench._window_rate(marks, warm_steps=100, window_steps=10_000)
+
+
+def test_update_breakdown_times_every_piece():
+    times = bench.update_breakdown(hidden=(16,), capacity=256, repeats=5, optimizer='fused')
+    pieces = ('sample', 'target', 'forward', 'backward', 'optimizer')
+    assert all(times[name] > 0 for name in pieces + ('act',))
+    assert times['update'] == pytest.approx(sum(times[name] for name in pieces))
+    assert times['parameters'] == 29 * 16 + 16 + 16 * 29 + 29
+    with pytest.raises(ValueError, match='optimizer'):
+        bench.update_breakdown(hidden=(4,), capacity=64, repeats=1, optimizer='sgd')
+
+
+def test_missing_sb3_is_skipped_with_a_message(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, 'stable_baselines3', None)
+    assert bench.load_sb3() is None
+    assert 'stable-baselines3 is not installed' in capsys.readouterr().err
+
+
+@pytest.mark.timeout(240)
+def test_quick_bench_runs_both_agents_without_sb3(tmp_path, capsys):
+    out = tmp_path / 'bench.json'
+    assert bench.main(['--quick', '--no-sb3', '--json', str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert set(report['agents']) == {'dqn', 'hrl'}
+    for row in report['agents'].values():
+        assert row['steps_per_s'] > 0 and row['updates_per_s'] > 0
+    assert 'sb3_dqn' not in report
+    assert set(report['breakdown']['per_optimizer']) == {'foreach', 'fused', 'single'}
+    assert 'env steps/s' in capsys.readouterr().out
+
+
+def test_bad_flags_exit_non_zero(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        bench.main(['--dqn-window', '0'])
+    assert exit_info.value.code != 0
+    assert '--dqn-window' in capsys.readouterr().err
