@@ -154,3 +154,21 @@ def plain_rollout(policy, task, episodes, seed=0, max_episode_steps=1000, random
         runs.append({'actions': actions, 'return': total, 'success': terminated,
                      'steps': len(actions)})
     return runs
+
+
+def domain_id(offset):
+    """A ROS domain id for this test process and module, away from other runs' ids."""
+    import os
+    return 1 + (os.getpid() * 7 + offset) % 200
+
+
+class Inbox:
+    """Messages received on a topic, for assertions (what ``ros2 topic echo`` would show)."""
+
+    def __init__(self, node, msg_type, topic, qos):
+        self.messages = []
+        node.create_subscription(msg_type, topic, self.messages.append, qos)
+
+    def data(self):
+        """The payloads of multi-array messages, as lists."""
+        return [list(m.data) for m in self.messages]

@@ -1,0 +1,192 @@
+"""Tests of the simulator node: every topic, service and parameter, and bad input."""
+
+import json
+import time
+
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, String
+from geometry_msgs.msg import Pose2D
+from std_srvs.srv import Trigger
+
+from hrl_agent import ros_interface as ri
+from kitchen_sim.env import KitchenEnv
+from kitchen_sim.sim_node import SimNode
+from ros_helpers import domain_id, Inbox, RosFixture
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.fixture
+def ros():
+    fixture = RosFixture(domain_id(11))
+    yield fixture
+    fixture.close()
+
+
+def start(ros, **params):
+    params.setdefault('task', 'make_tea')
+    params.setdefault('max_episode_steps', 5)
+    sim = ros.add(SimNode(context=ros.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in params.items()]))
+    probe = ros.add(Node('probe', namespace=ri.NAMESPACE, context=ros.context))
+    boxes = {
+        'obs': Inbox(probe, Float32MultiArray, ri.OBSERVATION_TOPIC, ri.LOCKSTEP_QOS),
+        'reward': Inbox(probe, Float64MultiArray, ri.REWARD_TOPIC, ri.LOCKSTEP_QOS),
+        'pose': Inbox(probe, Pose2D, ri.POSE_TOPIC, ri.LOCKSTEP_QOS),
+        'episode': Inbox(probe, String, ri.EPISODE_TOPIC, ri.EVENT_QOS)}
+    action_pub = probe.create_publisher(Int32MultiArray, ri.ACTION_TOPIC, ri.LOCKSTEP_QOS)
+    assert ros.spin_until(lambda: sim.count_subscribers(
+        sim.resolve_topic_name(ri.OBSERVATION_TOPIC)) >= 1 and sim.count_publishers(
+        sim.resolve_topic_name(ri.ACTION_TOPIC)) >= 1)
+    return sim, probe, boxes, action_pub
+
+
+def send(ros, pub, episode, step, action):
+    pub.publish(ri.pack_index('action', episode, step, action))
+    ros.spin_for(0.1)
+
+
+def status(ros, probe):
+    client = probe.create_client(Trigger, '/kitchen/sim_node/status')
+    answer = ros.call(client, Trigger.Request())
+    assert answer.success
+    return json.loads(answer.message)
+
+
+def test_names_and_types(ros):
+    sim, probe, _, _ = start(ros)
+    ros.spin_for(0.3)
+    topics = dict(probe.get_topic_names_and_types())
+    assert topics['/kitchen/observation'] == ['std_msgs/msg/Float32MultiArray']
+    assert topics['/kitchen/reward'] == ['std_msgs/msg/Float64MultiArray']
+    assert topics['/kitchen/pose'] == ['geometry_msgs/msg/Pose2D']
+    assert topics['/kitchen/episode'] == ['std_msgs/msg/String']
+    assert topics['/kitchen/action'] == ['std_msgs/msg/Int32MultiArray']
+    services = dict(probe.get_service_names_and_types())
+    assert services['/kitchen/sim_node/reset'] == ['std_srvs/srv/Trigger']
+    assert services['/kitchen/sim_node/status'] == ['std_srvs/srv/Trigger']
+    assert services['/kitchen/sim_node/set_parameters'] == \
+        ['rcl_interfaces/srv/SetParameters']
+
+
+def test_step_publishes_observation_reward_pose_and_events(ros):
+    sim, probe, boxes, pub = start(ros, auto_reset=False)
+    env = KitchenEnv(task='make_tea', max_episode_steps=5)
+    obs, _ = env.reset(seed=0)
+    ros.call(probe.create_client(Trigger, '/kitchen/sim_node/reset'), Trigger.Request())
+    assert sim.set_parameters([Parameter('auto_reset', value=True)])[0].successful
+    assert ros.spin_until(lambda: boxes['obs'].messages and boxes['episode'].messages)
+    assert boxes['obs'].data()[0] == [1.0, 0.0] + obs.tolist()
+    assert boxes['obs'].messages[0].layout.data_offset == 2
+    assert json.loads(boxes['episode'].messages[0].data)['event'] == 'start'
+    actions = [3, 0, 9, 1, 2]
+    for step, action in enumerate(actions):
+        send(ros, pub, 1, step, action)
+        obs, reward, terminated, truncated, info = env.step(action)
+        assert boxes['reward'].data()[-1] == [1.0, step + 1.0, reward]
+        pose = boxes['pose'].messages[-1]
+        assert (pose.x, pose.y) == info['cell']
+        if not truncated:
+            assert boxes['obs'].data()[-1] == [1.0, step + 1.0] + obs.tolist()
+    events = [json.loads(m.data) for m in boxes['episode'].messages]
+    assert [(e['event'], e['episode']) for e in events] == [('start', 1), ('end', 1),
+                                                            ('start', 2)]
+    end = events[1]
+    assert end['truncated'] and not end['success']
+    assert end['actions'] == actions and end['steps'] == 5
+    assert end['final_observation'] == obs.tolist()
+    # auto_reset started episode 2
+    assert ros.spin_until(lambda: boxes['obs'].data()[-1][:2] == [2.0, 0.0])
+
+
+def test_duplicate_stale_invalid_and_malformed_actions_are_ignored(ros):
+    sim, probe, boxes, pub = start(ros)
+    ros.spin_until(lambda: boxes['obs'].messages)
+    send(ros, pub, 1, 0, 3)
+    send(ros, pub, 1, 0, 3)        # duplicate
+    send(ros, pub, 0, 1, 3)        # stale episode
+    send(ros, pub, 1, 5, 3)        # future step
+    send(ros, pub, 1, 1, 29)       # outside 0..28
+    send(ros, pub, 1, 1, -1)
+    bad = Int32MultiArray(data=[1, 1])
+    pub.publish(bad)
+    ros.spin_for(0.1)
+    assert len(boxes['reward'].messages) == 1
+    state = status(ros, probe)
+    assert (state['episode'], state['step'], state['pending']) == (1, 1, True)
+    send(ros, pub, 1, 1, 2)        # the node still steps
+    assert status(ros, probe)['step'] == 2
+
+
+def test_reset_service_starts_new_episode_and_drops_old_actions(ros):
+    sim, probe, boxes, pub = start(ros, auto_reset=False)
+    ros.spin_for(0.2)
+    assert not boxes['obs'].messages and not status(ros, probe)['pending']
+    client = probe.create_client(Trigger, '/kitchen/sim_node/reset')
+    for expected in (1, 2):
+        answer = ros.call(client, Trigger.Request())
+        assert answer.success and json.loads(answer.message) == \
+            {'episode': expected, 'task': 'make_tea'}
+    send(ros, pub, 1, 0, 3)        # action of the abandoned episode
+    assert status(ros, probe)['step'] == 0
+    send(ros, pub, 2, 0, 3)
+    assert status(ros, probe)['step'] == 1
+
+
+def test_task_parameter_validated_and_applied_at_reset(ros):
+    sim, probe, boxes, pub = start(ros, auto_reset=False)
+    good = sim.set_parameters([Parameter('task', value='make_soup')])[0]
+    assert good.successful
+    unknown = sim.set_parameters([Parameter('task', value='make_cake')])[0]
+    assert not unknown.successful and 'unknown task' in unknown.reason
+    wrong_type = sim.set_parameters([Parameter('task', value=5)])[0]
+    assert not wrong_type.successful
+    client = probe.create_client(Trigger, '/kitchen/sim_node/reset')
+    assert json.loads(ros.call(client, Trigger.Request()).message)['task'] == 'make_soup'
+    assert ros.spin_until(lambda: boxes['obs'].messages)
+    assert boxes['obs'].data()[-1][-5:] == [0.0, 0.0, 0.0, 1.0, 1.0]  # task id 3
+
+
+def test_other_parameters_validated(ros):
+    sim, _, _, _ = start(ros)
+    for name, value in [('step_rate_hz', -1.0), ('republish_period_s', 0.0),
+                        ('seed', -3), ('step_rate_hz', 'fast'), ('auto_reset', 1),
+                        ('layout', 'open_house'), ('max_episode_steps', 10)]:
+        result = sim.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful, (name, value)
+        assert result.reason
+    for name, value in [('seed', 7), ('random_start', True), ('republish_period_s', 0.5)]:
+        assert sim.set_parameters([Parameter(name, value=value)])[0].successful
+
+
+def test_seed_and_random_start_match_env(ros):
+    sim, probe, boxes, _ = start(ros, auto_reset=False, random_start=True, seed=11)
+    client = probe.create_client(Trigger, '/kitchen/sim_node/reset')
+    env = KitchenEnv(task='make_tea', random_start=True)
+    expected = [env.reset(seed=11)[0].tolist(), env.reset()[0].tolist()]
+    for _ in expected:
+        ros.call(client, Trigger.Request())
+    assert ros.spin_until(lambda: len(boxes['obs'].messages) >= 2)
+    assert [d[2:] for d in boxes['obs'].data()[:2]] == expected
+
+
+def test_pending_observation_is_republished(ros):
+    sim, probe, boxes, _ = start(ros, republish_period_s=0.05)
+    assert ros.spin_until(lambda: len(boxes['obs'].messages) >= 4, timeout=5.0)
+    assert all(d[:2] == [1.0, 0.0] for d in boxes['obs'].data())
+
+
+def test_paced_mode_applies_at_most_one_action_per_tick(ros):
+    sim, probe, boxes, pub = start(ros, step_rate_hz=20.0, max_episode_steps=20)
+    ros.spin_until(lambda: boxes['obs'].messages)
+    started = time.monotonic()
+    for step in range(4):
+        pub.publish(ri.pack_index('action', 1, step, 3))
+        assert ros.spin_until(lambda: len(boxes['reward'].messages) == step + 1, 3.0)
+    assert time.monotonic() - started >= 0.12  # 4 ticks of 50 ms, the first may be early
+    assert [d[:2] for d in boxes['reward'].data()] == [[1.0, s + 1.0] for s in range(4)]
+    assert sim.set_parameters([Parameter('step_rate_hz', value=0.0)])[0].successful
+    send(ros, pub, 1, 4, 3)
+    assert len(boxes['reward'].messages) == 5
