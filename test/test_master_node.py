@@ -1,0 +1,135 @@
+"""Tests of the master node: choices per observation, checkpoint loading and reloading."""
+
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
+from std_srvs.srv import Trigger
+
+from hrl_agent import ros_interface as ri
+from hrl_agent.master_node import MasterNode
+from kitchen_sim.env import KitchenEnv
+from ros_helpers import domain_id, Inbox, RosFixture, TinyPolicy
+
+pytestmark = pytest.mark.timeout(60)
+
+
+@pytest.fixture
+def ros():
+    fixture = RosFixture(domain_id(23))
+    yield fixture
+    fixture.close()
+
+
+@pytest.fixture
+def checkpoints(tmp_path):
+    paths = []
+    for seed in (1, 2):
+        paths.append(str(TinyPolicy(4, (2, 6), seed=seed).save(tmp_path / f'p{seed}.pt')))
+    return paths
+
+
+def start(ros, checkpoint):
+    master = ros.add(MasterNode(TinyPolicy.load, context=ros.context, parameter_overrides=[
+        Parameter('checkpoint', value=checkpoint)]))
+    probe = ros.add(Node('probe', namespace=ri.NAMESPACE, context=ros.context))
+    choices = Inbox(probe, Int32MultiArray, ri.SUBPOLICY_TOPIC, ri.LOCKSTEP_QOS)
+    obs_pub = probe.create_publisher(Float32MultiArray, ri.OBSERVATION_TOPIC,
+                                     ri.LOCKSTEP_QOS)
+    assert ros.spin_until(lambda: master.count_publishers(
+        master.resolve_topic_name(ri.OBSERVATION_TOPIC)) >= 1 and probe.count_subscribers(
+        master.resolve_topic_name(ri.SUBPOLICY_TOPIC)) >= 1)
+    return master, probe, choices, obs_pub
+
+
+def observations(task, count=5):
+    env = KitchenEnv(task=task)
+    obs, _ = env.reset(seed=0)
+    result = [obs]
+    for action in [3, 1, 1, 0, 2][:count - 1]:
+        result.append(env.step(action)[0])
+    return result
+
+
+def ask(ros, obs_pub, choices, episode, step, obs):
+    before = len(choices.messages)
+    obs_pub.publish(ri.pack_observation(episode, step, obs))
+    return ros.spin_until(lambda: len(choices.messages) > before, timeout=2.0)
+
+
+def test_names_and_types(ros, checkpoints):
+    _, probe, _, _ = start(ros, checkpoints[0])
+    ros.spin_for(0.3)
+    topics = dict(probe.get_topic_names_and_types())
+    assert topics['/kitchen/subpolicy'] == ['std_msgs/msg/Int32MultiArray']
+    assert topics['/kitchen/checkpoint_updated'] == ['std_msgs/msg/String']
+    services = dict(probe.get_service_names_and_types())
+    assert services['/kitchen/master_node/reload'] == ['std_srvs/srv/Trigger']
+
+
+def test_choice_per_observation_from_task_master(ros, checkpoints):
+    master, _, choices, obs_pub = start(ros, checkpoints[0])
+    policy = TinyPolicy.load(checkpoints[0])
+    for task in ('make_tea', 'make_pancakes'):
+        for step, obs in enumerate(observations(task)):
+            assert ask(ros, obs_pub, choices, 3, step, obs)
+            assert choices.data()[-1] == [3, step, policy.master_action(obs)]
+    # a re-published observation is answered again, with the same choice
+    assert ask(ros, obs_pub, choices, 3, 4, obs)
+    assert choices.data()[-1] == choices.data()[-2]
+
+
+def test_unknown_task_and_malformed_observation_are_not_answered(ros, checkpoints):
+    master, _, choices, obs_pub = start(ros, checkpoints[0])
+    assert not ask(ros, obs_pub, choices, 1, 0, observations('make_soup')[0])
+    obs_pub.publish(Float32MultiArray(data=[1.0, 0.0, 3.0]))
+    obs_pub.publish(Float32MultiArray(data=[1.5, 0.0] + [0.0] * 29))
+    ros.spin_for(0.2)
+    assert not choices.messages
+    assert ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])  # still serving
+
+
+def test_reload_service(ros, checkpoints, tmp_path):
+    master, probe, choices, obs_pub = start(ros, checkpoints[0])
+    client = probe.create_client(Trigger, '/kitchen/master_node/reload')
+    answer = ros.call(client, Trigger.Request())
+    assert answer.success and '"num_subpolicies": 4' in answer.message
+    # new weights at the same path are picked up without a restart
+    TinyPolicy(4, (2, 6), seed=2).save(checkpoints[0])
+    assert ros.call(client, Trigger.Request()).success
+    second = TinyPolicy.load(checkpoints[1])
+    for step, obs in enumerate(observations('make_tea')):
+        assert ask(ros, obs_pub, choices, 1, step, obs)
+        assert choices.data()[-1][2] == second.master_action(obs)
+    # a missing file: a clear failure, the previous weights stay
+    (tmp_path / 'p1.pt').unlink()
+    answer = ros.call(client, Trigger.Request())
+    assert not answer.success and 'not found' in answer.message
+    assert ask(ros, obs_pub, choices, 2, 0, observations('make_tea')[0])
+
+
+def test_checkpoint_parameter_and_topic(ros, checkpoints, tmp_path):
+    master, probe, choices, obs_pub = start(ros, checkpoints[0])
+    missing = master.set_parameters([Parameter('checkpoint', value=str(tmp_path / 'x.pt'))])
+    assert not missing[0].successful and 'not found' in missing[0].reason
+    junk = tmp_path / 'junk.pt'
+    junk.write_bytes(b'not a checkpoint')
+    broken = master.set_parameters([Parameter('checkpoint', value=str(junk))])[0]
+    assert not broken.successful and 'cannot load' in broken.reason
+    assert not master.set_parameters([Parameter('checkpoint', value=3)])[0].successful
+    assert master.get_parameter('checkpoint').value == checkpoints[0]
+    announce = probe.create_publisher(String, ri.CHECKPOINT_TOPIC, ri.CHECKPOINT_QOS)
+    announce.publish(String(data=checkpoints[1]))
+    assert ros.spin_until(lambda: master.get_parameter('checkpoint').value == checkpoints[1])
+    second = TinyPolicy.load(checkpoints[1])
+    obs = observations('make_pancakes')[2]
+    assert ask(ros, obs_pub, choices, 1, 2, obs)
+    assert choices.data()[-1] == [1, 2, second.master_action(obs)]
+
+
+def test_starts_without_checkpoint_and_waits(ros, checkpoints, tmp_path):
+    master, _, choices, obs_pub = start(ros, str(tmp_path / 'later.pt'))
+    assert master.policy is None
+    assert not ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])
+    assert master.set_parameters([Parameter('checkpoint', value=checkpoints[0])])[0].successful
+    assert ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])
