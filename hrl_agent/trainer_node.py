@@ -39,8 +39,8 @@ class TrainerNode(Node):
             'Tasks trained together (names).'))
         self.declare_parameter('new_task', '', ri.descriptor(
             'A new task learnt after the tasks, with remind; empty for none.'))
-        self.declare_parameter('out_dir', '', ri.descriptor(
-            'Run folder (checkpoints, logs); empty for the trainer default.'))
+        self.declare_parameter('out_dir', 'runs/trainer_node', ri.descriptor(
+            'Run folder (checkpoint.pt, config, logs), relative to the working directory.'))
         self.declare_parameter('seed', 0, ri.descriptor(
             'Seed of the trainer.', integer_range=(0, 2**31 - 1)))
         self.declare_parameter('checkpoint', '', ri.descriptor(
@@ -79,8 +79,9 @@ class TrainerNode(Node):
             if p.name == 'tasks' and (not p.value or any(not t for t in p.value)):
                 return SetParametersResult(successful=False,
                                            reason='tasks must be a non-empty list of names')
-            if p.name == 'hparams' and not p.value:
-                return SetParametersResult(successful=False, reason='hparams must not be empty')
+            if p.name in ('hparams', 'out_dir') and not p.value:
+                return SetParametersResult(successful=False,
+                                           reason=f'{p.name} must not be empty')
         return SetParametersResult(successful=True)
 
     def _apply_callback(self, params):
@@ -96,7 +97,7 @@ class TrainerNode(Node):
             self.trainer = factory(
                 agent=value('agent').value, hparams=value('hparams').value,
                 tasks=list(value('tasks').value), new_task=value('new_task').value or None,
-                out_dir=value('out_dir').value or None, seed=value('seed').value,
+                out_dir=value('out_dir').value, seed=value('seed').value,
                 init_checkpoint=value('checkpoint').value or None)
         return self.trainer
 

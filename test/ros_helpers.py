@@ -172,3 +172,14 @@ class Inbox:
     def data(self):
         """The payloads of multi-array messages, as lists."""
         return [list(m.data) for m in self.messages]
+
+
+_SMOKE = {}
+
+
+def smoke_checkpoint(tmp_path_factory, task='make_tea'):
+    """A real checkpoint from a short ``smoke`` training, made once per test process."""
+    if task not in _SMOKE:
+        from hrl_agent.rollout_graph import smoke_checkpoint as train
+        _SMOKE[task] = train(task, str(tmp_path_factory.mktemp(f'smoke_{task}')))
+    return _SMOKE[task]

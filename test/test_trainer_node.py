@@ -1,0 +1,176 @@
+"""Tests of the trainer node: verbs as Trigger services, worker thread, progress, checkpoints."""
+
+import json
+import threading
+
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from hrl_agent import ros_interface as ri
+from hrl_agent.master_node import MasterNode
+from hrl_agent.trainer_node import TrainerNode
+from ros_helpers import domain_id, Inbox, RosFixture
+
+pytestmark = pytest.mark.timeout(90)
+
+
+class FakeTrainer:
+    """Counts steps until stopped; records the arguments it was built with."""
+
+    def __init__(self, out_dir, **kwargs):
+        self.kwargs = dict(kwargs, out_dir=out_dir)
+        self.out_dir = out_dir
+        self.steps = 0
+        self.num_subpolicies = 2
+        self.release = threading.Event()
+
+    def run(self, max_steps=None, stop_event=None, on_progress=None, stop_at_threshold=False):
+        while not (stop_event.is_set() or (max_steps and self.steps >= max_steps)):
+            self.steps += 10
+            on_progress({'steps': self.steps})
+            stop_event.wait(0.01)
+        return self.status()
+
+    def remind(self):
+        self.steps += 5
+        return {'remind_steps': 5}
+
+    def save(self, path=None):
+        path = f'{self.out_dir}/checkpoint.pt'
+        with open(path, 'w') as stream:
+            stream.write(str(self.steps))
+        return path
+
+    def add_subpolicy(self):
+        self.num_subpolicies += 1
+        return self.num_subpolicies - 1
+
+    def status(self):
+        return {'steps': self.steps, 'num_subpolicies': self.num_subpolicies}
+
+
+@pytest.fixture
+def ros():
+    fixture = RosFixture(domain_id(41))
+    yield fixture
+    for node in fixture.nodes:
+        if isinstance(node, TrainerNode):
+            node.shutdown_worker()
+    fixture.close()
+
+
+def start(ros, tmp_path, factory='fake', **params):
+    """A trainer node (``factory`` None: the real ``build_trainer``) and a probe."""
+    params.setdefault('out_dir', str(tmp_path))
+    built = []
+
+    def fake_factory(**kwargs):
+        built.append(FakeTrainer(**kwargs))
+        return built[-1]
+    trainer = ros.add(TrainerNode(fake_factory if factory == 'fake' else factory, context=ros.context,
+                                  parameter_overrides=[Parameter(k, value=v)
+                                                       for k, v in params.items()]))
+    probe = ros.add(Node('probe', namespace=ri.NAMESPACE, context=ros.context))
+    progress = Inbox(probe, String, ri.PROGRESS_TOPIC, ri.EVENT_QOS)
+    announced = Inbox(probe, String, ri.CHECKPOINT_TOPIC, ri.CHECKPOINT_QOS)
+
+    def call(verb):
+        client = probe.create_client(Trigger, f'/kitchen/trainer_node/{verb}')
+        return ros.call(client, Trigger.Request())
+    return trainer, probe, progress, announced, call, built
+
+
+def events(inbox, kind):
+    return [e for e in (json.loads(m.data) for m in inbox.messages) if e['event'] == kind]
+
+
+def test_names_and_types(ros, tmp_path):
+    _, probe, _, _, _, _ = start(ros, tmp_path)
+    ros.spin_for(0.3)
+    services = dict(probe.get_service_names_and_types())
+    for verb in ('train', 'remind', 'stop', 'save', 'add_subpolicy', 'status'):
+        assert services[f'/kitchen/trainer_node/{verb}'] == ['std_srvs/srv/Trigger']
+    topics = dict(probe.get_topic_names_and_types())
+    assert topics['/kitchen/training/progress'] == ['std_msgs/msg/String']
+
+
+def test_train_stop_save_and_wrong_state_commands(ros, tmp_path):
+    trainer, _, progress, announced, call, built = start(
+        ros, tmp_path, tasks=['make_tea', 'make_soup'], seed=4, agent='hrl')
+    assert not call('stop').success                      # nothing running
+    answer = call('train')
+    assert answer.success and json.loads(answer.message) == {'started': 'train'}
+    assert built[0].kwargs['tasks'] == ['make_tea', 'make_soup']
+    assert built[0].kwargs['seed'] == 4 and built[0].kwargs['new_task'] is None
+    assert ros.spin_until(lambda: len(events(progress, 'progress')) >= 3)
+    again = call('train')
+    assert not again.success and 'already running' in again.message
+    assert not call('save').success and not call('add_subpolicy').success
+    busy = trainer.set_parameters([Parameter('tasks', value=['make_pasta'])])[0]
+    assert not busy.successful and 'stop first' in busy.reason
+    state = json.loads(call('status').message)
+    assert state['state'] == 'train' and state['last_progress']['steps'] > 0
+    assert call('stop').success
+    assert ros.spin_until(lambda: events(progress, 'done'))
+    done = events(progress, 'done')[0]
+    assert done['checkpoint'] == f'{tmp_path}/checkpoint.pt'
+    assert ros.spin_until(lambda: announced.messages)
+    assert announced.messages[-1].data == done['checkpoint']
+    assert json.loads(call('status').message)['state'] == 'idle'
+    saved = call('save')
+    assert saved.success and json.loads(saved.message)['checkpoint'] == done['checkpoint']
+
+
+def test_max_steps_remind_and_add_subpolicy(ros, tmp_path):
+    trainer, _, progress, announced, call, built = start(ros, tmp_path, max_steps=30,
+                                                         new_task='make_pasta')
+    assert call('train').success
+    assert ros.spin_until(lambda: events(progress, 'done'))
+    assert built[0].steps == 30 and built[0].kwargs['new_task'] == 'make_pasta'
+    assert call('remind').success
+    assert ros.spin_until(lambda: len(events(progress, 'done')) == 2)
+    assert events(progress, 'done')[1]['result'] == {'remind_steps': 5}
+    added = call('add_subpolicy')
+    assert added.success and json.loads(added.message) == {'added_subpolicy': 2}
+    status = json.loads(call('status').message)
+    assert status['trainer']['num_subpolicies'] == 3
+    assert len(built) == 1                                 # one trainer across the verbs
+    assert trainer.set_parameters([Parameter('seed', value=9)])[0].successful
+    assert call('save').success and len(built) == 2        # rebuilt from new parameters
+
+
+def test_bad_parameters_and_agent_specific_verbs(ros, tmp_path):
+    trainer, _, progress, _, call, _ = start(ros, tmp_path, agent='dqn')
+    for name, value in [('agent', 'ppo'), ('tasks', []), ('hparams', ''), ('seed', -1),
+                        ('max_steps', 'many'), ('out_dir', '')]:
+        result = trainer.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and result.reason, name
+    assert 'needs agent' in call('remind').message
+    assert 'needs agent' in call('add_subpolicy').message
+
+
+def test_failing_trainer_is_reported_and_node_keeps_serving(ros, tmp_path):
+    def broken(**kwargs):
+        raise ValueError('unknown hyperparameter set nope')
+    _, _, _, _, call, _ = start(ros, tmp_path, broken, hparams='nope')
+    answer = call('train')
+    assert not answer.success and 'unknown hyperparameter set nope' in answer.message
+    assert call('status').success
+
+
+def test_real_trainer_hands_checkpoint_to_master(ros, tmp_path):
+    trainer, _, progress, announced, call, _ = start(
+        ros, tmp_path, factory=None, hparams='smoke', tasks=['make_tea'], max_steps=100)
+    master = ros.add(MasterNode(context=ros.context))
+    assert master.policy is None
+    assert call('train').success
+    assert ros.spin_until(lambda: events(progress, 'done') or events(progress, 'error'),
+                          timeout=60.0)
+    assert not events(progress, 'error'), events(progress, 'error')
+    path = events(progress, 'done')[0]['checkpoint']
+    assert ros.spin_until(lambda: master.get_parameter('checkpoint').value == path)
+    assert master.policy is not None and master.policy.task_ids == [2]
+    assert json.loads(call('status').message)['trainer']['steps'] >= 100
