@@ -1,0 +1,324 @@
+"""Hyperparameters: one frozen dataclass per component, loaded from YAML.
+
+YAML keys equal the field names; nested components are nested mappings. Numbers are cast by
+the field's type (PyYAML reads ``1e6`` as a string), so ``buffer_size: 1e6`` is the integer
+1000000 and ``learning_rate: 1e-2`` the float 0.01. Unknown keys and bad values raise a
+``ValueError`` that names the key.
+"""
+
+import dataclasses
+import math
+import pathlib
+import typing
+
+import yaml
+
+from kitchen_sim import paths
+
+
+def _require(condition, name, value, expected):
+    if not condition:
+        raise ValueError(f'{name} must be {expected}, got {value!r}')
+
+
+
+@dataclasses.dataclass(frozen=True)
+class QLearnerConfig:
+    """One Q-network trained by Q-learning from a replay buffer."""
+
+    hidden_sizes: tuple = (1000, 500)
+    """Widths of the hidden ReLU layers of the MLP (thesis: 2 layers, 1000/500)."""
+    learning_rate: float = 2.5e-4
+    """Adam step size alpha."""
+    gamma: float = 0.9
+    """Discount rate of the TD target."""
+    batch_size: int = 32
+    """Transitions per minibatch update."""
+    target_update: int = 1000
+    """Copy the online weights into the target network every this many updates."""
+    buffer_size: int = 100000
+    """Capacity of each replay buffer this learner samples from."""
+    eps_start: float = 1.0
+    """Exploration rate at step 0 (eq. 2.16)."""
+    eps_end: float = 0.1
+    """Exploration rate the schedule tends to."""
+    eps_decay: float = 5e5
+    """Decay constant eta of eq. 2.16, in environment steps."""
+    learning_starts: int = 32
+    """Updates are skipped while the sampled buffer holds fewer transitions (not in the thesis;
+    at least the batch size)."""
+    loss: str = 'mse'
+    """TD loss: 'mse' (eq. 2.19, the thesis's) or 'huber' (smooth L1, delta 1)."""
+    optimizer: str = 'adam'
+    """Optimiser: only 'adam' (the thesis names none; Adam is the DQN default)."""
+
+    def __post_init__(self):
+        _require(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),
+                 'hidden_sizes', self.hidden_sizes, 'one or more positive widths')
+        _require(0 < self.learning_rate < 1, 'learning_rate', self.learning_rate, 'in (0, 1)')
+        _require(0 <= self.gamma <= 1, 'gamma', self.gamma, 'in [0, 1]')
+        _require(self.batch_size >= 1, 'batch_size', self.batch_size, '>= 1')
+        _require(self.target_update >= 1, 'target_update', self.target_update, '>= 1')
+        _require(self.buffer_size >= self.batch_size, 'buffer_size', self.buffer_size,
+                 '>= batch_size')
+        _require(0 <= self.eps_end <= self.eps_start <= 1, 'eps_start', self.eps_start,
+                 'with 0 <= eps_end <= eps_start <= 1')
+        _require(self.eps_decay > 0, 'eps_decay', self.eps_decay, '> 0')
+        _require(self.learning_starts >= self.batch_size, 'learning_starts',
+                 self.learning_starts, '>= batch_size')
+        _require(self.loss in ('mse', 'huber'), 'loss', self.loss, "'mse' or 'huber'")
+        _require(self.optimizer == 'adam', 'optimizer', self.optimizer, "'adam'")
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """The world the agent trains in."""
+
+    layout: str = 'compact_kitchen'
+    """Layout name in config/layouts or a path."""
+    random_start: bool = False
+    """Start each episode on a uniformly drawn kitchen floor cell instead of the layout's."""
+    max_episode_steps: int = 1000
+    """Episodes are truncated (not terminal) after this many steps."""
+
+    def __post_init__(self):
+        _require(self.max_episode_steps >= 1, 'max_episode_steps', self.max_episode_steps,
+                 '>= 1')
+
+
+@dataclasses.dataclass(frozen=True)
+class CheckpointConfig:
+    """When a run with an output folder writes its checkpoint."""
+
+    save_every: int = 1
+    """Save after every this many cycles (HRL) or episodes (DQN)."""
+    full_replay_every: int = 200
+    """DQN: write a full replay snapshot every this many saves; between them only the new
+    transitions are appended as a chunk."""
+
+    def __post_init__(self):
+        _require(self.save_every >= 1, 'save_every', self.save_every, '>= 1')
+        _require(self.full_replay_every >= 1, 'full_replay_every', self.full_replay_every,
+                 '>= 1')
+
+
+@dataclasses.dataclass(frozen=True)
+class HRLConfig:
+    """The hierarchical agent of thesis section 3.2 (algorithms 2 and 3, table B.1)."""
+
+    agent: str = 'hrl'
+    """Agent kind; must be 'hrl'."""
+    cycles: int = 10000
+    """C: number of training cycles."""
+    collect_steps: int = 2000
+    """N: environment steps collected per cycle."""
+    remind_every: int = 10
+    """R: algorithm 3 runs the remind block in cycles c with c mod R == 0."""
+    success_threshold: float = 0.75
+    """rho: fraction of the last 100 training episodes a task must solve."""
+    master_updates: int = 500
+    """I_theta: master updates per cycle."""
+    subpolicy_updates: int = 500
+    """I_phi: sub-policy updates per cycle (and per old task in a remind block)."""
+    num_subpolicies: int = 3
+    """K: number of sub-policies (not in table B.1; section 4.1.1 says three)."""
+    new_task_subpolicy_eps_decay: float = 5e5
+    """eps_decay(phi) of algorithm 3 (new task); subpolicy.eps_decay is algorithm 2's."""
+    reset_master_each_cycle: bool = True
+    """Re-initialise the master at the start of every cycle (algorithms 2 and 3)."""
+    master_eps_since_reset: bool = True
+    """Master epsilon counts steps since the master's last reset (else since training began)."""
+    subpolicy_batch_by_k: bool = False
+    """Sample sub-policy k's minibatch only from transitions collected under k."""
+    remind_shared_batch: bool = False
+    """Remind block: update all K sub-policies on one shared minibatch per iteration."""
+    finish_episode: bool = False
+    """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
+    torch_threads: int = 0
+    """torch.set_num_threads for the run; 0 leaves torch's default."""
+    master: QLearnerConfig = QLearnerConfig(
+        learning_rate=1e-2, gamma=0.9, target_update=20, buffer_size=2000, eps_decay=450)
+    """The master policy theta."""
+    subpolicy: QLearnerConfig = QLearnerConfig(
+        learning_rate=2.5e-4, gamma=0.9, target_update=1000, buffer_size=100000,
+        eps_decay=1e7)
+    """Every sub-policy phi_k."""
+    env: EnvConfig = EnvConfig()
+    """The world."""
+    checkpoint: CheckpointConfig = CheckpointConfig()
+    """Checkpoint schedule."""
+
+    def __post_init__(self):
+        _require(self.agent == 'hrl', 'agent', self.agent, "'hrl'")
+        _check_common(self, 'cycles')
+        _require(self.collect_steps >= 1, 'collect_steps', self.collect_steps, '>= 1')
+        _require(self.remind_every >= 1, 'remind_every', self.remind_every, '>= 1')
+        _require(self.master_updates >= 0, 'master_updates', self.master_updates, '>= 0')
+        _require(self.subpolicy_updates >= 0, 'subpolicy_updates', self.subpolicy_updates,
+                 '>= 0')
+        _require(self.num_subpolicies >= 1, 'num_subpolicies', self.num_subpolicies, '>= 1')
+        _require(self.new_task_subpolicy_eps_decay > 0, 'new_task_subpolicy_eps_decay',
+                 self.new_task_subpolicy_eps_decay, '> 0')
+
+
+@dataclasses.dataclass(frozen=True)
+class DQNConfig:
+    """The adapted Q-learning baseline of thesis section 3.3 (algorithm 4, table B.2)."""
+
+    agent: str = 'dqn'
+    """Agent kind; must be 'dqn'."""
+    episodes: int = 10000
+    """C: number of training episodes (one sampled task each)."""
+    success_threshold: float = 0.75
+    """rho: fraction of the last 100 training episodes a task must solve."""
+    updates_per_step: int = 1
+    """Minibatch updates after every environment step (algorithm 4: one)."""
+    torch_threads: int = 0
+    """torch.set_num_threads for the run; 0 leaves torch's default."""
+    q: QLearnerConfig = QLearnerConfig(
+        learning_rate=2.5e-4, gamma=0.85, target_update=1000, buffer_size=1000000,
+        eps_decay=5e5, learning_starts=1000)
+    """The single Q-network."""
+    env: EnvConfig = EnvConfig()
+    """The world."""
+    checkpoint: CheckpointConfig = CheckpointConfig()
+    """Checkpoint schedule."""
+
+    def __post_init__(self):
+        _require(self.agent == 'dqn', 'agent', self.agent, "'dqn'")
+        _check_common(self, 'episodes')
+        _require(self.updates_per_step >= 0, 'updates_per_step', self.updates_per_step, '>= 0')
+
+
+CONFIG_CLASSES = {'hrl': HRLConfig, 'dqn': DQNConfig}
+
+
+def load_hparams(source, agent: str | None = None):
+    """Load an ``HRLConfig`` or ``DQNConfig`` from a YAML path, a set name or a mapping.
+
+    :param source: a path, a bare name in ``config/hparams`` (``thesis_hrl``), a mapping, or
+        an already built config. A mapping without ``agent`` whose keys are agent kinds
+        holds one section per kind (``smoke.yaml``).
+    :param agent: expected kind ('hrl' or 'dqn'); the mapping's ``agent`` key must agree.
+    """
+    if isinstance(source, (HRLConfig, DQNConfig)):
+        data, where = dataclasses.asdict(source), '<config>'
+    elif isinstance(source, dict):
+        data, where = source, '<mapping>'
+    else:
+        path = paths.resolve_config_file(source, 'hparams')
+        try:
+            data = yaml.safe_load(pathlib.Path(path).read_text(encoding='utf-8'))
+        except yaml.YAMLError as error:
+            raise ValueError(f'{path}: malformed YAML: {error}') from None
+        where = str(path)
+    if not isinstance(data, dict):
+        raise ValueError(f'{where}: expected a mapping at top level')
+    if 'agent' not in data and set(data) <= set(CONFIG_CLASSES):
+        # a file with one section per agent kind
+        if agent not in data:
+            raise ValueError(f'{where}: holds sections {sorted(data)}; ask for one of them')
+        data, where = data[agent], f'{where}:{agent}'
+        if not isinstance(data, dict):
+            raise ValueError(f'{where}: expected a mapping')
+    kind = data.get('agent', agent)
+    if agent is not None and kind != agent:
+        raise ValueError(f'{where}: agent is {kind!r} but {agent!r} was asked for')
+    if kind not in CONFIG_CLASSES:
+        raise ValueError(f'{where}: agent must be one of {sorted(CONFIG_CLASSES)}, got {kind!r}')
+    return from_dict(CONFIG_CLASSES[kind], dict(data, agent=kind), where)
+
+
+def from_dict(cls, data, where='<mapping>'):
+    """Build dataclass ``cls`` from a mapping, casting each value by its field type."""
+    if not isinstance(data, dict):
+        raise ValueError(f'{where}: expected a mapping, got {type(data).__name__}')
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f'{where}: unknown key(s) {unknown}; known: {sorted(names)}')
+    values = {}
+    for name, raw in data.items():
+        key = f'{where}:{name}' if where.startswith('<') else f'{where}: {name}'
+        kind = hints[name]
+        if dataclasses.is_dataclass(kind):
+            values[name] = from_dict(kind, raw, key)
+        else:
+            values[name] = _cast(kind, raw, key)
+    try:
+        return cls(**values)
+    except ValueError as error:
+        raise ValueError(f'{where}: {error}') from None
+
+
+def to_dict(config) -> dict:
+    """The config as plain YAML-able data (tuples as lists)."""
+    def plain(value):
+        if isinstance(value, dict):
+            return {k: plain(v) for k, v in value.items()}
+        if isinstance(value, (tuple, list)):
+            return [plain(v) for v in value]
+        return value
+    return plain(dataclasses.asdict(config))
+
+
+def field_docs(cls) -> dict:
+    """Field name -> its one-line doc (the string literal under the field)."""
+    import ast
+    import inspect
+    tree = ast.parse(inspect.getsource(cls))
+    body = tree.body[0].body
+    docs = {}
+    for node, following in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(following, ast.Expr) \
+                and isinstance(following.value, ast.Constant):
+            docs[node.target.id] = ' '.join(following.value.value.split())
+    return docs
+
+
+def _cast(kind, raw, key):
+    if kind is bool:
+        if isinstance(raw, bool):
+            return raw
+        raise ValueError(f'{key}: expected true or false, got {raw!r}')
+    if kind is int:
+        number = _number(raw, key)
+        if not math.isfinite(number) or number != int(number):
+            raise ValueError(f'{key}: expected an integer, got {raw!r}')
+        return int(number)
+    if kind is float:
+        number = _number(raw, key)
+        if not math.isfinite(number):
+            raise ValueError(f'{key}: expected a finite number, got {raw!r}')
+        return float(number)
+    if kind is str:
+        if not isinstance(raw, str):
+            raise ValueError(f'{key}: expected a string, got {raw!r}')
+        return raw
+    if kind is tuple:
+        if not isinstance(raw, (list, tuple)) or not raw:
+            raise ValueError(f'{key}: expected a non-empty list of integers, got {raw!r}')
+        return tuple(_cast(int, item, key) for item in raw)
+    raise TypeError(f'{key}: unsupported field type {kind}')
+
+
+def _number(raw, key):
+    if isinstance(raw, bool):
+        raise ValueError(f'{key}: expected a number, got {raw!r}')
+    if isinstance(raw, (int, float)):
+        return raw
+    if isinstance(raw, str):
+        try:
+            return float(raw.strip())
+        except ValueError:
+            pass
+    raise ValueError(f'{key}: expected a number, got {raw!r}')
+
+
+def _check_common(config, count_field):
+    _require(getattr(config, count_field) >= 1, count_field, getattr(config, count_field),
+             '>= 1')
+    _require(0 < config.success_threshold <= 1, 'success_threshold', config.success_threshold,
+             'in (0, 1]')
+    _require(config.torch_threads >= 0, 'torch_threads', config.torch_threads, '>= 0')

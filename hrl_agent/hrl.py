@@ -1,0 +1,171 @@
+"""The hierarchical agent of thesis section 3.2: per-task master Q-nets over K sub-policies.
+
+Every network sees the full observation and is trained by Q-learning on the environment
+reward. A master picks k in 0..K-1 every step; sub-policy k picks the primitive action. The
+loops (cycles, remind blocks) live in ``hrl_agent.trainer``; this module holds the networks,
+their buffers and the small verbs.
+"""
+
+import numpy as np
+import torch
+
+from hrl_agent.config import HRLConfig
+from hrl_agent.dqn import QLearner
+from hrl_agent.networks import grow_output
+from hrl_agent.replay import TaskReplay
+
+
+def derived_seed(*words: int) -> int:
+    """A torch seed derived from non-negative integers (run seed, purpose, indices)."""
+    return int(np.random.SeedSequence(list(words)).generate_state(1)[0])
+
+
+def master_init_seed(seed: int, task_id: int, cycle: int, retrain: bool = False) -> int:
+    """The torch seed of the master (re-)initialised for ``task_id`` at ``cycle``.
+
+    ``retrain`` selects the seeds of ``HRLTrainer.retrain_master``, whose cycles count apart.
+    """
+    return derived_seed(seed, 4 if retrain else 1, task_id, cycle)
+
+
+def subpolicy_init_seed(seed: int, index: int) -> int:
+    """The torch seed of sub-policy ``index`` created by a run with ``seed``."""
+    return derived_seed(seed, 2, index)
+
+
+def _generator(seed: int) -> torch.Generator:
+    return torch.Generator().manual_seed(seed)
+
+
+class HierarchicalAgent:
+    """K sub-policies, one master per task, and the task-specific replay buffers."""
+
+    def __init__(self, config: HRLConfig, obs_size: int, num_actions: int, seed: int):
+        self.config = config
+        self.obs_size = obs_size
+        self.num_actions = num_actions
+        self.seed = seed
+        self.subpolicies = [
+            QLearner(config.subpolicy, obs_size, num_actions,
+                     _generator(subpolicy_init_seed(seed, k)))
+            for k in range(config.num_subpolicies)]
+        self.masters = {}  # task id -> QLearner over K outputs
+        self.master_replay = TaskReplay(config.master.buffer_size, obs_size)
+        self.subpolicy_replay = TaskReplay(config.subpolicy.buffer_size, obs_size)
+
+    @property
+    def num_subpolicies(self) -> int:
+        """K."""
+        return len(self.subpolicies)
+
+    # --- masters ----------------------------------------------------------------------
+    def master(self, task_id: int, cycle: int = 0) -> QLearner:
+        """The master of ``task_id``, created (seeded by task and cycle) on first use."""
+        learner = self.masters.get(task_id)
+        if learner is None:
+            learner = self.masters[task_id] = QLearner(
+                self.config.master, self.obs_size, self.num_subpolicies,
+                _generator(master_init_seed(self.seed, task_id, cycle)))
+        return learner
+
+    def reset_master(self, task_id: int, cycle: int, retrain: bool = False) -> QLearner:
+        """Fresh random master weights, target and optimiser for ``task_id`` (seeded)."""
+        learner = self.master(task_id, cycle)
+        learner.reinitialise(_generator(master_init_seed(self.seed, task_id, cycle, retrain)))
+        return learner
+
+    def update_master(self, task_id: int, rng: np.random.Generator):
+        """One update of the task's master from its master buffer; the loss or None."""
+        buffer = self.master_replay[task_id]
+        cfg = self.config.master
+        if len(buffer) < cfg.learning_starts:
+            return None
+        batch = buffer.sample(cfg.batch_size, rng)
+        # the master's action is the sub-policy index it chose
+        return self.masters[task_id].update(batch._replace(action=batch.option))
+
+    # --- sub-policies -----------------------------------------------------------------
+    def update_subpolicy(self, task_id: int, rng: np.random.Generator):
+        """One phi update: k from one master-buffer transition, then a sub-policy minibatch.
+
+        Returns ``(k, loss)``, or None when a buffer is still below ``learning_starts`` (or,
+        with ``subpolicy_batch_by_k``, holds nothing collected under k).
+        """
+        master_buffer = self.master_replay[task_id]
+        sub_buffer = self.subpolicy_replay[task_id]
+        cfg = self.config.subpolicy
+        if len(master_buffer) == 0 or len(sub_buffer) < cfg.learning_starts:
+            return None
+        k = int(master_buffer.option[master_buffer.sample_indices(1, rng)[0]])
+        option = k if self.config.subpolicy_batch_by_k else None
+        batch = sub_buffer.sample(cfg.batch_size, rng, option)
+        if batch is None:
+            return None
+        return k, self.subpolicies[k].update(batch)
+
+    def remind(self, task_id: int, rng: np.random.Generator):
+        """One remind iteration on an old task: every sub-policy updated from its buffer.
+
+        Each sub-policy gets its own minibatch, or all share one with
+        ``remind_shared_batch``. Returns the K losses, or None below ``learning_starts``.
+        """
+        buffer = self.subpolicy_replay[task_id]
+        cfg = self.config.subpolicy
+        if len(buffer) < cfg.learning_starts:
+            return None
+        shared = buffer.sample(cfg.batch_size, rng) if self.config.remind_shared_batch else None
+        return [learner.update(shared if shared is not None
+                               else buffer.sample(cfg.batch_size, rng))
+                for learner in self.subpolicies]
+
+    def add_subpolicy(self) -> int:
+        """Add one freshly initialised sub-policy; returns the new K.
+
+        The existing sub-policies are untouched. Every master's output layer gains one unit:
+        its existing rows are copied, so the Q-values of the old sub-policies are unchanged,
+        and the new row is drawn like a fresh layer. Masters get a fresh optimiser and a
+        target copy (they are re-initialised every cycle anyway).
+        """
+        k = self.num_subpolicies
+        self.subpolicies.append(QLearner(self.config.subpolicy, self.obs_size,
+                                         self.num_actions,
+                                         _generator(subpolicy_init_seed(self.seed, k))))
+        for task_id, learner in sorted(self.masters.items()):
+            grown = grow_output(learner.online, 1,
+                                _generator(derived_seed(self.seed, 5, task_id, k)))
+            learner.replace_online(grown)
+        return self.num_subpolicies
+
+    # --- state ------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Sub-policies, masters and all buffers."""
+        return {
+            'subpolicies': [learner.state_dict() for learner in self.subpolicies],
+            'masters': {str(t): m.state_dict() for t, m in sorted(self.masters.items())},
+            'master_replay': {str(t): self.master_replay[t].state_dict()
+                              for t in self.master_replay.task_ids()},
+            'subpolicy_replay': {str(t): self.subpolicy_replay[t].state_dict()
+                                 for t in self.subpolicy_replay.task_ids()},
+        }
+
+    def load_state_dict(self, state: dict, masters: bool = True, master_replay: bool = True):
+        """Restore; ``masters``/``master_replay`` False loads only sub-policies and their data."""
+        subpolicies = state['subpolicies']
+        while self.num_subpolicies < len(subpolicies):
+            self.subpolicies.append(QLearner(self.config.subpolicy, self.obs_size,
+                                             self.num_actions, torch.Generator()))
+        if self.num_subpolicies != len(subpolicies):
+            raise ValueError(f'checkpoint has {len(subpolicies)} sub-policies, the agent '
+                             f'{self.num_subpolicies}')
+        for learner, sub_state in zip(self.subpolicies, subpolicies):
+            learner.load_state_dict(sub_state)
+        if masters:
+            self.masters = {}
+            for task, master_state in state['masters'].items():
+                self.master(int(task)).load_state_dict(master_state)
+        for key, replay, wanted in (('master_replay', self.master_replay, master_replay),
+                                    ('subpolicy_replay', self.subpolicy_replay, True)):
+            if not wanted:
+                continue
+            for task, buffer_state in state[key].items():
+                replay[int(task)].load_state_dict(buffer_state)

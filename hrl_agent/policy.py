@@ -1,0 +1,110 @@
+"""Greedy inference from a checkpoint, for the ROS nodes: numpy forward passes, no torch state.
+
+``load_policy(path)`` reads a hierarchical or a DQN checkpoint. A DQN checkpoint is viewed
+as a hierarchy with one sub-policy and a master that always answers 0, so ``act`` returns
+``(0, a)`` and ``num_subpolicies`` is 1.
+"""
+
+import pathlib
+
+import numpy as np
+
+from hrl_agent import checkpoint
+from hrl_agent.networks import NumpyQNetwork
+from kitchen_sim.vocabulary import OBS_SIZE, OBS_TASK_START, TASK_BITS
+
+_BIT_WEIGHTS = 2 ** np.arange(TASK_BITS - 1, -1, -1)
+
+
+def task_id_of(obs) -> int:
+    """The intended task id carried in an observation's last 5 numbers (MSB first)."""
+    bits = np.asarray(obs)[OBS_TASK_START:OBS_TASK_START + TASK_BITS]
+    return int(np.rint(bits).astype(np.int64) @ _BIT_WEIGHTS)
+
+
+class HierarchicalPolicy:
+    """Per-task masters and K sub-policies, all greedy."""
+
+    def __init__(self, agent: str, masters: dict, subpolicies: list, task_registry: dict):
+        self.agent = agent
+        self.masters = masters          # task id -> NumpyQNetwork over K outputs
+        self.subpolicies = subpolicies  # k -> NumpyQNetwork over the primitive actions
+        self.task_registry = dict(task_registry)
+
+    @property
+    def num_subpolicies(self) -> int:
+        """K (1 for a DQN checkpoint)."""
+        return len(self.subpolicies)
+
+    @property
+    def task_ids(self) -> list:
+        """Ids of the tasks this policy can drive (those with a master; DQN: trained ones)."""
+        return sorted(self.masters)
+
+    def master_action(self, obs) -> int:
+        """Greedy k of the master of the task encoded in ``obs``.
+
+        :raises ValueError: the checkpoint has no master for that task.
+        """
+        obs = _check(obs)
+        task_id = task_id_of(obs)
+        master = self.masters.get(task_id)
+        if master is None:
+            names = {v: k for k, v in self.task_registry.items()}
+            raise ValueError(f'no master for task id {task_id} '
+                             f'({names.get(task_id, "unknown")}); this policy has masters for '
+                             f'{self.task_ids}')
+        if master is _DQN_MASTER:
+            return 0
+        return int(np.argmax(master(obs)))
+
+    def subpolicy_action(self, k: int, obs) -> int:
+        """Greedy primitive action of sub-policy ``k``."""
+        if not 0 <= int(k) < self.num_subpolicies:
+            raise ValueError(f'sub-policy {k} outside 0..{self.num_subpolicies - 1}')
+        return int(np.argmax(self.subpolicies[int(k)](_check(obs))))
+
+    def act(self, obs) -> tuple:
+        """(k, a): the master's choice and that sub-policy's action."""
+        k = self.master_action(obs)
+        return k, self.subpolicy_action(k, obs)
+
+
+_DQN_MASTER = object()
+
+
+def load_policy(path) -> HierarchicalPolicy:
+    """Load the greedy policy of a checkpoint file (or of a run folder's checkpoint.pt)."""
+    path = pathlib.Path(path)
+    if path.is_dir():
+        path = path / 'checkpoint.pt'
+    state = checkpoint.load(path)
+    checkpoint.require(state, 'agent', 'obs_size', 'task_registry', where=f'checkpoint {path}')
+    if state['obs_size'] != OBS_SIZE:
+        raise ValueError(f'checkpoint {path}: observation size {state["obs_size"]}, '
+                         f'expected {OBS_SIZE}')
+    try:
+        if state['agent'] == 'hrl':
+            subpolicies = [NumpyQNetwork(s['online']) for s in state['subpolicies']]
+            masters = {int(t): NumpyQNetwork(m['online']) for t, m in state['masters'].items()}
+            for task_id, master in masters.items():
+                if master.out_size != len(subpolicies):
+                    raise ValueError(f'master of task {task_id} has {master.out_size} outputs '
+                                     f'for {len(subpolicies)} sub-policies')
+        elif state['agent'] == 'dqn':
+            subpolicies = [NumpyQNetwork(state['q']['online'])]
+            registry = state['task_registry']
+            names = state['old_tasks'] + ([state['new_task']] if state['new_task'] else [])
+            masters = {registry[name]: _DQN_MASTER for name in names}
+        else:
+            raise ValueError(f'unknown agent kind {state["agent"]!r}')
+    except KeyError as error:
+        raise ValueError(f'checkpoint {path}: missing key {error}') from None
+    return HierarchicalPolicy(state['agent'], masters, subpolicies, state['task_registry'])
+
+
+def _check(obs) -> np.ndarray:
+    obs = np.asarray(obs, dtype=np.float32)
+    if obs.shape != (OBS_SIZE,):
+        raise ValueError(f'observation must have shape ({OBS_SIZE},), got {obs.shape}')
+    return obs
