@@ -2,18 +2,17 @@
 
 The trainer calls ``on_progress(metrics)`` after every HRL cycle or DQN episode.
 :class:`RunLogger` is that callable: it flattens the metrics into namespaced scalar keys
-(``train/td_loss``, ``train/success_rate/make_pancakes``, ``hrl/subpolicy_usage/1``), writes one
-CSV row and one TensorBoard step per call, logs every finished episode's reward and the
-cumulative reward on an episode axis, and notes when every task first reaches the success
-threshold. A resumed run appends to the same files and continues the wall-clock and
-cumulative-reward counters from the CSV's last row.
+(``train/td_loss/q``, ``train/success_rate/make_pancakes``, ``hrl/subpolicy_usage/1``), writes
+one CSV row and one TensorBoard step per call, logs every finished episode's reward and the
+cumulative reward on an episode axis, and notes the step at which the trainer first reports
+the success threshold reached. A resumed run appends to the same files and continues the
+episode and cumulative-reward counters from their last rows.
 """
 
 import csv
 import math
 import numbers
 import os
-import time
 
 CSV_NAME = 'progress.csv'
 EPISODE_CSV_NAME = 'episodes.csv'
@@ -24,20 +23,27 @@ NAMESPACES = {
     'steps': 'time/steps',
     'episodes': 'time/episodes',
     'cycles': 'time/cycles',
+    'elapsed_s': 'time/wall_s',
     'success_rate': 'train/success_rate',
-    'losses': 'train',
-    'epsilon': 'train/epsilon',
+    'threshold_reached': 'train/threshold_reached',
+    'losses': 'train/td_loss',
     'epsilons': 'train/epsilon',
     'subpolicy_usage': 'hrl/subpolicy_usage',
+    'subpolicy_updates': 'hrl/subpolicy_updates',
+    'remind': 'hrl/remind',
+    'algorithm': 'hrl/algorithm',
 }
 # Metrics that are per-episode lists: logged on the episode axis, not as scalars.
-EPISODE_LISTS = ('episode_rewards', 'episode_tasks', 'episode_lengths', 'episode_successes')
+EPISODE_LISTS = ('episode_rewards', 'episode_lengths')
 
 
 def flatten(metrics: dict, namespaces: dict = None) -> dict:
     """Flatten nested metrics into ``{'a/b/c': float}``; non-numeric leaves are dropped.
 
-    :param metrics: the trainer's metrics dict (nested dicts allowed).
+    Lists become one key per index; ``subpolicy_usage`` (steps per sub-policy) becomes the
+    fraction of the unit's steps under each sub-policy.
+
+    :param metrics: the trainer's metrics dict (nested dicts and lists allowed).
     :param namespaces: top-level renames, default :data:`NAMESPACES`.
     """
     namespaces = NAMESPACES if namespaces is None else namespaces
@@ -47,6 +53,9 @@ def flatten(metrics: dict, namespaces: dict = None) -> dict:
         if isinstance(value, dict):
             for key, sub in value.items():
                 visit(f'{prefix}/{key}' if prefix else str(key), sub)
+        elif isinstance(value, (list, tuple)):
+            for index, sub in enumerate(value):
+                visit(f'{prefix}/{index}', sub)
         elif isinstance(value, numbers.Number) and not isinstance(value, complex):
             flat[prefix] = float(value)
         elif hasattr(value, 'item') and getattr(value, 'ndim', None) == 0:
@@ -55,6 +64,8 @@ def flatten(metrics: dict, namespaces: dict = None) -> dict:
     for key, value in metrics.items():
         if key in EPISODE_LISTS:
             continue
+        if key == 'subpolicy_usage' and sum(value):
+            value = [count / sum(value) for count in value]
         visit(namespaces.get(key, key), value)
     return flat
 
@@ -105,50 +116,37 @@ class RunLogger:
     """CSV and TensorBoard logging of one run folder; call it with each metrics dict.
 
     :param run_dir: the run folder (created if missing).
-    :param threshold: success rate (0..1) every task must reach, for ``steps_to_threshold``.
     :param tensorboard: write a TensorBoard event file under ``run_dir/tensorboard``.
     """
 
-    def __init__(self, run_dir: str, threshold: float = 0.75, tensorboard: bool = True):
+    def __init__(self, run_dir: str, tensorboard: bool = True):
         os.makedirs(run_dir, exist_ok=True)
         self.run_dir = run_dir
-        self.threshold = threshold
         self.progress = _GrowingCsv(os.path.join(run_dir, CSV_NAME),
                                     ('time/steps', 'time/wall_s'))
         self.episodes = _GrowingCsv(os.path.join(run_dir, EPISODE_CSV_NAME),
                                     ('episode', 'step', 'task', 'reward', 'cumulative_reward',
-                                     'length', 'success'))
+                                     'length'))
         last = self.progress.last_row()
-        self.wall_offset = float(last.get('time/wall_s') or 0.0)
         self.steps_to_threshold = _maybe_int(last.get('time/steps_to_threshold'))
         self.time_to_threshold = _maybe_float(last.get('time/time_to_threshold_s'))
         last_episode = self.episodes.last_row()
         self.episode_count = int(last_episode.get('episode') or 0)
         self.cumulative_reward = float(last_episode.get('cumulative_reward') or 0.0)
         self.latest = {}
-        self._start = time.monotonic()
         self._writer = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
             self._writer = SummaryWriter(os.path.join(run_dir, TENSORBOARD_DIR))
 
-    def wall_time(self) -> float:
-        """Training wall time in seconds, summed over resumed sessions."""
-        return self.wall_offset + time.monotonic() - self._start
-
     def __call__(self, metrics: dict):
         """Log one ``on_progress`` metrics dict."""
         step = int(metrics.get('steps', 0))
-        wall = self.wall_time()
         self._log_episodes(metrics, step)
         scalars = flatten(metrics)
-        rates = {k.rsplit('/', 1)[1]: v for k, v in scalars.items()
-                 if k.startswith('train/success_rate/')}
-        if (self.steps_to_threshold is None and rates
-                and min(rates.values()) >= self.threshold):
+        if self.steps_to_threshold is None and metrics.get('threshold_reached'):
             self.steps_to_threshold = step
-            self.time_to_threshold = wall
-        scalars['time/wall_s'] = wall
+            self.time_to_threshold = float(metrics.get('elapsed_s', 0.0))
         scalars['time/steps'] = step
         scalars['train/cumulative_reward'] = self.cumulative_reward
         if self.steps_to_threshold is not None:
@@ -163,16 +161,14 @@ class RunLogger:
 
     def _log_episodes(self, metrics, step):
         rewards = list(metrics.get('episode_rewards') or [])
-        tasks = list(metrics.get('episode_tasks') or [None] * len(rewards))
         lengths = list(metrics.get('episode_lengths') or [None] * len(rewards))
-        successes = list(metrics.get('episode_successes') or [None] * len(rewards))
-        for reward, task, length, success in zip(rewards, tasks, lengths, successes):
+        for reward, length in zip(rewards, lengths):
             self.episode_count += 1
             self.cumulative_reward += float(reward)
             self.episodes.append({
-                'episode': self.episode_count, 'step': step, 'task': task,
+                'episode': self.episode_count, 'step': step, 'task': metrics.get('task'),
                 'reward': float(reward), 'cumulative_reward': self.cumulative_reward,
-                'length': length, 'success': None if success is None else int(bool(success)),
+                'length': length,
             })
             if self._writer is not None:
                 self._writer.add_scalar('train/episode_reward', float(reward),

@@ -17,6 +17,7 @@ Examples::
 """
 
 import argparse
+import dataclasses
 import datetime
 import json
 import os
@@ -85,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='stop once every task succeeds in rho of the last 100 episodes')
     parser.add_argument('--eval-episodes', type=_non_negative, default=100, metavar='N',
                         help='greedy evaluation episodes per task at the end (0: none)')
+    parser.add_argument('--torch-threads', type=_non_negative, metavar='N',
+                        help='torch intra-op threads (overrides the set\'s torch_threads; '
+                             '0: torch\'s default); 1 is fastest on a busy 2-core machine')
     parser.add_argument('--no-tensorboard', action='store_true',
                         help='CSV logs only')
     parser.add_argument('--progress', choices=('auto', 'on', 'off'), default='auto',
@@ -140,6 +144,8 @@ def _check_inputs(args):
         hparams = config.load_hparams(args.hparams, agent=args.agent)
     except (OSError, ValueError, TypeError, KeyError, yaml.YAMLError) as error:
         raise UsageError(f'bad hyperparameter set {args.hparams!r}: {error}') from None
+    if args.torch_threads is not None:
+        hparams = dataclasses.replace(hparams, torch_threads=args.torch_threads)
     if args.init_checkpoint and not os.path.isfile(args.init_checkpoint):
         raise UsageError(f'checkpoint not found: {args.init_checkpoint}')
     if args.new_task and not args.init_checkpoint and not args.resume:
@@ -176,9 +182,9 @@ class _Progress:
         self.bar.update(max(0, steps - self.bar.n))
         post = {k.rsplit('/', 1)[1][:12]: f'{v:.2f}' for k, v in scalars.items()
                 if k.startswith('train/success_rate/')}
-        eps = [v for k, v in scalars.items() if k.startswith('train/epsilon')]
-        if eps:
-            post['eps'] = f'{eps[0]:.3f}'
+        for key, value in scalars.items():
+            if key.startswith('train/epsilon/'):
+                post['eps_' + key.rsplit('/', 1)[1][:3]] = f'{value:.3f}'
         self.bar.set_postfix(post, refresh=False)
 
     def close(self):
@@ -194,7 +200,7 @@ def run(args) -> int:
     os.makedirs(args.out, exist_ok=True)
     try:
         trainer = build_trainer(
-            agent=args.agent, hparams=args.hparams, tasks=list(args.tasks),
+            agent=args.agent, hparams=hparams, tasks=list(args.tasks),
             new_task=args.new_task, out_dir=args.out, seed=args.seed,
             init_checkpoint=args.init_checkpoint, resume=args.resume)
     except FileNotFoundError as error:
@@ -204,8 +210,7 @@ def run(args) -> int:
     if not args.resume:
         with open(os.path.join(args.out, CONFIG_NAME), 'w') as handle:
             yaml.safe_dump(_resolved_config(args, hparams), handle, sort_keys=False)
-    logger = RunLogger(args.out, threshold=hparams.success_threshold,
-                       tensorboard=not args.no_tensorboard)
+    logger = RunLogger(args.out, tensorboard=not args.no_tensorboard)
     status = trainer.status()
     progress = _Progress(args.max_steps, args.progress, initial=int(status.get('steps', 0)))
 
@@ -222,19 +227,18 @@ def run(args) -> int:
 
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        result = trainer.run(max_steps=args.max_steps, stop_event=stop,
-                             on_progress=on_progress, stop_at_threshold=args.stop_at_threshold)
+        trainer.run(max_steps=args.max_steps, stop_event=stop, on_progress=on_progress,
+                    stop_at_threshold=args.stop_at_threshold)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         progress.close()
-    checkpoint = trainer.save()
     if stop.is_set():
         logger.close()
-        print(f'hrl_train: interrupted at step {trainer.status().get("steps")}; checkpoint '
-              f'{checkpoint}; continue with --resume --out {args.out}', file=sys.stderr)
+        print(f'hrl_train: interrupted at step {trainer.status()["steps"]}; checkpoint '
+              f'{trainer.save()}; continue with --resume --out {args.out}', file=sys.stderr)
         return INTERRUPTED_EXIT
-    summary = _summary(trainer, result, logger, args)
+    summary = _summary(trainer, args)
     logger.log_scalars({f'eval/accuracy/{t}': a for t, a in summary['accuracy'].items()},
                        int(summary['steps']))
     logger.close()
@@ -244,21 +248,31 @@ def run(args) -> int:
     return 0
 
 
-def _summary(trainer, result, logger, args) -> dict:
-    evaluation = trainer.evaluate(episodes=args.eval_episodes) if args.eval_episodes else {}
+def _summary(trainer, args) -> dict:
+    """The run's outcome: the thesis's Time, Steps and Accuracy, and the optimality ratio.
+
+    ``optimality_ratio`` is the greedy episode's length over the planner's optimal length
+    (1.0 is optimal; None where the task was not solved).
+    """
     status = trainer.status()
+    evaluation = trainer.evaluate(episodes=args.eval_episodes) if args.eval_episodes else {}
     return {
-        'agent': args.agent,
-        'tasks': list(args.tasks) + ([args.new_task] if args.new_task else []),
-        'steps': int(status.get('steps', result.get('steps', 0))),
-        'episodes': int(status.get('episodes', result.get('episodes', 0))),
-        'wall_s': logger.wall_time(),
-        'steps_to_threshold': result.get('steps_to_threshold', logger.steps_to_threshold),
-        'time_to_threshold_s': logger.time_to_threshold,
-        'accuracy': dict(evaluation.get('accuracy', {})),
-        'optimality_ratio': dict(evaluation.get('optimality_ratio', {})),
+        'agent': status['agent'],
+        'tasks': status['tasks'],
+        'new_task': status['new_task'],
+        'steps': status['steps'],
+        'episodes': status['episodes'],
+        'wall_s': status['elapsed_s'],
+        'threshold_reached': status['threshold_reached'],
+        'steps_to_threshold': status['threshold_steps'],
+        'time_to_threshold_s': status['threshold_time_s'],
+        'success_rate_last_100': status['success_rate'],
         'evaluation_episodes': args.eval_episodes,
-        'result': result,
+        'accuracy': evaluation.get('accuracy', {}),
+        'optimality_ratio': evaluation.get('length_ratio', {}),
+        'mean_length': evaluation.get('mean_length', {}),
+        'optimal_length': evaluation.get('optimal_length', {}),
+        'retention': evaluation.get('retention'),
     }
 
 

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Calibration of the reconstruction (shared/design/kitchen.md, "Calibration"): the thesis DQN
+# (table B.2, config/hparams/thesis_dqn.yaml) on make_pancakes until 75 of the last 100
+# training episodes succeed, or 2e6 steps. Resumable: run it again after a kill and it
+# continues from the run folder's checkpoint.
+# Usage: results/calibration/run_dqn.sh [RUN_DIR]   (default /work/runs/calibration/dqn_pancakes)
+set -euo pipefail
+repo="$(cd "$(dirname "$0")/../.." && pwd)"
+run_dir="${1:-/work/runs/calibration/dqn_pancakes}"
+python="${PYTHON:-$repo/.venv/bin/python}"
+cd "$repo"
+if [ -f "$run_dir/config.yaml" ]; then
+  exec "$python" -m hrl_agent.train --resume --out "$run_dir" --max-steps 2e6 \
+    --stop-at-threshold --eval-episodes 100 --progress off
+fi
+exec "$python" -m hrl_agent.train --agent dqn --hparams thesis_dqn --tasks make_pancakes \
+  --seed 0 --torch-threads 1 --out "$run_dir" --max-steps 2e6 --stop-at-threshold \
+  --eval-episodes 100 --progress off
