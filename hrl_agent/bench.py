@@ -11,11 +11,11 @@ the action selection of one environment step). ``--quick`` runs everything smoke
 """
 
 import argparse
+import contextlib
 import json
 import os
 import platform
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -139,10 +139,33 @@ def machine_limits(size_mb: int = 64, repeats: int = 20) -> dict:
 
 
 # --- our agents ---------------------------------------------------------------------------
-def _window_rate(marks, warm_steps, window_steps, warm_cycles=None, window_cycles=None):
-    """Steps/s and updates/s between the first mark past warm-up and the window's end.
+@contextlib.contextmanager
+def counting_updates():
+    """Count every ``QLearner.update`` call (both agents' only update) and time it."""
+    from hrl_agent import dqn
+    original = dqn.QLearner.update
+    counter = {'updates': 0, 'seconds': 0.0}
 
-    :param marks: (wall time, steps, updates, cycles) after each ``on_progress`` call.
+    def counted(learner, batch):
+        start = time.perf_counter()
+        try:
+            return original(learner, batch)
+        finally:
+            counter['updates'] += 1
+            counter['seconds'] += time.perf_counter() - start
+
+    dqn.QLearner.update = counted
+    try:
+        yield counter
+    finally:
+        dqn.QLearner.update = original
+
+
+def _window_rate(marks, warm_steps, window_steps, warm_cycles=None, window_cycles=None):
+    """Steps/s, updates/s and the share of time in updates over the measured window.
+
+    :param marks: (wall time, steps, updates, cycles, seconds inside updates) after each
+        ``on_progress`` call.
     """
     if warm_cycles is None:
         start = next((m for m in marks if m[1] >= warm_steps), None)
@@ -155,9 +178,13 @@ def _window_rate(marks, warm_steps, window_steps, warm_cycles=None, window_cycle
     if start is None or end is None or end[0] <= start[0]:
         raise RuntimeError('the run ended before the measurement window was complete')
     seconds = end[0] - start[0]
-    return {'steps_per_s': (end[1] - start[1]) / seconds,
-            'updates_per_s': (end[2] - start[2]) / seconds,
-            'window_steps': end[1] - start[1], 'window_s': seconds}
+    updates = end[2] - start[2]
+    update_s = end[4] - start[4]
+    steps = end[1] - start[1]
+    return {'steps_per_s': steps / seconds, 'updates_per_s': updates / seconds,
+            'window_steps': steps, 'window_s': seconds, 'update_share': update_s / seconds,
+            'ms_per_update': 1e3 * update_s / updates if updates else None,
+            'ms_per_step_besides_updates': 1e3 * (seconds - update_s) / steps}
 
 
 def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int = 1,
@@ -165,15 +192,15 @@ def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int 
     """Train ``agent`` briefly on make_pancakes and measure the throughput after warm-up."""
     from hrl_agent.config import load_hparams
     from hrl_agent.trainer import build_trainer
-    with tempfile.TemporaryDirectory() as out_dir:
-        trainer = build_trainer(agent=agent, hparams=hparams, tasks=[BENCH_TASK],
-                                out_dir=out_dir, seed=seed)
+    with counting_updates() as counter:
+        # no out_dir: checkpoints (saved after every unit when there is one) are not timed
+        trainer = build_trainer(agent=agent, hparams=hparams, tasks=[BENCH_TASK], seed=seed)
         hp = load_hparams(hparams, agent=agent)
         marks = []
 
         def record(metrics):
-            marks.append((time.perf_counter(), int(metrics['steps']),
-                          int(metrics.get('updates', 0)), int(metrics.get('cycles', 0))))
+            marks.append((time.perf_counter(), int(metrics['steps']), counter['updates'],
+                          int(metrics.get('cycles', 0)), counter['seconds']))
 
         if agent == 'dqn':
             warm = hp.q.learning_starts
@@ -257,11 +284,13 @@ def format_report(report: dict) -> str:
              f'threads; load average {report["machine"]["load_average"]} before, '
              f'{report["load_after"]} after',
              f'{"agent":<12}{"env steps/s":>12}{"updates/s":>11}{"thesis":>9}{"x thesis":>10}'
-             f'{"target":>8}']
+             f'{"target":>8}{"ms/update":>11}{"in updates":>12}{"ms/step else":>14}']
     for name, row in report['agents'].items():
         lines.append(f'{name:<12}{row["steps_per_s"]:>12.0f}{row["updates_per_s"]:>11.0f}'
                      f'{row["thesis_steps_per_s"]:>9.0f}{row["vs_thesis"]:>10.2f}'
-                     f'{TARGET_FACTORS[name]:>7.0f}x')
+                     f'{TARGET_FACTORS[name]:>7.0f}x{row["ms_per_update"] or 0:>11.3f}'
+                     f'{100 * row["update_share"]:>11.0f}%'
+                     f'{row["ms_per_step_besides_updates"]:>14.3f}')
     sb3 = report.get('sb3_dqn')
     if sb3:
         lines.append(f'{"sb3 dqn":<12}{sb3["steps_per_s"]:>12.0f}{sb3["updates_per_s"]:>11.0f}'
@@ -297,11 +326,17 @@ def main(argv=None) -> int:
     parser.add_argument('--no-sb3', action='store_true', help='skip Stable-Baselines3')
     parser.add_argument('--repeats', type=int, default=300, help='updates per breakdown')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--torch-threads', type=int, default=0,
+                        help='torch.set_num_threads for every measurement (0: torch default)')
     parser.add_argument('--json', metavar='PATH', help='also write the report as JSON here')
     args = parser.parse_args(argv)
     for name in ('dqn_window', 'hrl_cycles', 'repeats'):
         if getattr(args, name) < 1:
             parser.error(f'--{name.replace("_", "-")} must be at least 1')
+    if args.torch_threads < 0:
+        parser.error('--torch-threads must be >= 0')
+    if args.torch_threads:
+        torch.set_num_threads(args.torch_threads)
 
     from hrl_agent.config import load_hparams
     sets = {'dqn': 'smoke' if args.quick else 'thesis_dqn',

@@ -15,12 +15,16 @@ def test_thesis_rates_follow_table_4_1():
 
 
 def test_window_rate_starts_after_warm_up():
-    # (time, steps, updates, cycles) marks: warm-up ends at step 100
-    marks = [(0.0, 50, 0, 0), (1.0, 100, 60, 0), (2.0, 300, 260, 0), (3.0, 500, 460, 0)]
+    # (time, steps, updates, cycles, seconds in updates) marks: warm-up ends at step 100
+    marks = [(0.0, 50, 0, 0, 0.0), (1.0, 100, 60, 0, 0.5), (2.0, 300, 260, 0, 1.0),
+             (3.0, 500, 460, 0, 2.1)]
     rate = bench._window_rate(marks, warm_steps=100, window_steps=300)
     assert rate['steps_per_s'] == pytest.approx(400 / 2.0)
     assert rate['updates_per_s'] == pytest.approx(400 / 2.0)
-    cycles = [(0.0, 10, 5, 1), (4.0, 20, 10, 2), (6.0, 30, 15, 3)]
+    assert rate['update_share'] == pytest.approx(1.6 / 2.0)
+    assert rate['ms_per_update'] == pytest.approx(1e3 * 1.6 / 400)
+    assert rate['ms_per_step_besides_updates'] == pytest.approx(1e3 * 0.4 / 400)
+    cycles = [(0.0, 10, 5, 1, 0.0), (4.0, 20, 10, 2, 1.0), (6.0, 30, 15, 3, 2.0)]
     rate = bench._window_rate(cycles, 0, 0, warm_cycles=1, window_cycles=2)
     assert rate['steps_per_s'] == pytest.approx(20 / 6.0)
     with pytest.raises(RuntimeError, match='window'):
@@ -51,6 +55,10 @@ def test_quick_bench_runs_both_agents_without_sb3(tmp_path, capsys):
     assert set(report['agents']) == {'dqn', 'hrl'}
     for row in report['agents'].values():
         assert row['steps_per_s'] > 0 and row['updates_per_s'] > 0
+    # the DQN updates once per step; the smoke HRL 40 times per 100-step cycle
+    dqn, hrl = report['agents']['dqn'], report['agents']['hrl']
+    assert dqn['updates_per_s'] == pytest.approx(dqn['steps_per_s'], rel=0.05)
+    assert hrl['updates_per_s'] == pytest.approx(0.4 * hrl['steps_per_s'], rel=0.05)
     assert 'sb3_dqn' not in report
     assert set(report['breakdown']['per_optimizer']) == {'foreach', 'fused', 'single'}
     assert 'env steps/s' in capsys.readouterr().out
