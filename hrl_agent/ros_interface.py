@@ -46,6 +46,11 @@ HEADER = 2  # episode, step
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
+# Reward and pose, for watchers: reliable, keep-last 1000 (a whole episode), so a watcher
+# that falls behind by up to an episode still sees every step; volatile.
+WATCH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
 # Episode events and training progress: reliable and deeper (100), so a slow watcher
 # still sees every episode end; volatile, a late watcher wants news, not history.
 EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,

@@ -62,8 +62,8 @@ class SimNode(Node):
         self.obs_pub = self.create_publisher(Float32MultiArray, ri.OBSERVATION_TOPIC,
                                              ri.LOCKSTEP_QOS)
         self.reward_pub = self.create_publisher(Float64MultiArray, ri.REWARD_TOPIC,
-                                                ri.LOCKSTEP_QOS)
-        self.pose_pub = self.create_publisher(Pose2D, ri.POSE_TOPIC, ri.LOCKSTEP_QOS)
+                                                ri.WATCH_QOS)
+        self.pose_pub = self.create_publisher(Pose2D, ri.POSE_TOPIC, ri.WATCH_QOS)
         self.episode_pub = self.create_publisher(String, ri.EPISODE_TOPIC, ri.EVENT_QOS)
         self.create_subscription(Int32MultiArray, ri.ACTION_TOPIC, self.action_callback,
                                  ri.LOCKSTEP_QOS)

@@ -144,14 +144,15 @@ def plain_rollout(policy, task, episodes, seed=0, max_episode_steps=1000, random
     runs = []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed if episode == 0 else None)
-        actions, total, done = [], 0.0, False
+        actions, rewards, total, done = [], [], 0.0, False
         while not done:
             _, action = policy.act(obs)
             obs, reward, terminated, truncated, _ = env.step(action)
             actions.append(action)
+            rewards.append(reward)
             total += reward
             done = terminated or truncated
-        runs.append({'actions': actions, 'return': total, 'success': terminated,
+        runs.append({'actions': actions, 'rewards': rewards, 'return': total, 'success': terminated,
                      'steps': len(actions)})
     return runs
 

@@ -33,8 +33,8 @@ def start(ros, **params):
     probe = ros.add(Node('probe', namespace=ri.NAMESPACE, context=ros.context))
     boxes = {
         'obs': Inbox(probe, Float32MultiArray, ri.OBSERVATION_TOPIC, ri.LOCKSTEP_QOS),
-        'reward': Inbox(probe, Float64MultiArray, ri.REWARD_TOPIC, ri.LOCKSTEP_QOS),
-        'pose': Inbox(probe, Pose2D, ri.POSE_TOPIC, ri.LOCKSTEP_QOS),
+        'reward': Inbox(probe, Float64MultiArray, ri.REWARD_TOPIC, ri.WATCH_QOS),
+        'pose': Inbox(probe, Pose2D, ri.POSE_TOPIC, ri.WATCH_QOS),
         'episode': Inbox(probe, String, ri.EPISODE_TOPIC, ri.EVENT_QOS)}
     action_pub = probe.create_publisher(Int32MultiArray, ri.ACTION_TOPIC, ri.LOCKSTEP_QOS)
     assert ros.spin_until(lambda: sim.count_subscribers(

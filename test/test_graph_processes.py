@@ -1,0 +1,205 @@
+"""The installed executables, started as a user would, run the graph across processes.
+
+Needs ``install/`` from ``colcon build`` (``scripts/run-tests`` builds it first); the child
+processes get the environment of ``. install/setup.bash`` with ``AMENT_PREFIX_PATH`` set to
+the venv first, discover each other on loopback, and are stopped with SIGINT.
+"""
+
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from geometry_msgs.msg import Pose2D
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from hrl_agent import ros_interface as ri
+from hrl_agent.policy import load_policy
+from hrl_agent.rollout_graph import ros_args, RolloutDriver
+from ros_helpers import domain_id, Inbox, plain_rollout, smoke_checkpoint
+
+pytestmark = pytest.mark.timeout(120)
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+BIN = REPO / 'install' / 'kitchen_sim' / 'lib' / 'kitchen_sim'
+DOMAIN = domain_id(61)
+STEPS = 150
+
+
+@pytest.fixture(scope='module')
+def user_env():
+    """The environment after ``export AMENT_PREFIX_PATH=$VIRTUAL_ENV; . install/setup.bash``."""
+    if not (BIN / 'sim_node').exists():
+        pytest.skip('install/ is missing: run colcon build (scripts/run-tests does) first')
+    venv = str(pathlib.Path(sys.executable).parents[1])
+    script = (f'export AMENT_PREFIX_PATH={venv} VIRTUAL_ENV={venv}; '
+              f'. {REPO}/install/setup.bash; env -0')
+    raw = subprocess.run(['bash', '-c', script], check=True, capture_output=True).stdout
+    env = dict(item.split('=', 1) for item in raw.decode().split('\0') if '=' in item)
+    env.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    return env
+
+
+class Graph:
+    """Child processes of installed executables plus a client node in this process."""
+
+    def __init__(self, env):
+        self.env = env
+        self.processes = {}
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.driver = RolloutDriver(context=self.context)
+        self.executor.add_node(self.driver)
+
+    def start(self, name, executable, params):
+        self.processes[name] = subprocess.Popen(
+            [str(BIN / executable)] + ros_args(params, log_level='error'), env=self.env)
+
+    def spin_until(self, predicate, timeout=20.0):
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def call(self, service, timeout=20.0):
+        client = self.driver.create_client(Trigger, service)
+        assert self.spin_until(client.service_is_ready, timeout), service
+        future = client.call_async(Trigger.Request())
+        assert self.spin_until(future.done, timeout), service
+        return future.result()
+
+    def interrupt(self, timeout=15.0):
+        """SIGINT every child (Ctrl-C); their exit codes by name."""
+        for process in self.processes.values():
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+        codes = {}
+        for name, process in self.processes.items():
+            try:
+                codes[name] = process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                codes[name] = 'hung'
+        return codes
+
+    def close(self):
+        self.interrupt()
+        self.executor.shutdown(timeout_sec=5.0)
+        self.driver.destroy_node()
+        self.context.try_shutdown()
+
+
+@pytest.fixture
+def graph(user_env, tmp_path_factory):
+    checkpoint = smoke_checkpoint(tmp_path_factory)
+    graph = Graph(user_env)
+    graph.checkpoint = checkpoint
+    graph.start('sim', 'sim_node', {'task': 'make_tea', 'auto_reset': False,
+                                    'max_episode_steps': STEPS})
+    graph.start('master', 'master_node', {'checkpoint': checkpoint})
+    graph.start('executor', 'subpolicy_node', {'checkpoint': checkpoint})
+    assert graph.spin_until(lambda: graph.driver.ready(1), 30.0), 'graph not discovered'
+    yield graph
+    graph.close()
+
+
+def run_episode(graph, timeout=30.0):
+    episode = json.loads(graph.call('/kitchen/sim_node/reset').message)['episode']
+    assert graph.spin_until(lambda: episode in graph.driver.ends, timeout)
+    return graph.driver.ends[episode]
+
+
+def test_rollout_across_processes_and_user_commands(graph, tmp_path):
+    policy = load_policy(graph.checkpoint)
+    reference = plain_rollout(policy, 'make_tea', 2, max_episode_steps=STEPS)
+    ends = [run_episode(graph) for _ in range(2)]
+    assert [e['actions'] for e in ends] == [r['actions'] for r in reference]
+    assert [e['return'] for e in ends] == [r['return'] for r in reference]
+
+    # ros2 node list / topic list
+    names = {f'{ns}/{n}' for n, ns in graph.driver.get_node_names_and_namespaces()}
+    assert {'/kitchen/sim_node', '/kitchen/master_node', '/kitchen/subpolicy_node'} <= names
+    # ros2 param set /kitchen/sim_node task make_soup  (and a refused value)
+    params = AsyncParameterClient(graph.driver, '/kitchen/sim_node')
+    assert graph.spin_until(params.services_are_ready)
+    for value, ok in (('make_soup', True), ('make_cake', False), (3, False)):
+        future = params.set_parameters([Parameter('task', value=value)])
+        assert graph.spin_until(future.done)
+        result = future.result().results[0]
+        assert result.successful == ok, (value, result.reason)
+    status = json.loads(graph.call('/kitchen/sim_node/status').message)
+    assert status['next_task'] == 'make_soup' and status['task'] == 'make_tea'
+    # the checkpoint knows make_tea only: back to it, then watch an episode
+    future = params.set_parameters([Parameter('task', value='make_tea')])
+    assert graph.spin_until(future.done) and future.result().results[0].successful
+    # ros2 topic echo /kitchen/pose and /kitchen/reward, ros2 service call .../status
+    poses = Inbox(graph.driver, Pose2D, ri.POSE_TOPIC, ri.WATCH_QOS)
+    rewards = Inbox(graph.driver, Float64MultiArray, ri.REWARD_TOPIC, ri.WATCH_QOS)
+    assert graph.spin_until(lambda: graph.driver.count_publishers('/kitchen/pose') >= 1)
+    time.sleep(0.5)
+    end = run_episode(graph)
+    assert graph.spin_until(lambda: len(rewards.messages) == end['steps'], 5.0)
+    assert [m.data[1] for m in rewards.messages] == list(range(1, end['steps'] + 1))
+    assert [m.data[2] for m in rewards.messages] == reference[0]['rewards']
+    assert (poses.messages[-1].x, poses.messages[-1].y) == tuple(end['final_observation'][:2])
+    status = json.loads(graph.call('/kitchen/sim_node/status').message)
+    assert status['episode'] == 3 and not status['pending']
+    # the trainer executable answers a wrong-state command and its status
+    graph.start('trainer', 'trainer_node', {'out_dir': str(tmp_path)})
+    stop = graph.call('/kitchen/trainer_node/stop')
+    assert not stop.success and 'nothing to stop' in stop.message
+    assert json.loads(graph.call('/kitchen/trainer_node/status').message)['state'] == 'idle'
+    assert graph.interrupt() == {'sim': 0, 'master': 0, 'executor': 0, 'trainer': 0}
+
+
+@pytest.mark.parametrize('victim', ['master', 'executor'])
+def test_killed_peer_process_restarted_resumes(graph, victim):
+    rewards = Inbox(graph.driver, Float64MultiArray, ri.REWARD_TOPIC, ri.WATCH_QOS)
+    assert graph.spin_until(lambda: graph.driver.count_publishers('/kitchen/reward') >= 1)
+    time.sleep(0.5)
+    episode = json.loads(graph.call('/kitchen/sim_node/reset').message)['episode']
+    assert graph.spin_until(lambda: len(rewards.messages) >= 20)
+    process = graph.processes[victim]
+    process.kill()
+    process.wait(10)
+    graph.spin_until(lambda: False, 0.5)
+    stalled = len(rewards.messages)
+    assert stalled < STEPS, 'episode ended before the peer died'
+    graph.spin_until(lambda: False, 0.5)
+    assert len(rewards.messages) == stalled                 # lockstep waits for the peer
+    executable = 'master_node' if victim == 'master' else 'subpolicy_node'
+    graph.start(victim, executable, {'checkpoint': graph.checkpoint})
+    assert graph.spin_until(lambda: episode in graph.driver.ends, 40.0)
+    reference = plain_rollout(load_policy(graph.checkpoint), 'make_tea', 1,
+                              max_episode_steps=STEPS)
+    assert graph.driver.ends[episode]['actions'] == reference[0]['actions']
+    subprocess.run([str(pathlib.Path(sys.executable).parent / 'fastdds'), 'shm', 'clean'],
+                   capture_output=True, timeout=20)
+
+
+def test_rollout_executable_with_processes(user_env, tmp_path_factory):
+    checkpoint = smoke_checkpoint(tmp_path_factory)
+    done = subprocess.run(
+        [str(BIN / 'rollout'), '--checkpoint', checkpoint, '--task', 'make_tea',
+         '--episodes', '2', '--max-episode-steps', str(STEPS), '--processes'],
+        env=user_env, capture_output=True, text=True, timeout=90)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.strip().splitlines()
+    assert lines[0].startswith('episode   1  task make_tea')
+    assert lines[-1].startswith('2 episodes: ')
+    bad = subprocess.run([str(BIN / 'rollout'), '--checkpoint', 'missing.pt'],
+                         env=user_env, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "checkpoint 'missing.pt' not found" in bad.stderr
