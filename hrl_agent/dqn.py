@@ -4,6 +4,8 @@ The TD target is ``r + gamma * (1 - terminated) * max_a' Q_target(s', a')``: a t
 episode (time-out) is not terminal, so its last transition still bootstraps.
 """
 
+import copy
+
 import numpy as np
 import torch
 from torch import nn
@@ -89,7 +91,9 @@ class QLearner:
         _load_weights(self.online, state['online'])
         _load_weights(self.target, state['target'])
         try:
-            self.optimizer.load_state_dict(state['optimizer'])
+            # deep copy: Optimizer.load_state_dict keeps the given tensors when dtype and
+            # device already match, which would tie two learners' moments together
+            self.optimizer.load_state_dict(copy.deepcopy(state['optimizer']))
         except (ValueError, KeyError, RuntimeError) as error:
             raise ValueError(f'optimiser state does not fit: {error}') from None
         self.updates = int(state['updates'])

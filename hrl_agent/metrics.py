@@ -91,7 +91,7 @@ def greedy_episode(world, task, act, start_state: int, max_steps: int):
 
 def evaluate_policy(world, act, tasks, episodes: int = 100, max_steps: int = 1000,
                     random_start: bool = False, rng=None, num_subpolicies: int = 1,
-                    planner=None) -> dict:
+                    planner=None, optimality: bool = True) -> dict:
     """Accuracy, lengths, optimality gap and sub-policy usage of a greedy policy.
 
     With a fixed start state the world and a greedy policy are deterministic, so every one
@@ -101,10 +101,11 @@ def evaluate_policy(world, act, tasks, episodes: int = 100, max_steps: int = 100
     :param act: ``act(obs) -> (k, a)``.
     :param tasks: ``Task`` objects.
     :param planner: a ``kitchen_sim.Planner`` for the optimal lengths (built if None).
+    :param optimality: False skips the planner (``optimal_length``, ``length_ratio`` None).
     """
     if episodes < 1:
         raise ValueError(f'episodes must be >= 1, got {episodes}')
-    if planner is None:
+    if planner is None and optimality:
         from kitchen_sim.planner import Planner
         planner = Planner(world)
     rng = rng if rng is not None else np.random.default_rng(0)
@@ -126,13 +127,13 @@ def evaluate_policy(world, act, tasks, episodes: int = 100, max_steps: int = 100
         for start, solved, length, ks, _ in runs:
             np.add.at(usage, ks, weight)
             np.add.at(by_step, (np.arange(len(ks)), ks), weight)
-            if solved:
+            if solved and optimality:
                 optimal = planner.distance(start, task.id)
                 solved_ratios.append(length / optimal if optimal else 1.0)
         name = task.name
         result['accuracy'][name] = sum(r[1] for r in runs) / len(runs)
         result['mean_length'][name] = float(np.mean([r[2] for r in runs]))
-        optimal = [planner.distance(r[0], task.id) for r in runs]
+        optimal = [planner.distance(r[0], task.id) for r in runs] if optimality else [None]
         result['optimal_length'][name] = (float(np.mean(optimal))
                                           if all(o is not None for o in optimal) else None)
         result['length_ratio'][name] = float(np.mean(solved_ratios)) if solved_ratios else None

@@ -19,6 +19,7 @@ from hrl_agent.config import load_hparams, to_dict
 from hrl_agent.dqn import DQNAgent
 from hrl_agent.hrl import HierarchicalAgent
 from hrl_agent.metrics import SuccessTracker, evaluate_policy, retention
+from hrl_agent.policy import task_id_of
 from hrl_agent.schedules import epsilon
 from kitchen_sim.planner import Planner
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, REWARD_TASK_DONE
@@ -214,16 +215,22 @@ class Trainer:
         """Greedy (epsilon 0) episodes per task: accuracy, lengths, optimality, usage.
 
         Uses its own RNG (for random starts), so evaluating never changes training. With old
-        tasks, ``retention`` is (k, n) over them.
+        tasks, ``retention`` is (k, n) over them. HRL tasks without a master (never sampled
+        for a cycle) score accuracy 0 and are listed under ``no_master``.
         """
         tasks = self.train_tasks if tasks is None else [self.world.recipes.task(t)
                                                          for t in tasks]
         if self._planner is None:
             self._planner = Planner(self.world)
+        untrained = [t for t in tasks if not self._can_act(t.id)]
         result = evaluate_policy(
-            self.world, self._greedy_act(), tasks, episodes,
-            self.config.env.max_episode_steps, self.config.env.random_start,
+            self.world, self._greedy_act(), [t for t in tasks if t not in untrained],
+            episodes, self.config.env.max_episode_steps, self.config.env.random_start,
             np.random.default_rng([self.seed, 7]), self._num_subpolicies(), self._planner)
+        # a task whose master was never trained cannot be solved
+        result['no_master'] = [t.name for t in untrained]
+        for task in untrained:
+            result['accuracy'][task.name] = 0.0
         if self.new_task is not None:
             old = [t.name for t in self.old_tasks]
             if all(name in result['accuracy'] for name in old):
@@ -476,12 +483,15 @@ class HRLTrainer(Trainer):
                                      for t in self.agent.masters))
         return status
 
+    def _can_act(self, task_id):
+        return task_id in self.agent.masters
+
     def _greedy_act(self):
-        masters = {t: m for t, m in self.agent.masters.items()}
+        masters = self.agent.masters
         subpolicies = self.agent.subpolicies
 
         def act(obs):
-            task_id = int(''.join(str(int(b)) for b in obs[-5:]), 2)
+            task_id = task_id_of(obs)
             master = masters.get(task_id)
             if master is None:
                 raise ValueError(f'no master trained for task id {task_id}')
@@ -595,6 +605,9 @@ class DQNTrainer(Trainer):
         status = super().status()
         status.update(num_subpolicies=1, buffer_size=len(self.agent.buffer))
         return status
+
+    def _can_act(self, task_id):
+        return True
 
     def _greedy_act(self):
         learner = self.agent.q

@@ -1,0 +1,143 @@
+"""The hierarchical agent: buffers filter, master reset, remind, growth."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from hrl_agent.config import load_hparams, to_dict
+from hrl_agent.hrl import HierarchicalAgent, master_init_seed
+from hrl_agent.networks import init_network, q_network
+from hrl_agent.trainer import build_trainer
+
+
+def smoke(**changes):
+    data = to_dict(load_hparams('smoke', 'hrl'))
+    for key, value in changes.items():
+        if isinstance(value, dict):
+            data[key].update(value)
+        else:
+            data[key] = value
+    return data
+
+
+def weights(learner):
+    return [p.detach().clone() for p in learner.online.parameters()]
+
+
+def test_exploratory_master_steps_stay_out_of_the_subpolicy_buffer(world, monkeypatch):
+    trainer = build_trainer('hrl', smoke(cycles=1, master={'eps_decay': 100}),
+                            ['clean_stove'], world=world)
+    greedy_calls = []
+    master = trainer.agent.master(1)
+    original = master.greedy
+    monkeypatch.setattr(master, 'greedy', lambda obs: greedy_calls.append(1) or original(obs))
+    trainer.agent.reset_master = lambda task_id, cycle: master
+    trainer.run()
+    master_buffer = trainer.agent.master_replay[1]
+    sub_buffer = trainer.agent.subpolicy_replay[1]
+    assert len(master_buffer) == 100
+    assert 0 < len(sub_buffer) < 100
+    assert len(sub_buffer) == len(greedy_calls)
+
+
+@pytest.mark.parametrize('eps, expected', [(1.0, 0), (0.0, 100)])
+def test_filter_extremes(world, eps, expected):
+    trainer = build_trainer('hrl', smoke(cycles=1, master={'eps_start': eps, 'eps_end': eps}),
+                            ['make_tea'], world=world)
+    trainer.run()
+    assert len(trainer.agent.master_replay[2]) == 100
+    assert len(trainer.agent.subpolicy_replay[2]) == expected
+
+
+def test_master_is_reset_to_a_fresh_seeded_init_every_cycle(world):
+    trainer = build_trainer('hrl', smoke(master_updates=0), ['make_tea'], world=world, seed=4)
+    seen = []
+    for cycle in range(3):
+        trainer.run(max_steps=100 * (cycle + 1))
+        assert trainer.status()['cycles'] == cycle + 1
+        current = weights(trainer.agent.masters[2])
+        fresh = q_network(29, (16,), 2)
+        init_network(fresh, torch.Generator().manual_seed(master_init_seed(4, 2, cycle)))
+        assert all(torch.equal(a, b) for a, b in zip(current, fresh.parameters()))
+        seen.append(current)
+    assert not torch.equal(seen[0][0], seen[1][0])
+    assert not torch.equal(seen[1][0], seen[2][0])
+
+
+def test_remind_trains_every_subpolicy_on_old_task_data(world, tmp_path):
+    first = build_trainer('hrl', smoke(cycles=8), ['make_tea', 'clean_stove'], world=world,
+                          out_dir=tmp_path)
+    first.run()
+    trainer = build_trainer('hrl', smoke(cycles=1), ['make_tea', 'clean_stove'],
+                            new_task='make_soup', init_checkpoint=tmp_path, world=world)
+    trainer.run()
+    sampled = []
+    for task_id in (1, 2, 3):
+        buffer = trainer.agent.subpolicy_replay[task_id]
+        original = buffer.sample
+        buffer.sample = (lambda orig, t: lambda *a, **k: sampled.append(t) or orig(*a, **k))(
+            original, task_id)
+    before = [weights(s) for s in trainer.agent.subpolicies]
+    result = trainer.remind()
+    after = [weights(s) for s in trainer.agent.subpolicies]
+    assert set(result['losses']) == {'make_tea', 'clean_stove'}
+    for old, new in zip(before, after):
+        assert not torch.equal(old[0], new[0])
+    k = trainer.agent.num_subpolicies
+    assert sorted(set(sampled)) == [1, 2]
+    assert len(sampled) == 2 * 20 * k  # tasks x I_phi x one minibatch per sub-policy
+
+
+def test_remind_shared_batch_samples_once_per_iteration(world):
+    config = load_hparams(smoke(remind_shared_batch=True), 'hrl')
+    agent = HierarchicalAgent(config, 29, 29, seed=0)
+    rng = np.random.default_rng(0)
+    buffer = agent.subpolicy_replay[1]
+    for i in range(20):
+        buffer.add(np.zeros(29), i % 29, 0.0, np.ones(29), False, option=i % 2)
+    calls = []
+    original = buffer.sample
+    buffer.sample = lambda *a, **k: calls.append(1) or original(*a, **k)
+    assert len(agent.remind(1, rng)) == 2 and len(calls) == 1
+
+
+def test_subpolicy_batch_by_k(world):
+    config = load_hparams(smoke(subpolicy_batch_by_k=True), 'hrl')
+    agent = HierarchicalAgent(config, 29, 29, seed=0)
+    rng = np.random.default_rng(0)
+    for i in range(40):
+        agent.master_replay[1].add(np.zeros(29), 0, 0.0, np.ones(29), False, option=1)
+        agent.subpolicy_replay[1].add(np.zeros(29), 3, 0.0, np.ones(29), False, option=i % 2)
+    seen = []
+    original = agent.subpolicy_replay[1].sample
+    agent.subpolicy_replay[1].sample = lambda *a, **k: seen.append(
+        original(*a, **k).option) or original(*a, **k)
+    agent.master(1)
+    k, _ = agent.update_subpolicy(1, rng)
+    assert k == 1 and (seen[0] == 1).all()
+
+
+def test_add_subpolicy_keeps_weights_and_grows_masters(world):
+    trainer = build_trainer('hrl', smoke(cycles=2), ['make_tea'], world=world)
+    trainer.run()
+    old_sub = [weights(s) for s in trainer.agent.subpolicies]
+    master = trainer.agent.masters[2]
+    obs = torch.rand(3, 29)
+    with torch.no_grad():
+        before = master.online(obs)
+    assert trainer.add_subpolicy() == 3
+    with torch.no_grad():
+        after = trainer.agent.masters[2].online(obs)
+    assert after.shape == (3, 3) and torch.allclose(after[:, :2], before)
+    for old, sub in zip(old_sub, trainer.agent.subpolicies):
+        assert all(torch.equal(a, b) for a, b in zip(old, weights(sub)))
+    trainer.run(max_steps=10 ** 6)
+    assert trainer.status()['num_subpolicies'] == 3
+
+
+def test_config_num_subpolicies():
+    config = dataclasses.replace(load_hparams('smoke', 'hrl'), num_subpolicies=4)
+    agent = HierarchicalAgent(config, 29, 29, seed=1)
+    assert agent.num_subpolicies == 4 and agent.master(2).num_actions == 4
