@@ -1,0 +1,123 @@
+"""The planner is exact: checked against a plain breadth-first search over primitive actions."""
+
+import numpy as np
+import pytest
+
+from kitchen_sim.rules import MOVE_ACTIONS
+from kitchen_sim.vocabulary import Action, NUM_ACTIONS
+
+
+def breadth_first(world, state, task, limit):
+    """(distance, set of first actions of all shortest plans), or (None, None) past ``limit``.
+
+    Independent of the planner: layer by layer over every primitive action of ``World.step``;
+    each state carries the first actions of the shortest paths that reach it.
+    """
+    if task.holds(world.facts(state)):
+        return 0, frozenset()
+    layer, seen = {state: frozenset()}, {state}
+    for depth in range(1, limit + 1):
+        following = {}
+        for current, firsts in layer.items():
+            for action in range(NUM_ACTIONS):
+                nxt, _, adequate = world.step(current, action)
+                if not adequate or (nxt in seen and nxt not in following):
+                    continue
+                following[nxt] = following.get(nxt, frozenset()) | (firsts or {action})
+        seen.update(following)
+        goals = [firsts for s, firsts in following.items() if task.holds(world.facts(s))]
+        if goals:
+            return depth, frozenset().union(*goals)
+        layer = following
+    return None, None
+
+
+def test_plans_are_valid_and_never_longer_than_canonical_with_walks(world, planner, canonical):
+    for task in world.recipes.tasks:
+        for cell in world.layout.kitchen_cells():
+            state = world.initial_state(cell)
+            plan = planner.plan(state, task)
+            assert plan.states[0] == state and task.holds(world.facts(plan.states[-1]))
+            for before, action, after in zip(plan.states, plan.actions, plan.states[1:]):
+                assert world.step(before, action)[:3:2] == (after, True)
+            assert len(plan) <= len(canonical(world, planner, task, cell))
+            assert planner.distance(state, task.id) == len(plan)
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize('task_name', ['clean_stove', 'make_soup'])
+def test_no_shorter_plan_from_the_start(world, planner, task_name):
+    task = world.recipes.task(task_name)
+    state = world.initial_state()
+    distance, firsts = breadth_first(world, state, task, 12)
+    assert distance == planner.distance(state, task.id)
+    assert firsts == planner.optimal_actions(state, task.id)
+
+
+@pytest.mark.timeout(300)
+def test_no_shorter_plan_from_mid_plan_states(world, planner):
+    """From states 4..8 steps before the goal on a plan, for every task."""
+    rng = np.random.default_rng(0)
+    for task in world.recipes.tasks:
+        cells = world.layout.kitchen_cells()
+        cell = cells[rng.integers(len(cells))]
+        plan = planner.plan(world.initial_state(cell), task)
+        for remaining in (4, 8):
+            state = plan.states[len(plan) - remaining]
+            distance, firsts = breadth_first(world, state, task, remaining + 1)
+            assert distance == remaining == planner.distance(state, task.id), task.name
+            assert firsts == planner.optimal_actions(state, task.id), (task.name, remaining)
+
+
+@pytest.mark.timeout(120)
+def test_optimal_actions_off_the_plan(world, planner):
+    """States one non-optimal step away from a plan still get the right distance and actions."""
+    rng = np.random.default_rng(1)
+    for task in world.recipes.tasks:
+        plan = planner.plan(world.initial_state(), task)
+        state = plan.states[len(plan) - 5]
+        detours = [world.step(state, a)[0] for a in range(NUM_ACTIONS)
+                   if world.step(state, a)[2] and a not in planner.optimal_actions(state, task.id)]
+        detour = detours[rng.integers(len(detours))]
+        distance, firsts = breadth_first(world, detour, task, 7)
+        assert distance == planner.distance(detour, task.id), task.name
+        assert firsts == planner.optimal_actions(detour, task.id), task.name
+
+
+def test_goal_state_has_an_empty_plan(world, planner):
+    plan = planner.plan(world.initial_state(), 'clean_stove')
+    done = planner.plan(plan.states[-1], 'clean_stove')
+    assert len(done) == 0 and done.states == (plan.states[-1],)
+    assert planner.optimal_actions(plan.states[-1], 1) == frozenset()
+
+
+def test_dead_end_has_no_plan(world, planner):
+    """Milk whisked into the bowl and the batter poured: no omelette, no pancakes any more."""
+    names = [Action.OPEN_DOOR, Action.GET_MILK, Action.CLOSE_DOOR, Action.MOVE_RIGHT,
+             Action.GET_FRYING_PAN, Action.WHISK, Action.MOVE_DOWN, Action.ADD_AND_MIX]
+    state = world.initial_state((2, 2))
+    for action in names:
+        state, _, adequate = world.step(state, int(action))
+        assert adequate, action.name
+    assert planner.plan(state, 'make_omelette') is None
+    assert planner.plan(state, 'make_pancakes') is None
+    assert planner.distance(state, 5) is None
+    assert planner.optimal_actions(state, 5) == frozenset()
+    assert planner.plan(state, 'clean_stove') is not None  # the stove can still be cleaned
+
+
+def test_do_nothing_cannot_be_planned(world, planner):
+    with pytest.raises(ValueError, match='do_nothing'):
+        planner.plan(world.initial_state(), 0)
+
+
+def test_walk_is_a_shortest_move_sequence(world, planner):
+    for source in world.layout.reachable:
+        for target in world.layout.reachable:
+            moves = planner.walk(source, target)
+            assert set(moves) <= MOVE_ACTIONS
+            state = world.initial_state(source)
+            for move in moves:
+                state = world.step(state, move)[0]
+            assert world.cell(state) == target
+            assert len(moves) == world.layout.shortest_moves(source)[target][0]
