@@ -176,8 +176,8 @@ def start_graph_processes(checkpoint, task, seed=0, step_rate_hz=0.0, per_index=
             commands.append(node_command('subpolicy_node') + ros_args(
                 dict(policy_params, index=k), f'{ri.SUBPOLICY_NODE}_{k}', log_level))
     else:
-        commands.append(node_command('subpolicy_node') + ros_args(policy_params,
-                                                                    log_level=log_level))
+        commands.append(node_command('subpolicy_node')
+                        + ros_args(policy_params, log_level=log_level))
     return [subprocess.Popen(command) for command in commands]
 
 
@@ -283,8 +283,8 @@ def main(argv=None):
                         help='start the nodes as child processes (default: one process)')
     parser.add_argument('--per-index', action='store_true',
                         help='one executor node per sub-policy (figure 3.3) instead of one')
-    parser.add_argument('--multi-threaded', action='store_true',
-                        help='one process: MultiThreadedExecutor instead of SingleThreaded')
+    parser.add_argument('--executor', choices=sorted(EXECUTORS), default='events',
+                        help='one process: the executor that spins all nodes')
     parser.add_argument('--step-rate-hz', type=float, default=0.0,
                         help='pace the simulator (0: as fast as actions arrive)')
     parser.add_argument('--max-episode-steps', type=int, default=1000)
@@ -307,16 +307,16 @@ def main(argv=None):
             parser.error('--checkpoint is required')
         load_checked(args.checkpoint)
         started = time.perf_counter()
-        options = dict(seed=args.seed, step_rate_hz=args.step_rate_hz,
-                       per_index=args.per_index, max_episode_steps=args.max_episode_steps,
-                       random_start=args.random_start, timeout=args.timeout,
-                       on_episode=print_episode)
+        options = {'seed': args.seed, 'step_rate_hz': args.step_rate_hz,
+                   'per_index': args.per_index, 'max_episode_steps': args.max_episode_steps,
+                   'random_start': args.random_start, 'timeout': args.timeout,
+                   'on_episode': print_episode}
         if args.processes:
             ends, codes = rollout_processes(args.checkpoint, args.task, args.episodes,
                                             **options)
         else:
             ends = rollout_in_process(args.checkpoint, args.task, args.episodes,
-                                      multi_threaded=args.multi_threaded, **options)
+                                      executor=args.executor, **options)
             codes = []
         print(summary(ends, time.perf_counter() - started))
         if any(codes):

@@ -1,7 +1,7 @@
 """ROS 2 node executing sub-policies: turns the master's choice into a primitive action."""
 
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
+import rclpy
 from rclpy.executors import ExternalShutdownException
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 

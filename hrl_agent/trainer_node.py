@@ -3,8 +3,8 @@
 import threading
 import time
 
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
+import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -17,9 +17,10 @@ _BUILD_PARAMS = ('agent', 'hparams', 'tasks', 'new_task', 'out_dir', 'seed', 'ch
 
 
 class TrainerNode(Node):
-    """Services ``~/train``, ``~/remind``, ``~/stop``, ``~/save``, ``~/add_subpolicy``,
-    ``~/status`` (all ``std_srvs/Trigger``) over a ``hrl_agent.trainer`` Trainer.
+    """The trainer's verbs as ``std_srvs/Trigger`` services over a ``hrl_agent.trainer`` Trainer.
 
+    Services: ``~/train``, ``~/remind``, ``~/stop``, ``~/save``, ``~/add_subpolicy``,
+    ``~/status``.
     Training and remind run on a worker thread (the executor keeps serving ``~/status`` and
     ``~/stop``) and publish JSON progress on ``training/progress``; every save is announced
     on ``checkpoint_updated``, from which the master and executors reload.

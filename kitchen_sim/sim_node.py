@@ -2,12 +2,12 @@
 
 import time
 
+from geometry_msgs.msg import Pose2D
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, String
-from geometry_msgs.msg import Pose2D
 from std_srvs.srv import Trigger
 
 from hrl_agent import ros_interface as ri

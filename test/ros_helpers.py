@@ -103,7 +103,7 @@ class RosFixture:
             self.executor.spin_once(timeout_sec=0.01)
 
     def call(self, client, request, timeout=10.0):
-        """Call a service and spin until the answer arrives (never spin_until_future_complete)."""
+        """Call a service; spin until it answers (not spin_until_future_complete: slow)."""
         assert self.spin_until(client.service_is_ready, timeout), \
             f'service {client.srv_name} not available'
         future = client.call_async(request)
@@ -152,8 +152,8 @@ def plain_rollout(policy, task, episodes, seed=0, max_episode_steps=1000, random
             rewards.append(reward)
             total += reward
             done = terminated or truncated
-        runs.append({'actions': actions, 'rewards': rewards, 'return': total, 'success': terminated,
-                     'steps': len(actions)})
+        runs.append({'actions': actions, 'rewards': rewards, 'return': total,
+                     'success': terminated, 'steps': len(actions)})
     return runs
 
 

@@ -4,6 +4,7 @@ import json
 
 import pytest
 from rclpy.parameter import Parameter
+from ros_helpers import domain_id, plain_rollout, RosFixture, smoke_checkpoint, TinyPolicy
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
@@ -11,10 +12,9 @@ from hrl_agent import ros_interface as ri
 from hrl_agent.graph_core import reference_rollout
 from hrl_agent.master_node import MasterNode
 from hrl_agent.policy import load_policy
-from hrl_agent.rollout_graph import graph_nodes, RolloutDriver, rollout_in_process
+from hrl_agent.rollout_graph import graph_nodes, rollout_in_process, RolloutDriver
 from hrl_agent.subpolicy_node import SubpolicyNode
 from kitchen_sim.env import KitchenEnv
-from ros_helpers import domain_id, plain_rollout, RosFixture, smoke_checkpoint, TinyPolicy
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -13,19 +13,19 @@ import subprocess
 import sys
 import time
 
+from geometry_msgs.msg import Pose2D
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
-from geometry_msgs.msg import Pose2D
+from ros_helpers import domain_id, Inbox, plain_rollout, smoke_checkpoint
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from hrl_agent import ros_interface as ri
 from hrl_agent.policy import load_policy
-from hrl_agent.rollout_graph import ros_args, RolloutDriver
-from ros_helpers import domain_id, Inbox, plain_rollout, smoke_checkpoint
+from hrl_agent.rollout_graph import RolloutDriver, ros_args
 
 pytestmark = pytest.mark.timeout(120)
 

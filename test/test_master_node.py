@@ -3,13 +3,13 @@
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_helpers import domain_id, Inbox, RosFixture, TinyPolicy
 from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
 from std_srvs.srv import Trigger
 
 from hrl_agent import ros_interface as ri
 from hrl_agent.master_node import MasterNode
 from kitchen_sim.env import KitchenEnv
-from ros_helpers import domain_id, Inbox, RosFixture, TinyPolicy
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -3,17 +3,17 @@
 import json
 import time
 
+from geometry_msgs.msg import Pose2D
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_helpers import domain_id, Inbox, RosFixture
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, String
-from geometry_msgs.msg import Pose2D
 from std_srvs.srv import Trigger
 
 from hrl_agent import ros_interface as ri
 from kitchen_sim.env import KitchenEnv
 from kitchen_sim.sim_node import SimNode
-from ros_helpers import domain_id, Inbox, RosFixture
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -3,6 +3,7 @@
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_helpers import domain_id, Inbox, RosFixture, TinyPolicy
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 from std_srvs.srv import Trigger
 
@@ -10,7 +11,6 @@ from hrl_agent import ros_interface as ri
 from hrl_agent.graph_core import ExecutorCore
 from hrl_agent.subpolicy_node import SubpolicyNode
 from kitchen_sim.env import KitchenEnv
-from ros_helpers import domain_id, Inbox, RosFixture, TinyPolicy
 
 pytestmark = pytest.mark.timeout(60)
 

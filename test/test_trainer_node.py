@@ -6,13 +6,13 @@ import threading
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_helpers import domain_id, Inbox, RosFixture
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from hrl_agent import ros_interface as ri
 from hrl_agent.master_node import MasterNode
 from hrl_agent.trainer_node import TrainerNode
-from ros_helpers import domain_id, Inbox, RosFixture
 
 pytestmark = pytest.mark.timeout(90)
 
@@ -70,9 +70,9 @@ def start(ros, tmp_path, factory='fake', **params):
     def fake_factory(**kwargs):
         built.append(FakeTrainer(**kwargs))
         return built[-1]
-    trainer = ros.add(TrainerNode(fake_factory if factory == 'fake' else factory, context=ros.context,
-                                  parameter_overrides=[Parameter(k, value=v)
-                                                       for k, v in params.items()]))
+    overrides = [Parameter(k, value=v) for k, v in params.items()]
+    trainer = ros.add(TrainerNode(fake_factory if factory == 'fake' else factory,
+                                  context=ros.context, parameter_overrides=overrides))
     probe = ros.add(Node('probe', namespace=ri.NAMESPACE, context=ros.context))
     progress = Inbox(probe, String, ri.PROGRESS_TOPIC, ri.EVENT_QOS)
     announced = Inbox(probe, String, ri.CHECKPOINT_TOPIC, ri.CHECKPOINT_QOS)
