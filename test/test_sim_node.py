@@ -190,3 +190,29 @@ def test_paced_mode_applies_at_most_one_action_per_tick(ros):
     assert sim.set_parameters([Parameter('step_rate_hz', value=0.0)])[0].successful
     send(ros, pub, 1, 4, 3)
     assert len(boxes['reward'].messages) == 5
+
+
+def test_params_files_load_into_every_node(tmp_path):
+    import pathlib
+
+    import rclpy
+    import yaml
+
+    from hrl_agent.master_node import MasterNode
+    from hrl_agent.subpolicy_node import SubpolicyNode
+    from hrl_agent.trainer_node import TrainerNode
+    config = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'ros'
+    for cls in (SimNode, MasterNode, SubpolicyNode, TrainerNode):
+        path = config / f'{cls.__module__.rsplit(".", 1)[1]}.yaml'
+        (name, section), = yaml.safe_load(path.read_text()).items()
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain_id(12),
+                   args=['--ros-args', '--params-file', str(path)])
+        try:
+            node = cls(context=context)
+            assert node.get_fully_qualified_name() == name
+            for key, value in section['ros__parameters'].items():
+                assert node.get_parameter(key).value == value, (name, key)
+            node.destroy_node()
+        finally:
+            context.try_shutdown()
