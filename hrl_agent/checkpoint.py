@@ -53,7 +53,7 @@ def save(path, kind: str, payload: dict) -> pathlib.Path:
 
 
 def load(path, kind: str | None = None) -> dict:
-    """Read and verify a checkpoint; returns the payload (arrays as numpy, tensors as torch).
+    """Verify a checkpoint and return its payload: arrays as numpy, tensors as torch.
 
     :param kind: expected kind; a different one is a ValueError.
     """

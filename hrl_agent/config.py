@@ -21,7 +21,6 @@ def _require(condition, name, value, expected):
         raise ValueError(f'{name} must be {expected}, got {value!r}')
 
 
-
 @dataclasses.dataclass(frozen=True)
 class QLearnerConfig:
     """One Q-network trained by Q-learning from a replay buffer."""

@@ -18,7 +18,7 @@ from hrl_agent import checkpoint
 from hrl_agent.config import load_hparams, to_dict
 from hrl_agent.dqn import DQNAgent
 from hrl_agent.hrl import HierarchicalAgent
-from hrl_agent.metrics import SuccessTracker, evaluate_policy, retention
+from hrl_agent.metrics import evaluate_policy, retention, SuccessTracker
 from hrl_agent.policy import task_id_of
 from hrl_agent.schedules import epsilon
 from kitchen_sim.planner import Planner
@@ -131,12 +131,12 @@ class Trainer:
 
     # --- environment helpers ----------------------------------------------------------
     def _observe(self, state: int, task_id: int):
-        """(uint8 observation, float32 tensor of shape (1, obs)) for a state, cached."""
+        """(key, uint8 observation, float32 tensor of shape (1, obs)) for a state, cached."""
         key = (state << 5) | task_id
         hit = self._obs_cache.get(key)
         if hit is None:
             obs = self.world.observe(state, task_id)
-            hit = self._obs_cache[key] = (obs.astype(np.uint8),
+            hit = self._obs_cache[key] = (key, obs.astype(np.uint8),
                                           torch.from_numpy(obs).unsqueeze(0))
         return hit
 
@@ -218,8 +218,10 @@ class Trainer:
         tasks, ``retention`` is (k, n) over them. HRL tasks without a master (never sampled
         for a cycle) score accuracy 0 and are listed under ``no_master``.
         """
-        tasks = self.train_tasks if tasks is None else [self.world.recipes.task(t)
-                                                         for t in tasks]
+        if tasks is None:
+            tasks = self.train_tasks
+        else:
+            tasks = [self.world.recipes.task(t) for t in tasks]
         if self._planner is None:
             self._planner = Planner(self.world)
         untrained = [t for t in tasks if not self._can_act(t.id)]
@@ -387,8 +389,12 @@ class HRLTrainer(Trainer):
         max_len = cfg.env.max_episode_steps
         usage = [0] * num_k
         rewards, lengths = [], []
+        # no update happens while collecting, so each network's greedy answer per
+        # observation is fixed for the whole collection: memoise it
+        master_greedy = {}
+        sub_greedy = [{} for _ in range(num_k)]
         state = self._start_state()
-        obs, obs_t = self._observe(state, task.id)
+        key, obs, obs_t = self._observe(state, task.id)
         length, total = 0, 0.0
         collected = 0
         while collected < cfg.collect_steps or (cfg.finish_episode and length > 0):
@@ -396,13 +402,20 @@ class HRLTrainer(Trainer):
                                  m_cfg.eps_decay)
             eps_sub = epsilon(self.steps, s_cfg.eps_start, s_cfg.eps_end, s_decay)
             explored = rng.random() < eps_master
-            k = int(rng.integers(num_k)) if explored else master.greedy(obs_t)
+            if explored:
+                k = int(rng.integers(num_k))
+            else:
+                k = master_greedy.get(key)
+                if k is None:
+                    k = master_greedy[key] = master.greedy(obs_t)
             if rng.random() < eps_sub:
                 action = int(rng.integers(NUM_ACTIONS))
             else:
-                action = subpolicies[k].greedy(obs_t)
+                action = sub_greedy[k].get(key)
+                if action is None:
+                    action = sub_greedy[k][key] = subpolicies[k].greedy(obs_t)
             next_state, reward, terminated = self._env_step(state, action, task)
-            next_obs, next_obs_t = self._observe(next_state, task.id)
+            next_key, next_obs, next_obs_t = self._observe(next_state, task.id)
             master_buffer.add(obs, k, reward, next_obs, terminated, option=k)
             if not explored:
                 sub_buffer.add(obs, action, reward, next_obs, terminated, option=k)
@@ -416,10 +429,10 @@ class HRLTrainer(Trainer):
                 rewards.append(total)
                 lengths.append(length)
                 state = self._start_state()
-                obs, obs_t = self._observe(state, task.id)
+                key, obs, obs_t = self._observe(state, task.id)
                 length, total = 0, 0.0
             else:
-                state, obs, obs_t = next_state, next_obs, next_obs_t
+                state, key, obs, obs_t = next_state, next_key, next_obs, next_obs_t
         return {'episode_rewards': rewards, 'episode_lengths': lengths,
                 'subpolicy_usage': usage,
                 'epsilons': {'master': eps_master, 'subpolicy': eps_sub}}
@@ -534,7 +547,6 @@ class HRLTrainer(Trainer):
                 raise ValueError(f'{where}: no sub-policy buffer for old task(s) {missing}')
 
 
-
 class DQNTrainer(Trainer):
     """Algorithm 4: one Q-network, one buffer, one sampled task per episode.
 
@@ -571,7 +583,7 @@ class DQNTrainer(Trainer):
         tasks = self.train_tasks
         task = tasks[int(rng.integers(len(tasks)))]
         state = self._start_state()
-        obs, obs_t = self._observe(state, task.id)
+        _, obs, obs_t = self._observe(state, task.id)
         losses = []
         total = 0.0
         terminated = False
@@ -580,7 +592,7 @@ class DQNTrainer(Trainer):
             eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
             action = agent.act(obs_t, eps, rng)
             next_state, reward, terminated = self._env_step(state, action, task)
-            next_obs, next_obs_t = self._observe(next_state, task.id)
+            _, next_obs, next_obs_t = self._observe(next_state, task.id)
             agent.store(obs, action, reward, next_obs, terminated)
             self.steps += 1
             length += 1
@@ -625,8 +637,8 @@ class DQNTrainer(Trainer):
         files = self._replay_files
         folder = self.out_dir / REPLAY_DIR
         pending = buffer.added - files['saved_added']
-        if files['snapshot'] is None or files['saves'] >= self.config.checkpoint.full_replay_every \
-                or pending > buffer.capacity or pending > len(buffer):
+        every = self.config.checkpoint.full_replay_every
+        if files['snapshot'] is None or files['saves'] >= every or pending > len(buffer):
             name = f'snapshot-{buffer.added:012d}.pt'
             checkpoint.save(folder / name, 'dqn-replay', {'replay': buffer.state_dict()})
             files.update(snapshot=name, chunks=[], saves=0)
@@ -677,4 +689,3 @@ def _checkpoint_file(path) -> pathlib.Path:
 def _mean(values):
     values = [v for v in values if v is not None]
     return float(np.mean(values)) if values else None
-

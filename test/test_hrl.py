@@ -9,6 +9,7 @@ import torch
 from hrl_agent.config import load_hparams, to_dict
 from hrl_agent.hrl import HierarchicalAgent, master_init_seed
 from hrl_agent.networks import init_network, q_network
+from hrl_agent.schedules import epsilon
 from hrl_agent.trainer import build_trainer
 
 
@@ -26,20 +27,39 @@ def weights(learner):
     return [p.detach().clone() for p in learner.online.parameters()]
 
 
-def test_exploratory_master_steps_stay_out_of_the_subpolicy_buffer(world, monkeypatch):
+class RecordingRng:
+    """A numpy Generator that records the uniform draws (the eps-greedy coin flips)."""
+
+    def __init__(self, rng):
+        self.rng = rng
+        self.draws = []
+
+    def random(self):
+        value = self.rng.random()
+        self.draws.append(value)
+        return value
+
+    def __getattr__(self, name):
+        return getattr(self.rng, name)
+
+
+def test_exploratory_master_steps_stay_out_of_the_subpolicy_buffer(world):
     trainer = build_trainer('hrl', smoke(cycles=1, master={'eps_decay': 100}),
                             ['clean_stove'], world=world)
-    greedy_calls = []
-    master = trainer.agent.master(1)
-    original = master.greedy
-    monkeypatch.setattr(master, 'greedy', lambda obs: greedy_calls.append(1) or original(obs))
-    trainer.agent.reset_master = lambda task_id, cycle: master
+    trainer.rng = RecordingRng(trainer.rng)
     trainer.run()
+    # each step draws the master's coin, then the sub-policy's
+    master_draws = trainer.rng.draws[0::2]
+    explored = [draw < epsilon(step, 1.0, 0.1, 100) for step, draw in enumerate(master_draws)]
+    assert len(explored) == 100 and 0 < sum(explored) < 100
     master_buffer = trainer.agent.master_replay[1]
     sub_buffer = trainer.agent.subpolicy_replay[1]
     assert len(master_buffer) == 100
-    assert 0 < len(sub_buffer) < 100
-    assert len(sub_buffer) == len(greedy_calls)
+    kept = [i for i, e in enumerate(explored) if not e]
+    assert len(sub_buffer) == len(kept)
+    for field in ('obs', 'reward', 'next_obs', 'option', 'terminated'):
+        assert np.array_equal(getattr(sub_buffer, field)[:len(kept)],
+                              getattr(master_buffer, field)[kept])
 
 
 @pytest.mark.parametrize('eps, expected', [(1.0, 0), (0.0, 100)])
