@@ -136,6 +136,8 @@ class KitchenEnv(gym.Env):
 
 def _action_index(action) -> int:
     """Validate an action (int or integer numpy scalar/0-d array) and return its index."""
+    if type(action) is int and 0 <= action < NUM_ACTIONS:  # the common case, checked first
+        return action
     if isinstance(action, np.ndarray) and action.shape == () \
             and np.issubdtype(action.dtype, np.integer):
         action = action.item()

@@ -44,6 +44,8 @@ class World:
         self._moves = tuple(MOVE_DELTAS.get(a) for a in range(NUM_ACTIONS))
         self._cache = {}
         self._obs_cache = {}
+        self._mask_cache = {}
+        self._goals_cache = {}
 
     @classmethod
     def load(cls, layout='compact_kitchen', recipes='recipes', extra_tasks=None) -> 'World':
@@ -105,8 +107,13 @@ class World:
         return (next_state & self.fact_mask) if adequate else None
 
     def adequate_mask(self, state: int) -> np.ndarray:
-        """Boolean mask over the 29 actions: which are adequate in ``state``."""
-        return np.array([self.step(state, a)[2] for a in range(NUM_ACTIONS)], dtype=bool)
+        """Boolean mask over the 29 actions: which are adequate in ``state`` (a fresh array)."""
+        mask = self._mask_cache.get(state)
+        if mask is None:
+            mask = np.array([self.step(state, a)[2] for a in range(NUM_ACTIONS)], dtype=bool)
+            mask.flags.writeable = False
+            self._mask_cache[state] = mask
+        return mask.copy()
 
     # --- observation ----------------------------------------------------------------
     def observe(self, state: int, task_id: int) -> np.ndarray:
@@ -127,6 +134,10 @@ class World:
         return obs.copy()
 
     def goals_met(self, state: int) -> list:
-        """Names of the tasks whose goal holds in ``state``."""
+        """Names of the tasks whose goal holds in ``state`` (a fresh list)."""
         bits = state & self.fact_mask
-        return [t.name for t in self.recipes.tasks if t.holds(bits)]
+        names = self._goals_cache.get(bits)
+        if names is None:
+            names = self._goals_cache[bits] = tuple(
+                t.name for t in self.recipes.tasks if t.holds(bits))
+        return list(names)
