@@ -15,6 +15,14 @@ COLOURS = {
 }
 UNREACHABLE_SHADE = 0.55  # floor out of the robot's reach is drawn darker
 ROBOT = (0, 160, 0)
+# What the robot holds, one colour each, drawn as small squares along the bottom wall.
+HELD_COLOURS = {
+    'has_tea': (85, 107, 47), 'has_soup_jar': (255, 99, 71), 'has_cleaning_cloth': (0, 191, 255),
+    'has_cleaning_product': (186, 85, 211), 'has_pasta': (255, 228, 181),
+    'has_sauce': (178, 34, 34), 'has_eggs': (255, 250, 205), 'has_milk': (248, 248, 255),
+    'has_pancake_mix': (244, 164, 96), 'saucepan_in_hand': (192, 192, 192),
+    'frying_pan_in_hand': (105, 105, 105),
+}
 SYMBOLS = {WALL: '#', FLOOR: '.', 'cabinet': 'C', 'pan_shelf': 'P', 'sink': 'S',
            'stove': 'T', 'dining_table': 'D', 'sofa': 'A', 'tv': 'V', 'armchair': 'E',
            'bathtub': 'H', 'toilet': 'W', 'washbasin': 'L', 'bed': 'B', 'wardrobe': 'R',
@@ -48,11 +56,10 @@ def render_rgb(world, state: int) -> np.ndarray:
     yy, xx = np.mgrid[0:size, 0:size]
     disc = (xx - size / 2 + 0.5) ** 2 + (yy - size / 2 + 0.5) ** 2 <= (size * 0.4) ** 2
     image[ry * size:(ry + 1) * size, rx * size:(rx + 1) * size][disc] = ROBOT
-    held = [f for f in world.recipes.facts[:22] if f.startswith('has_') or f.endswith('in_hand')]
-    for i, name in enumerate(n for n in held if n in facts):
-        # One small square per held item along the bottom row of the image.
-        x0 = 4 + i * 10
-        image[-8:-2, x0:x0 + 6] = (255, 215, 0)
+    for i, name in enumerate(n for n in HELD_COLOURS if n in facts):
+        x0 = 4 + i * 14
+        image[-12:-2, x0:x0 + 10] = (255, 215, 0)  # a gold frame around each item
+        image[-10:-4, x0 + 2:x0 + 8] = HELD_COLOURS[name]
     return image
 
 
