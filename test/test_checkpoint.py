@@ -78,3 +78,37 @@ def test_trainer_checkpoint_corruption_is_a_value_error(world, tmp_path):
     with pytest.raises(ValueError):
         build_trainer('hrl', config, ['make_tea'], new_task='make_soup', init_checkpoint=path,
                       world=world)
+
+
+def stage_checkpoint(world, tmp_path):
+    config = to_dict(load_hparams('smoke', 'hrl'))
+    config['cycles'] = 2
+    trainer = build_trainer('hrl', config, ['make_tea'], world=world)
+    trainer.run()
+    return config, trainer.save(tmp_path / 'stage.pt')
+
+
+@pytest.mark.parametrize('change, match', [
+    (lambda p: p.update(obs_size=30), 'observation'),
+    (lambda p: p['task_registry'].update(make_tea=9), 'make_tea'),
+    (lambda p: p.update(agent='dqn'), "'dqn'"),
+    (lambda p: p.pop('masters'), 'masters'),
+    (lambda p: p['subpolicies'][0]['online'].update(
+        {'0.weight': torch.zeros(3, 29)}), 'do not fit'),
+])
+def test_mismatched_checkpoints_refused(world, tmp_path, change, match):
+    config, path = stage_checkpoint(world, tmp_path)
+    payload = checkpoint.load(path)
+    change(payload)
+    checkpoint.save(path, 'hrl', payload)
+    with pytest.raises(ValueError, match=match):
+        build_trainer('hrl', config, ['make_tea'], new_task='make_soup', init_checkpoint=path,
+                      world=world)
+
+
+def test_other_network_sizes_refused(world, tmp_path):
+    config, path = stage_checkpoint(world, tmp_path)
+    config['subpolicy']['hidden_sizes'] = [32]
+    with pytest.raises(ValueError, match='do not fit'):
+        build_trainer('hrl', config, ['make_tea'], new_task='make_soup', init_checkpoint=path,
+                      world=world)

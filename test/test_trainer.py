@@ -1,6 +1,12 @@
 """Trainers: smoke runs, determinism, resume after a kill, lifelong stages, refusals."""
 
+import os
+import pathlib
+import signal
+import subprocess
+import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -209,3 +215,43 @@ def test_wrong_kind_and_k_mismatch_refused(world, tmp_path):
     with pytest.raises(ValueError, match='old task'):
         build_trainer('hrl', smoke('hrl'), ['clean_stove'], new_task='make_soup',
                       init_checkpoint=path, world=world)
+
+
+KILL_SCRIPT = '''
+import sys
+from hrl_agent.config import load_hparams, to_dict
+from hrl_agent.trainer import build_trainer
+config = to_dict(load_hparams('smoke', sys.argv[1]))
+config[sys.argv[3]] = 40
+build_trainer(sys.argv[1], config, ['make_tea'], out_dir=sys.argv[2], seed=9,
+              resume=True).run()
+'''
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize('agent, budget', [('hrl', 'cycles'), ('dqn', 'episodes')])
+def test_resume_after_sigkill(world, tmp_path, agent, budget):
+    repo = pathlib.Path(__file__).resolve().parent.parent
+    env = dict(os.environ, PYTHONPATH=str(repo))
+    script = tmp_path / 'train.py'
+    script.write_text(KILL_SCRIPT)
+    out = tmp_path / 'run'
+    process = subprocess.Popen([sys.executable, str(script), agent, str(out), budget], env=env)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / 'checkpoint.pt').exists() and process.poll() is None:
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        time.sleep(0.3)
+        process.send_signal(signal.SIGKILL)
+    finally:
+        process.wait(timeout=30)
+    config = smoke(agent, **{budget: 40})
+    resumed = build_trainer(agent, config, ['make_tea'], world=world, out_dir=out, seed=9,
+                            resume=True)
+    done = resumed.status()['cycles' if agent == 'hrl' else 'episodes']
+    assert resumed.status()['resumed'] and 0 < done < 40
+    resumed.run()
+    reference = build_trainer(agent, config, ['make_tea'], world=world, seed=9)
+    reference.run()
+    assert same(all_weights(resumed), all_weights(reference))
