@@ -217,7 +217,7 @@ def test_wrong_kind_and_k_mismatch_refused(world, tmp_path):
                       init_checkpoint=path, world=world)
 
 
-KILL_SCRIPT = '''
+KILL_SCRIPT = """
 import sys
 from hrl_agent.config import load_hparams, to_dict
 from hrl_agent.trainer import build_trainer
@@ -225,7 +225,7 @@ config = to_dict(load_hparams('smoke', sys.argv[1]))
 config[sys.argv[3]] = 40
 build_trainer(sys.argv[1], config, ['make_tea'], out_dir=sys.argv[2], seed=9,
               resume=True).run()
-'''
+"""
 
 
 @pytest.mark.timeout(240)
