@@ -6,8 +6,10 @@ each, saves checkpoints into its output folder, and resumes from them bit for bi
 weights, optimisers, buffers, counters and RNG states are all in the checkpoint.
 """
 
+import functools
 import json
 import pathlib
+import threading
 import time
 
 import numpy as np
@@ -56,6 +58,14 @@ def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_d
                init_checkpoint=init_checkpoint, world=world, resume=resume)
 
 
+def _locked(method):
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self.lock:
+            return method(self, *args, **kwargs)
+    return wrapper
+
+
 class Trainer:
     """What both agents share: tasks, RNG, observation cache, success tracking, checkpoints."""
 
@@ -78,9 +88,6 @@ class Trainer:
         ids = [t.id for t in self.old_tasks] + ([self.new_task.id] if self.new_task else [])
         if len(set(ids)) != len(ids):
             raise ValueError(f'tasks repeat: {[recipes.task(i).name for i in ids]}')
-        if self.new_task is not None and init_checkpoint is None and not resume:
-            raise ValueError('a new task (lifelong stage) needs init_checkpoint, the model of '
-                             'the previous stage')
         self.out_dir = pathlib.Path(out_dir) if out_dir is not None else None
         self.rng = np.random.default_rng(self.seed)
         self.tracker = SuccessTracker([t.id for t in self.target_tasks],
@@ -94,6 +101,9 @@ class Trainer:
         self._kitchen_cells = self.world.layout.kitchen_cells()
         self._fact_mask = self.world.fact_mask
         self._unit_started = time.perf_counter()
+        # run() holds it per cycle/episode; save, evaluate and the HRL verbs take it, so a
+        # node may call them from another thread while training runs
+        self.lock = threading.RLock()
         if config.torch_threads:
             torch.set_num_threads(config.torch_threads)
         self._build_agent()
@@ -104,6 +114,9 @@ class Trainer:
         elif init_checkpoint is not None:
             path = _checkpoint_file(init_checkpoint)
             self._restore(checkpoint.load(path, self.kind), path, resume=False)
+        elif self.new_task is not None:
+            raise ValueError('a new task (lifelong stage) needs init_checkpoint, the model of '
+                             'the previous stage')
         if self.out_dir is not None:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             (self.out_dir / 'hparams.yaml').write_text(
@@ -177,15 +190,16 @@ class Trainer:
                 break
             if stop_at_threshold and self.tracker.reached:
                 break
-            self._unit_started = time.perf_counter()
-            progress = self._run_unit()
-            self.elapsed_s += time.perf_counter() - self._unit_started
-            progress['elapsed_s'] = self.elapsed_s
-            unsaved = True
-            if self.out_dir is not None and \
-                    self._units_done() % self.config.checkpoint.save_every == 0:
-                self.save()
-                unsaved = False
+            with self.lock:
+                self._unit_started = time.perf_counter()
+                progress = self._run_unit()
+                self.elapsed_s += time.perf_counter() - self._unit_started
+                progress['elapsed_s'] = self.elapsed_s
+                unsaved = True
+                if self.out_dir is not None and \
+                        self._units_done() % self.config.checkpoint.save_every == 0:
+                    self.save()
+                    unsaved = False
             if on_progress is not None:
                 on_progress(progress)
         if unsaved and self.out_dir is not None:
@@ -211,6 +225,7 @@ class Trainer:
             'resumed': self.resumed,
         }
 
+    @_locked
     def evaluate(self, tasks=None, episodes: int = 100) -> dict:
         """Greedy (epsilon 0) episodes per task: accuracy, lengths, optimality, usage.
 
@@ -241,6 +256,7 @@ class Trainer:
         return result
 
     # --- checkpoints ------------------------------------------------------------------
+    @_locked
     def save(self, path=None) -> pathlib.Path:
         """Write a checkpoint (default ``out_dir/checkpoint.pt``); returns its path."""
         if path is None:
@@ -437,6 +453,7 @@ class HRLTrainer(Trainer):
                 'subpolicy_usage': usage,
                 'epsilons': {'master': eps_master, 'subpolicy': eps_sub}}
 
+    @_locked
     def remind(self) -> dict:
         """The remind block: for every old task, I_phi iterations updating all sub-policies."""
         losses = {}
@@ -448,11 +465,13 @@ class HRLTrainer(Trainer):
             losses[task.name] = _mean([x for r in results if r is not None for x in r])
         return {'losses': losses}
 
+    @_locked
     def add_subpolicy(self) -> int:
         """Add a sub-policy (existing weights untouched, masters grown); returns the new K."""
         self.added_subpolicies += 1
         return self.agent.add_subpolicy()
 
+    @_locked
     def retrain_master(self, task, cycles: int = 1) -> dict:
         """Re-train ``task``'s master from scratch with the sub-policies frozen (fig. 4.8).
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from hrl_agent import checkpoint
 from hrl_agent.config import load_hparams, to_dict
 from hrl_agent.trainer import build_trainer
 
@@ -219,6 +220,7 @@ def test_wrong_kind_and_k_mismatch_refused(world, tmp_path):
 
 KILL_SCRIPT = """
 import sys
+from hrl_agent import checkpoint
 from hrl_agent.config import load_hparams, to_dict
 from hrl_agent.trainer import build_trainer
 config = to_dict(load_hparams('smoke', sys.argv[1]))
@@ -255,3 +257,25 @@ def test_resume_after_sigkill(world, tmp_path, agent, budget):
     reference = build_trainer(agent, config, ['make_tea'], world=world, seed=9)
     reference.run()
     assert same(all_weights(resumed), all_weights(reference))
+
+
+def test_new_task_resume_without_any_checkpoint_refused(world, tmp_path):
+    with pytest.raises(ValueError, match='init_checkpoint'):
+        build_trainer('hrl', smoke('hrl'), ['make_tea'], new_task='make_soup', world=world,
+                      out_dir=tmp_path, resume=True)
+
+
+@pytest.mark.timeout(120)
+def test_save_and_status_from_another_thread_while_training(world, tmp_path):
+    trainer = build_trainer('hrl', smoke('hrl', cycles=30), ['make_tea'], world=world)
+    worker = threading.Thread(target=trainer.run)
+    worker.start()
+    paths = []
+    while worker.is_alive() and len(paths) < 3:
+        trainer.status()
+        paths.append(trainer.save(tmp_path / f'{len(paths)}.pt'))
+        time.sleep(0.05)
+    worker.join(timeout=100)
+    assert not worker.is_alive() and paths
+    for path in paths:
+        assert checkpoint.load(path, 'hrl')['cycle'] <= 30
