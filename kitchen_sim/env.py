@@ -3,8 +3,8 @@
 import gymnasium as gym
 import numpy as np
 
-from kitchen_sim.vocabulary import ACTION_NAMES, MAX_EPISODE_STEPS, NUM_ACTIONS, \
-    OBS_FACTS_START, OBS_SIZE, OBSERVED_FACTS, REWARD_TASK_DONE
+from kitchen_sim.vocabulary import MAX_EPISODE_STEPS, NUM_ACTIONS, OBS_SIZE, \
+    REWARD_TASK_DONE
 from kitchen_sim.world import World
 
 

@@ -78,7 +78,7 @@ class Planner:
         """
         task = self.world.recipes.task(task_id)
         variants = [v for per_action in self.world.recipes.variants for v in per_action]
-        goal = {lit for lit in _literals(task.goal_mask, task.goal_value)}
+        goal = set(_literals(task.goal_mask, task.goal_value))
         chosen = set()
         while True:
             written = set().union(*(v.writes() for v in variants if id(v) in chosen))

@@ -68,7 +68,7 @@ class Task:
     """A task: a name, an id (1..31, carried in the observation) and a goal over facts."""
 
     name: str
-    id: int
+    id: int  # noqa: A003  (the task id of the observation, as in the thesis)
     goal_mask: int
     goal_value: int
     canonical: tuple  # ((appliance, (action, ...)), ...)

@@ -39,5 +39,5 @@ def canonical_actions(world, planner, task, cell=None):
 
 @pytest.fixture(scope='session')
 def canonical():
-    """``canonical(world, planner, task, cell=None)``: see :func:`canonical_actions`."""
+    """Give the tests :func:`canonical_actions`."""
     return canonical_actions

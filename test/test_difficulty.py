@@ -1,8 +1,8 @@
-"""The measurement tools: the difficulty table (kitchen_difficulty) and the bench (kitchen_bench)."""
+"""The measurement tools: the difficulty table (kitchen_difficulty) and kitchen_bench."""
 
 import numpy as np
-import pytest
 from PIL import Image
+import pytest
 
 from kitchen_sim import bench, difficulty, KitchenEnv
 from kitchen_sim.vocabulary import NUM_ACTIONS

@@ -4,12 +4,12 @@ import itertools
 import warnings
 
 import gymnasium
+from gymnasium.utils.env_checker import check_env
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import kitchen_sim  # noqa: F401  (registers KitchenSim-v0)
-from kitchen_sim import KitchenEnv, Planner, paths
+from kitchen_sim import KitchenEnv, paths, Planner
 from kitchen_sim.rules import MOVE_ACTIONS
 from kitchen_sim.vocabulary import Action, REWARD_TASK_DONE
 

@@ -127,8 +127,8 @@ def test_extra_task_file_must_not_redefine_or_add_rules(tmp_path):
     path.write_text(yaml.safe_dump({'tasks': {'make_tea': {'id': 9, 'goal': {'has_tea': True}}}}))
     with pytest.raises(ValueError, match="task 'make_tea' already defined"):
         Recipes.load(extra_tasks=[path])
-    path.write_text(yaml.safe_dump({'tasks': {'get_tea_only': {'id': 2,
-                                                                'goal': {'has_tea': True}}}}))
+    tea_only = {'id': 2, 'goal': {'has_tea': True}}
+    path.write_text(yaml.safe_dump({'tasks': {'get_tea_only': tea_only}}))
     with pytest.raises(ValueError, match='id 2 already used by make_tea'):
         Recipes.load(extra_tasks=[path])
     path.write_text(yaml.safe_dump({'actions': {}, 'tasks': {}}))
