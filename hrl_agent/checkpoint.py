@@ -21,7 +21,7 @@ import torch
 
 FORMAT = 'hrl_agent-checkpoint'
 VERSION = 1
-KINDS = ('hrl', 'dqn', 'dqn-replay')
+KINDS = ('hrl', 'dqn', 'replay')
 _TENSOR = '__tensor__'
 _NDARRAY = '__ndarray__'
 

@@ -84,11 +84,20 @@ class QLearner:
                 'optimizer': self.optimizer.state_dict(), 'updates': self.updates}
 
     def load_state_dict(self, state: dict):
-        """Restore from ``state_dict`` output; ValueError on a shape mismatch."""
+        """Restore from ``state_dict`` output; ValueError on a shape mismatch.
+
+        A state with only ``online`` and ``updates`` loads the weights, copies them into the
+        target and starts a fresh optimiser.
+        """
         out = state['online'][f'{len(self.config.hidden_sizes) * 2}.weight'].shape[0]
         if out != self.num_actions:
             self.replace_online(q_network(self.obs_size, self.config.hidden_sizes, out))
         _load_weights(self.online, state['online'])
+        self.updates = int(state['updates'])
+        if 'target' not in state:  # weights only: target copied, optimiser fresh
+            self.sync_target()
+            self.optimizer = _adam(self.online, self.config.learning_rate)
+            return
         _load_weights(self.target, state['target'])
         try:
             # deep copy: Optimizer.load_state_dict keeps the given tensors when dtype and
@@ -96,7 +105,6 @@ class QLearner:
             self.optimizer.load_state_dict(copy.deepcopy(state['optimizer']))
         except (ValueError, KeyError, RuntimeError) as error:
             raise ValueError(f'optimiser state does not fit: {error}') from None
-        self.updates = int(state['updates'])
 
 
 class DQNAgent:

@@ -137,19 +137,33 @@ class HierarchicalAgent:
         return self.num_subpolicies
 
     # --- state ------------------------------------------------------------------------
-    def state_dict(self) -> dict:
-        """Sub-policies, masters and all buffers."""
+    def state_dict(self, full_masters: bool = True) -> dict:
+        """Sub-policies and masters (without the buffers: see ``buffers``).
+
+        :param full_masters: False keeps only each master's online weights and update count;
+            enough when masters are re-initialised every cycle (their targets and optimiser
+            states are never used again).
+        """
+        def master_state(learner):
+            if full_masters:
+                return learner.state_dict()
+            return {'online': learner.online.state_dict(), 'updates': learner.updates}
         return {
             'subpolicies': [learner.state_dict() for learner in self.subpolicies],
-            'masters': {str(t): m.state_dict() for t, m in sorted(self.masters.items())},
-            'master_replay': {str(t): self.master_replay[t].state_dict()
-                              for t in self.master_replay.task_ids()},
-            'subpolicy_replay': {str(t): self.subpolicy_replay[t].state_dict()
-                                 for t in self.subpolicy_replay.task_ids()},
+            'masters': {str(t): master_state(m) for t, m in sorted(self.masters.items())},
         }
 
-    def load_state_dict(self, state: dict, masters: bool = True, master_replay: bool = True):
-        """Restore; ``masters``/``master_replay`` False loads only sub-policies and their data."""
+    def buffers(self) -> dict:
+        """(kind, task id) -> buffer, for kinds 'master_replay' and 'subpolicy_replay'."""
+        result = {}
+        for kind, replay in (('master_replay', self.master_replay),
+                             ('subpolicy_replay', self.subpolicy_replay)):
+            for task_id in replay.task_ids():
+                result[kind, task_id] = replay[task_id]
+        return result
+
+    def load_state_dict(self, state: dict):
+        """Restore sub-policies and masters from ``state_dict`` output."""
         subpolicies = state['subpolicies']
         while self.num_subpolicies < len(subpolicies):
             self.subpolicies.append(QLearner(self.config.subpolicy, self.obs_size,
@@ -159,13 +173,14 @@ class HierarchicalAgent:
                              f'{self.num_subpolicies}')
         for learner, sub_state in zip(self.subpolicies, subpolicies):
             learner.load_state_dict(sub_state)
-        if masters:
-            self.masters = {}
-            for task, master_state in state['masters'].items():
-                self.master(int(task)).load_state_dict(master_state)
-        for key, replay, wanted in (('master_replay', self.master_replay, master_replay),
-                                    ('subpolicy_replay', self.subpolicy_replay, True)):
-            if not wanted:
-                continue
-            for task, buffer_state in state[key].items():
-                replay[int(task)].load_state_dict(buffer_state)
+        self.masters = {}
+        for task, master_state in state['masters'].items():
+            self.master(int(task)).load_state_dict(master_state)
+
+    def load_buffer(self, kind: str, task_id: int, buffer_state: dict):
+        """Restore one task's master or sub-policy buffer."""
+        replay = {'master_replay': self.master_replay,
+                  'subpolicy_replay': self.subpolicy_replay}.get(kind)
+        if replay is None:
+            raise ValueError(f'unknown buffer kind {kind!r}')
+        replay[task_id].load_state_dict(buffer_state)

@@ -340,6 +340,7 @@ class HRLTrainer(Trainer):
         self.cycle = 0
         self.added_subpolicies = 0
         self.master_reset_step = {}  # task id -> env step of its master's last reset
+        self._buffer_files = {}  # (kind, task id) -> file in out_dir/replay holding it
 
     @property
     def algorithm(self) -> int:
@@ -534,17 +535,41 @@ class HRLTrainer(Trainer):
 
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()
-        state.update(self.agent.state_dict())
+        state.update(self.agent.state_dict(full_masters=not self.config.reset_master_each_cycle))
         state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
                      added_subpolicies=self.added_subpolicies,
                      master_reset_step={str(t): s for t, s in self.master_reset_step.items()})
+        if inline_replay:
+            buffers = {}
+            for (kind, task_id), buffer in self.agent.buffers().items():
+                buffers.setdefault(kind, {})[str(task_id)] = buffer.state_dict()
+            state['buffers'] = buffers
         return state
+
+    def _save_to_out_dir(self):
+        """Main file plus one file per buffer, rewritten only when that buffer changed.
+
+        A cycle adds to one task's two buffers, so a save writes those two and leaves the
+        other tasks' buffer files as they are.
+        """
+        folder = self.out_dir / REPLAY_DIR
+        refs = {}
+        for (kind, task_id), buffer in self.agent.buffers().items():
+            name = f'{kind}-{task_id:02d}-{buffer.added:012d}.pt'
+            if self._buffer_files.get((kind, task_id)) != name:
+                checkpoint.save(folder / name, 'replay', {'replay': buffer.state_dict()})
+                self._buffer_files[kind, task_id] = name
+            refs.setdefault(kind, {})[str(task_id)] = name
+        state = self._payload(inline_replay=False)
+        state['buffer_files'] = refs
+        path = checkpoint.save(self.checkpoint_path, self.kind, state)
+        _remove_unlisted(folder, set(self._buffer_files.values()))
+        return path
 
     def _restore_agent(self, state, path, resume):
         where = f'checkpoint {path}'
-        checkpoint.require(state, 'subpolicies', 'masters', 'master_replay',
-                           'subpolicy_replay', 'num_subpolicies', 'added_subpolicies',
-                           where=where)
+        checkpoint.require(state, 'subpolicies', 'masters', 'num_subpolicies',
+                           'added_subpolicies', where=where)
         stored_k = int(state['num_subpolicies'])
         added = int(state['added_subpolicies'])
         if stored_k != self.config.num_subpolicies + added:
@@ -554,14 +579,26 @@ class HRLTrainer(Trainer):
             raise ValueError(f'{where}: lists {len(state["subpolicies"])} sub-policies, '
                              f'expected {stored_k}')
         self.agent.load_state_dict(state)
+        if 'buffers' in state:
+            for kind, per_task in state['buffers'].items():
+                for task, buffer_state in per_task.items():
+                    self.agent.load_buffer(kind, int(task), buffer_state)
+        else:
+            checkpoint.require(state, 'buffer_files', where=where)
+            folder = pathlib.Path(path).parent / REPLAY_DIR
+            own = resume and pathlib.Path(path).parent == self.out_dir
+            for kind, per_task in state['buffer_files'].items():
+                for task, name in per_task.items():
+                    stored = checkpoint.load(folder / name, 'replay')
+                    self.agent.load_buffer(kind, int(task), stored['replay'])
+                    if own:
+                        self._buffer_files[kind, int(task)] = name
         self.added_subpolicies = added
         if resume:
             self.cycle = int(state['cycle'])
             self.master_reset_step = {int(t): s for t, s in state['master_reset_step'].items()}
         else:
-            stored = {t for t in state['task_registry'].values()
-                      if t in self.agent.subpolicy_replay}
-            missing = [t.name for t in self.old_tasks if t.id not in stored]
+            missing = [t.name for t in self.old_tasks if t.id not in self.agent.subpolicy_replay]
             if missing:
                 raise ValueError(f'{where}: no sub-policy buffer for old task(s) {missing}')
 
@@ -659,11 +696,11 @@ class DQNTrainer(Trainer):
         every = self.config.checkpoint.full_replay_every
         if files['snapshot'] is None or files['saves'] >= every or pending > len(buffer):
             name = f'snapshot-{buffer.added:012d}.pt'
-            checkpoint.save(folder / name, 'dqn-replay', {'replay': buffer.state_dict()})
+            checkpoint.save(folder / name, 'replay', {'replay': buffer.state_dict()})
             files.update(snapshot=name, chunks=[], saves=0)
         elif pending > 0:
             name = f'chunk-{files["saved_added"]:012d}-{buffer.added:012d}.pt'
-            checkpoint.save(folder / name, 'dqn-replay', {'chunk': buffer.recent(pending)})
+            checkpoint.save(folder / name, 'replay', {'chunk': buffer.recent(pending)})
             files['chunks'].append(name)
         files['saved_added'] = buffer.added
         files['saves'] += 1
@@ -671,10 +708,7 @@ class DQNTrainer(Trainer):
         state['replay_files'] = {'snapshot': files['snapshot'], 'chunks': list(files['chunks']),
                                  'added': buffer.added, 'saves': files['saves']}
         path = checkpoint.save(self.checkpoint_path, self.kind, state)
-        keep = {files['snapshot'], *files['chunks']}
-        for stale in folder.glob('*.pt'):
-            if stale.name not in keep:
-                stale.unlink()
+        _remove_unlisted(folder, {files['snapshot'], *files['chunks']})
         return path
 
     def _restore_agent(self, state, path, resume):
@@ -688,16 +722,23 @@ class DQNTrainer(Trainer):
         checkpoint.require(state, 'replay_files', where=where)
         refs = state['replay_files']
         folder = pathlib.Path(path).parent / REPLAY_DIR
-        snapshot = checkpoint.load(folder / refs['snapshot'], 'dqn-replay')
+        snapshot = checkpoint.load(folder / refs['snapshot'], 'replay')
         buffer.load_state_dict(snapshot['replay'])
         for name in refs['chunks']:
-            buffer.extend(checkpoint.load(folder / name, 'dqn-replay')['chunk'])
+            buffer.extend(checkpoint.load(folder / name, 'replay')['chunk'])
         if buffer.added != refs['added']:
             raise ValueError(f'{where}: replay files hold {buffer.added} transitions, the '
                              f'checkpoint expects {refs["added"]}')
         if resume and pathlib.Path(path).parent == self.out_dir:
             self._replay_files = {'snapshot': refs['snapshot'], 'chunks': list(refs['chunks']),
                                   'saved_added': refs['added'], 'saves': refs['saves']}
+
+
+def _remove_unlisted(folder, keep):
+    """Delete the replay files the latest checkpoint no longer names."""
+    for stale in folder.glob('*.pt'):
+        if stale.name not in keep:
+            stale.unlink()
 
 
 def _checkpoint_file(path) -> pathlib.Path:

@@ -279,3 +279,38 @@ def test_save_and_status_from_another_thread_while_training(world, tmp_path):
     assert not worker.is_alive() and paths
     for path in paths:
         assert checkpoint.load(path, 'hrl')['cycle'] <= 30
+
+
+def test_hrl_saves_rewrite_only_changed_buffers(world, tmp_path):
+    tasks = []
+    trainer = build_trainer('hrl', smoke('hrl', cycles=6), ['make_tea', 'clean_stove'],
+                            world=world, out_dir=tmp_path)
+    folder = tmp_path / 'replay'
+    files = []
+
+    def on_progress(progress):
+        tasks.append(world.recipes.task(progress['task']).id)
+        files.append({p.name: p.stat().st_mtime_ns for p in folder.iterdir()})
+    trainer.run(on_progress=on_progress)
+    assert len(set(tasks)) == 2
+    for cycle in range(1, 6):
+        changed = {name for name, mtime in files[cycle].items()
+                   if files[cycle - 1].get(name) != mtime}
+        # exactly the sampled task's two buffers were written
+        assert {int(name.split('-')[1]) for name in changed} == {tasks[cycle]}
+        assert len(changed) == 2
+    trainer.save()
+    assert {p.name: p.stat().st_mtime_ns for p in folder.iterdir()} == files[-1]
+
+
+def test_resume_without_master_resets_is_exact(world, tmp_path):
+    config = smoke('hrl', reset_master_each_cycle=False)
+    reference = build_trainer('hrl', config, ['make_tea'], world=world, seed=2)
+    reference.run()
+    killed = build_trainer('hrl', config, ['make_tea'], world=world, seed=2, out_dir=tmp_path)
+    killed.run(max_steps=200)
+    resumed = build_trainer('hrl', config, ['make_tea'], world=world, seed=2,
+                            out_dir=tmp_path, resume=True)
+    resumed.run()
+    assert same(all_weights(resumed), all_weights(reference))
+    assert resumed.agent.masters[2].updates == reference.agent.masters[2].updates > 0
