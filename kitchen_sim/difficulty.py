@@ -117,11 +117,10 @@ def main(argv=None) -> int:
     started = time.perf_counter()
 
     def progress(name, done):
-        print(f'\r{name}: {done}/{args.episodes} episodes', end='', file=sys.stderr, flush=True)
+        end = '\n' if done == args.episodes else ''
+        print(f'\r{name}: {done}/{args.episodes} episodes', end=end, file=sys.stderr, flush=True)
 
     rows = difficulty_rows(world, args.episodes, args.seed, progress)
-    if args.episodes:
-        print(file=sys.stderr)
     print(f'layout {world.layout.name}, {args.episodes} random episodes of '
           f'{MAX_EPISODE_STEPS} steps per task, seed {args.seed}, '
           f'{time.perf_counter() - started:.0f} s')

@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
+import yaml
 
-from kitchen_sim import Planner, World
+from kitchen_sim import paths, Planner, World
 from kitchen_sim.rules import MOVE_ACTIONS
 from kitchen_sim.vocabulary import Action, OBS_SIZE, REWARD_ADEQUATE, REWARD_BUMP, \
     REWARD_INADEQUATE, REWARD_MOVE
@@ -94,3 +95,17 @@ def test_adequate_mask_agrees_with_step(world, planner):
         mask = world.adequate_mask(state)
         assert mask.dtype == bool and mask.shape == (29,)
         assert mask.tolist() == [world.step(state, a)[2] for a in range(29)]
+
+
+def test_variants_at_two_appliances_must_exclude_where_both_are_in_reach(tmp_path):
+    """In the open house (9, 1) touches sink and stove; in the compact kitchen no cell does."""
+    with open(paths.config_dir() / 'recipes.yaml', encoding='utf-8') as stream:
+        data = yaml.safe_load(stream)
+    data.pop('fragments')
+    data['actions']['turn_on_fire'].append(
+        {'at': 'sink', 'requires': {'fire_on': False}, 'sets': {'fire_on': True}})
+    path = tmp_path / 'recipes.yaml'
+    path.write_text(yaml.safe_dump(data))
+    World.load('compact_kitchen', path)
+    with pytest.raises(ValueError, match=r'both usable from \(9, 1\)'):
+        World.load('open_house', path)
