@@ -81,11 +81,16 @@ class NumpyQNetwork:
         return self.layers[-1][0].shape[1]
 
     def __call__(self, obs) -> np.ndarray:
-        """Q-values of one observation (1-D) or a batch (2-D)."""
+        """Q-values of one observation (1-D) or a batch (2-D).
+
+        ``einsum`` rather than ``@``: it runs in numpy's own loops, while ``@`` goes to
+        OpenBLAS, whose worker threads made a single forward pass take 14 ms instead of
+        0.16 ms on a busy 2-core machine.
+        """
         x = np.asarray(obs, dtype=np.float32)
         last = len(self.layers) - 1
         for i, (weight, bias) in enumerate(self.layers):
-            x = x @ weight + bias
+            x = np.einsum('...i,ij->...j', x, weight) + bias
             if i < last:
                 np.maximum(x, 0.0, out=x)
         return x
