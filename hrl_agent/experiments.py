@@ -1,0 +1,583 @@
+"""The experiments of thesis chapter 4: the six-stage curriculum for both agents, resumable.
+
+Stages (section 4.1), each for the HRL agent and the multi-task DQN baseline:
+
+- 4.1.1 make_pancakes; 4.1.2 make_tea + make_pasta; 4.1.3 make_tea + make_pasta +
+  make_omelette (HRL: algorithm 2; DQN: algorithm 4, from scratch);
+- 4.1.4 make_soup after 4.1.2; 4.1.5 clean_stove after 4.1.4; 4.1.6 make_pancakes after
+  4.1.5 (HRL: algorithm 3 from the previous stage's checkpoint, reminded of the old tasks;
+  DQN: algorithm 4 in lifelong mode, the previous model trained on old plus new tasks).
+
+One process runs one (agent, seed) chain of stages; chains run in parallel (``--workers``).
+Every stage lives in ``<out>/<agent>/seed<N>/<stage>/``: the trainer's own folder
+(``train/``, its checkpoints), ``progress.jsonl`` (one line per cycle or episode) and, once
+the stage is finished, ``result.json`` (the stage-done marker). A finished stage is never
+rerun; ``--resume`` continues an interrupted stage from its trainer's checkpoint.
+"""
+
+import argparse
+import concurrent.futures
+import dataclasses
+import json
+import math
+import multiprocessing
+import os
+import pathlib
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+import yaml
+
+from kitchen_sim.paths import resolve_config_file
+
+AGENTS = ('hrl', 'dqn')
+AGENT_LABELS = {'hrl': 'HRL', 'dqn': 'Q-learning'}
+RESULT_FILE = 'result.json'
+PROGRESS_FILE = 'progress.jsonl'
+PROGRESS_LINE_S = 10.0  # at most one progress line per chain this often
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One experiment of section 4.1."""
+
+    name: str
+    title: str
+    tasks: tuple            # tasks trained from scratch (4.1.1-4.1.3)
+    new_task: str = None    # the new task (4.1.4-4.1.6)
+    parent: str = None      # the stage whose model this one starts from
+
+    @property
+    def lifelong(self) -> bool:
+        """Whether the stage learns a new task on top of a previous stage."""
+        return self.new_task is not None
+
+
+CURRICULUM = (
+    Stage('4.1.1', 'Learning one task', ('make_pancakes',)),
+    Stage('4.1.2', 'Learning two tasks simultaneously', ('make_tea', 'make_pasta')),
+    Stage('4.1.3', 'Learning three tasks simultaneously',
+          ('make_tea', 'make_pasta', 'make_omelette')),
+    Stage('4.1.4', 'Learning a new task (similar task)', (), 'make_soup', '4.1.2'),
+    Stage('4.1.5', 'Learning a new task (dissimilar task)', (), 'clean_stove', '4.1.4'),
+    Stage('4.1.6', 'Learning additional new task (similar task)', (), 'make_pancakes',
+          '4.1.5'),
+)
+STAGES = {stage.name: stage for stage in CURRICULUM}
+
+# Figures 4.7 and 4.8: (figure, stage whose model is tested, task, master re-trained).
+USAGE_FIGURES = (
+    ('4.7a', '4.1.2', 'make_tea', False),
+    ('4.7b', '4.1.4', 'make_soup', False),
+    ('4.8a', '4.1.5', 'clean_stove', False),
+    ('4.8b', '4.1.5', 'clean_stove', True),
+)
+
+
+def old_tasks(stage: Stage) -> tuple:
+    """Tasks the stage's starting model already knows."""
+    if stage.parent is None:
+        return ()
+    return seen_tasks(STAGES[stage.parent])
+
+
+def seen_tasks(stage: Stage) -> tuple:
+    """Every task the model knows at the end of the stage."""
+    return old_tasks(stage) + (stage.tasks if not stage.lifelong else (stage.new_task,))
+
+
+def proposed_tasks(stage: Stage) -> tuple:
+    """The tasks whose 75-of-100 threshold defines the stage's Time and Steps."""
+    return (stage.new_task,) if stage.lifelong else stage.tasks
+
+
+def with_parents(names) -> list:
+    """The named stages plus the stages they start from, in curriculum order."""
+    wanted = set()
+    for name in names:
+        if name not in STAGES:
+            raise ValueError(f'unknown stage {name!r}; stages are {", ".join(STAGES)}')
+        while name is not None:
+            wanted.add(name)
+            name = STAGES[name].parent
+    return [stage.name for stage in CURRICULUM if stage.name in wanted]
+
+
+@dataclasses.dataclass
+class Profile:
+    """What a run trains: seeds, agents, stages, hyperparameters and budgets (a YAML file)."""
+
+    name: str
+    seeds: list
+    agents: list
+    stages: list
+    hparams: dict                  # agent -> name in config/hparams, path or mapping
+    max_steps: dict                # agent -> environment-step cap per stage (None: budget C)
+    stop_at_threshold: bool = True
+    threshold: int = 75            # successes out of the last 100 episodes (rho)
+    eval_episodes: int = 100
+    usage_episodes: int = 100
+    usage_random_start: bool = True
+    retrain_master_cycles: int = 1  # figure 4.8b: cycles of re-training the master
+    description: str = ''
+
+    @classmethod
+    def load(cls, name_or_path) -> 'Profile':
+        """Read ``config/experiments/<name>.yaml`` or a YAML file path."""
+        path = resolve_config_file(name_or_path, 'experiments')
+        try:
+            with open(path, encoding='utf-8') as stream:
+                data = yaml.safe_load(stream)
+        except yaml.YAMLError as error:
+            raise ValueError(f'{path}: malformed YAML: {error}') from None
+        if not isinstance(data, dict):
+            raise ValueError(f'{path}: an experiment profile must be a mapping')
+        return cls.from_dict(data, source=str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict, source='<profile>') -> 'Profile':
+        """Validate and cast a profile mapping."""
+        known = {field.name: field for field in dataclasses.fields(cls)}
+        unknown = set(data) - set(known)
+        if unknown:
+            raise ValueError(f'{source}: unknown profile fields {sorted(unknown)}')
+        missing = [name for name in ('name', 'seeds', 'agents', 'stages', 'hparams')
+                   if name not in data]
+        if missing:
+            raise ValueError(f'{source}: missing profile fields {missing}')
+        agents = [str(agent) for agent in data['agents']]
+        for agent in agents:
+            if agent not in AGENTS:
+                raise ValueError(f'{source}: unknown agent {agent!r}; agents are {AGENTS}')
+        hparams = dict(data['hparams'])
+        for agent in agents:
+            if agent not in hparams:
+                raise ValueError(f'{source}: no hparams for agent {agent!r}')
+        max_steps = dict.fromkeys(AGENTS)
+        for agent, value in (data.get('max_steps') or {}).items():
+            max_steps[agent] = None if value is None else int(float(value))
+        values = dict(data, agents=agents, hparams=hparams, max_steps=max_steps,
+                      seeds=[int(seed) for seed in data['seeds']],
+                      stages=with_parents([str(stage) for stage in data['stages']]))
+        for name in ('threshold', 'eval_episodes', 'usage_episodes', 'retrain_master_cycles'):
+            if name in values:
+                values[name] = int(float(values[name]))
+        for name in ('stop_at_threshold', 'usage_random_start'):
+            if name in values:
+                values[name] = bool(values[name])
+        if not 0 < values.get('threshold', 75) <= 100:
+            raise ValueError(f'{source}: threshold must be in 1..100')
+        return cls(**values)
+
+
+class StageError(RuntimeError):
+    """A stage cannot run: its starting checkpoint is missing or corrupt."""
+
+
+def stage_dir(out, agent: str, seed: int, stage: str) -> pathlib.Path:
+    """The folder of one stage of one (agent, seed) chain."""
+    return pathlib.Path(out) / agent / f'seed{seed}' / stage
+
+
+def read_result(folder) -> dict | None:
+    """The stage-done marker's result, or None while the stage is unfinished."""
+    path = pathlib.Path(folder) / RESULT_FILE
+    if not path.is_file():
+        return None
+    try:
+        with open(path, encoding='utf-8') as stream:
+            return json.load(stream)
+    except (OSError, json.JSONDecodeError) as error:
+        raise StageError(f'{path}: unreadable stage result ({error}); delete it to rerun '
+                         f'the stage') from error
+
+
+def read_progress(folder) -> list:
+    """The progress records of a stage (one per cycle or episode)."""
+    path = pathlib.Path(folder) / PROGRESS_FILE
+    if not path.is_file():
+        return []
+    records = []
+    with open(path, encoding='utf-8') as stream:
+        for line in stream:
+            line = line.strip()
+            if line:
+                try:
+                    records.append(json.loads(line))
+                except json.JSONDecodeError:
+                    break  # a line cut by a kill: what follows it was never written whole
+    return records
+
+
+def _write_json(path: pathlib.Path, data):
+    tmp = path.with_suffix(path.suffix + '.tmp')
+    with open(tmp, 'w', encoding='utf-8') as stream:
+        json.dump(to_plain(data), stream, indent=1, sort_keys=True)
+    os.replace(tmp, path)
+
+
+def to_plain(value):
+    """A JSON-ready copy of ``value`` (numpy scalars and arrays, tuples, paths)."""
+    if isinstance(value, dict):
+        return {str(key): to_plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_plain(item) for item in value]
+    if isinstance(value, np.ndarray):
+        return to_plain(value.tolist())
+    if isinstance(value, np.generic):
+        return to_plain(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, pathlib.PurePath):
+        return str(value)
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return str(value)
+
+
+def success_percent(record: dict, task: str):
+    """Successes over the last 100 training episodes of ``task`` in a progress record, in %."""
+    value = (record.get('success_rate') or {}).get(task)
+    return None if value is None else 100.0 * float(value)
+
+
+def per_task_evaluation(evaluation: dict, tasks) -> dict:
+    """{task: accuracy %, mean and optimal greedy length, optimality ratio} of an evaluation.
+
+    The optimality ratio is the mean greedy episode length (failed episodes at their full
+    length) over the optimal plan length from the same starts. An HRL task whose master was
+    never trained (never sampled for a cycle) has accuracy 0 and ``no_master`` set.
+    """
+    out = {}
+    no_master = set(evaluation.get('no_master') or ())
+    for task in tasks:
+        mean_length = (evaluation.get('mean_length') or {}).get(task)
+        optimal = (evaluation.get('optimal_length') or {}).get(task)
+        out[task] = {
+            'accuracy': 100.0 * float(evaluation['accuracy'][task]),
+            'no_master': task in no_master,
+            'mean_length': None if mean_length is None else float(mean_length),
+            'optimal_length': None if optimal is None else float(optimal),
+            'optimality_ratio': (float(mean_length) / float(optimal)
+                                 if optimal and mean_length is not None else None),
+            'solved_length_ratio': (evaluation.get('length_ratio') or {}).get(task),
+        }
+    return out
+
+
+def threshold_reached(record: dict, tasks, threshold: int) -> bool:
+    """Whether every task in ``tasks`` is at or over the threshold in a progress record."""
+    values = [success_percent(record, task) for task in tasks]
+    return all(value is not None and value >= threshold for value in values)
+
+
+def checkpoint_error(stage: str, path) -> str | None:
+    """Why the checkpoint of ``stage`` at ``path`` cannot be used, or None when it can."""
+    from hrl_agent import checkpoint
+    path = pathlib.Path(path)
+    if not path.is_file():
+        return f'stage {stage}: checkpoint {path} is missing'
+    try:
+        checkpoint.load(path)
+    except ValueError as error:
+        return f'stage {stage}: checkpoint {path} is corrupt ({error})'
+    return None
+
+
+class StageRunner:
+    """Runs one stage of one (agent, seed) chain to its end, or until stopped."""
+
+    def __init__(self, profile: Profile, agent: str, seed: int, stage: Stage, out,
+                 resume=False, stop_event=None, log=print):
+        self.profile = profile
+        self.agent = agent
+        self.seed = seed
+        self.stage = stage
+        self.out = pathlib.Path(out)
+        self.folder = stage_dir(out, agent, seed, stage.name)
+        self.resume = resume
+        self.stop_event = stop_event
+        self.log = log
+        self.tag = f'[{agent} seed{seed} {stage.name}]'
+
+    def parent_checkpoint(self):
+        """The checkpoint the stage starts from (None for 4.1.1-4.1.3); checked."""
+        if self.stage.parent is None:
+            return None
+        parent_folder = stage_dir(self.out, self.agent, self.seed, self.stage.parent)
+        result = read_result(parent_folder)
+        if result is None:
+            raise StageError(f'stage {self.stage.name} starts from stage {self.stage.parent}, '
+                             f'which has not finished ({parent_folder / RESULT_FILE} missing)')
+        path = parent_folder / result['checkpoint']
+        problem = checkpoint_error(self.stage.parent, path)
+        if problem:
+            raise StageError(f'{problem}; stage {self.stage.name} cannot start from it')
+        return path
+
+    def run(self) -> dict | None:
+        """Train, checkpoint and evaluate the stage; None when stopped before its end."""
+        done = read_result(self.folder)
+        if done is not None:
+            self.log(f'{self.tag} already finished, kept')
+            return done
+        from hrl_agent.trainer import build_trainer, CHECKPOINT_NAME
+        init = self.parent_checkpoint()
+        train_dir = self.folder / 'train'
+        own = train_dir / CHECKPOINT_NAME
+        if own.exists() and not self.resume:
+            raise StageError(f'stage {self.stage.name}: {own} holds an interrupted run; pass '
+                             f'--resume to continue it, or delete {self.folder} to restart')
+        if own.exists():
+            problem = checkpoint_error(self.stage.name, own)
+            if problem:
+                raise StageError(f'{problem}; delete {self.folder} to restart the stage')
+        self.folder.mkdir(parents=True, exist_ok=True)
+        stage = self.stage
+        tasks = list(old_tasks(stage) if stage.lifelong else stage.tasks)
+        try:
+            trainer = build_trainer(
+                agent=self.agent, hparams=self.profile.hparams[self.agent], tasks=tasks,
+                new_task=stage.new_task, out_dir=str(train_dir), seed=self.seed,
+                init_checkpoint=None if init is None else str(init), resume=self.resume)
+        except ValueError as error:
+            raise StageError(f'stage {stage.name}: cannot build its trainer: {error}') from None
+        records = [r for r in read_progress(self.folder) if r.get('steps', 0) <= trainer.steps] \
+            if trainer.resumed else []
+        self._rewrite_progress(records)
+        self.log(f'{self.tag} {"resumed at step " + str(trainer.steps) if trainer.resumed else "start"}'  # noqa: E501
+                 f' tasks={",".join(tasks)} new={stage.new_task or "-"} '
+                 f'from={stage.parent or "scratch"}')
+        last_line = time.monotonic()
+
+        def on_progress(info):
+            nonlocal last_line
+            record = dict(to_plain(info), elapsed_s=trainer.elapsed_s)
+            with open(self.folder / PROGRESS_FILE, 'a', encoding='utf-8') as stream:
+                stream.write(json.dumps(record) + '\n')
+            if time.monotonic() - last_line >= PROGRESS_LINE_S:
+                last_line = time.monotonic()
+                self.log(self._progress_line(record))
+
+        trainer.run(max_steps=self.profile.max_steps.get(self.agent),
+                    stop_event=self.stop_event, on_progress=on_progress,
+                    stop_at_threshold=self.profile.stop_at_threshold)
+        checkpoint = pathlib.Path(trainer.save())
+        if self.stop_event is not None and self.stop_event.is_set():
+            self.log(f'{self.tag} stopped at step {trainer.steps}; checkpoint {checkpoint}')
+            return None
+        result = self._finish(trainer, checkpoint, tasks)
+        _write_json(self.folder / RESULT_FILE, result)
+        reached = f'reached at step {result["steps_to_threshold"]}' \
+            if result['reached_threshold'] else 'not reached'
+        self.log(f'{self.tag} done: threshold {reached}, accuracy {result["accuracy"]:.0f}%, '
+                 f'{result["total_steps"]} steps, {result["train_s"]:.0f} s')
+        return result
+
+    def _rewrite_progress(self, records):
+        path = self.folder / PROGRESS_FILE
+        tmp = path.with_suffix('.tmp')
+        with open(tmp, 'w', encoding='utf-8') as stream:
+            for record in records:
+                stream.write(json.dumps(record) + '\n')
+        os.replace(tmp, path)
+
+    def _progress_line(self, record) -> str:
+        success = ' '.join(f'{task}={success_percent(record, task) or 0:.0f}%'
+                           for task in seen_tasks(self.stage))
+        return (f'{self.tag} steps={record.get("steps", 0)} episodes={record.get("episodes", 0)}'
+                f' train={record["elapsed_s"]:.0f}s success(last100): {success}')
+
+    def _finish(self, trainer, checkpoint, tasks) -> dict:
+        stage = self.stage
+        status = trainer.status()
+        seen = list(seen_tasks(stage))
+        per_task = per_task_evaluation(
+            trainer.evaluate(tasks=seen, episodes=self.profile.eval_episodes), seen)
+        proposed = proposed_tasks(stage)
+        old = old_tasks(stage)
+        retained = sum(1 for task in old if per_task[task]['accuracy'] >= self.profile.threshold)
+        result = {
+            'stage': stage.name, 'agent': self.agent, 'seed': self.seed,
+            'profile': self.profile.name, 'tasks': tasks, 'new_task': stage.new_task,
+            'parent': stage.parent, 'proposed_tasks': list(proposed),
+            'reached_threshold': bool(status['threshold_reached']),
+            'steps_to_threshold': status['threshold_steps'],
+            'time_to_threshold_s': status['threshold_time_s'],
+            'total_steps': status['steps'], 'episodes': status['episodes'],
+            'cycles': status.get('cycles'), 'train_s': status['elapsed_s'],
+            'evaluation': per_task,
+            'accuracy': float(np.mean([per_task[task]['accuracy'] for task in proposed])),
+            'retention': [retained, len(old)] if old else None,
+            'checkpoint': os.path.relpath(checkpoint, self.folder),
+            'finished': time.strftime('%Y-%m-%d %H:%M:%S'),
+        }
+        if self.agent == 'hrl':
+            result['usage'] = self._usage(trainer)
+        return result
+
+    def _usage(self, trainer) -> dict:
+        """Sub-policy usage per timestep for the figures 4.7/4.8 tested on this stage.
+
+        Runs after the stage's checkpoint and evaluation: re-training a master (figure 4.8b)
+        replaces the trainer's stored master, which is not saved again.
+        """
+        from hrl_agent.report import subpolicy_usage
+        usage = {}
+        for figure, stage, task, retrained in USAGE_FIGURES:
+            if stage != self.stage.name:
+                continue
+            if task not in trainer.status()['masters']:
+                usage[figure] = {'task': task, 'no_master': True}
+                continue
+            if retrained:
+                trainer.retrain_master(task, cycles=self.profile.retrain_master_cycles)
+            usage[figure] = subpolicy_usage(
+                trainer.world, trainer._greedy_act(), trainer.agent.num_subpolicies, task,
+                self.profile.usage_episodes, retrained, self.profile.usage_random_start,
+                self.seed, trainer.config.env.max_episode_steps)
+        return usage
+
+
+def run_chain(profile: Profile, agent: str, seed: int, out, resume=False, stop_event=None,
+              log=print) -> dict:
+    """Run the profile's stages for one (agent, seed) in curriculum order."""
+    results = {}
+    for name in profile.stages:
+        if stop_event is not None and stop_event.is_set():
+            break
+        runner = StageRunner(profile, agent, seed, STAGES[name], out, resume, stop_event, log)
+        result = runner.run()
+        if result is None:
+            break
+        results[name] = result
+    return results
+
+
+_STOP = None
+
+
+def _init_worker(stop_event):
+    global _STOP
+    _STOP = stop_event
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda *_: stop_event.set())
+    import torch
+    torch.set_num_threads(1)
+
+
+def _chain_job(job):
+    profile, agent, seed, out, resume = job
+    try:
+        run_chain(profile, agent, seed, out, resume, _STOP,
+                  log=lambda line: print(line, flush=True))
+    except StageError as error:
+        return agent, seed, str(error)
+    return agent, seed, None
+
+
+def run_profile(profile: Profile, out, workers=None, resume=False, stop_event=None,
+                log=print) -> list:
+    """Run every (agent, seed) chain; returns the errors (empty when all went well)."""
+    jobs = [(profile, agent, seed, str(out), resume)
+            for seed in profile.seeds for agent in profile.agents]
+    workers = max(1, min(len(jobs), workers or os.cpu_count() or 1))
+    errors = []
+    if workers == 1:
+        for _, agent, seed, _, _ in jobs:
+            try:
+                run_chain(profile, agent, seed, out, resume, stop_event, log)
+            except StageError as error:
+                errors.append(str(error))
+                log(f'[{agent} seed{seed}] error: {error}')
+        return errors
+    context = multiprocessing.get_context('spawn')
+    event = context.Event()
+    if stop_event is not None:
+        threading.Thread(target=lambda: (stop_event.wait(), event.set()), daemon=True).start()
+    with concurrent.futures.ProcessPoolExecutor(workers, context, _init_worker,
+                                                (event,)) as pool:
+        futures = [pool.submit(_chain_job, job) for job in jobs]
+        for future in concurrent.futures.as_completed(futures):
+            try:
+                agent, seed, error = future.result()
+            except concurrent.futures.process.BrokenProcessPool as broken:
+                error, agent, seed = f'a worker process died ({broken})', '?', '?'
+            if error:
+                errors.append(error)
+                log(f'[{agent} seed{seed}] error: {error}')
+    return errors
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(
+        prog='hrl_experiments', description='Run the chapter-4 curriculum (HRL and DQN) and '
+        'write its report: tables 4.1-4.6, training curves, sub-policy usage, continual-'
+        'learning metrics.')
+    parser.add_argument('--profile', default='quick',
+                        help='quick, thesis, or a profile YAML path (default quick)')
+    parser.add_argument('--seeds', help="comma-separated seeds (default: the profile's)")
+    parser.add_argument('--agents', help='comma-separated agents among hrl,dqn')
+    parser.add_argument('--stages', help='comma-separated stages, e.g. 4.1.2,4.1.4 '
+                        '(the stages they start from are added)')
+    parser.add_argument('--out', help='run folder (default runs/experiments/<profile>)')
+    parser.add_argument('--workers', type=int, help='parallel (agent, seed) chains '
+                        '(default: the number of cores)')
+    parser.add_argument('--resume', action='store_true',
+                        help='continue interrupted stages from their checkpoints')
+    parser.add_argument('--no-report', action='store_true', help='train only')
+    return parser.parse_args(argv)
+
+
+def _csv(text, cast=str):
+    return [cast(item.strip()) for item in text.split(',') if item.strip()]
+
+
+def main(argv=None) -> int:
+    """Console entry point ``hrl_experiments``."""
+    args = parse_args(argv)
+    try:
+        profile = Profile.load(args.profile)
+        if args.seeds:
+            profile.seeds = _csv(args.seeds, int)
+        if args.agents:
+            profile = Profile.from_dict(dict(dataclasses.asdict(profile),
+                                             agents=_csv(args.agents)))
+        if args.stages:
+            profile.stages = with_parents(_csv(args.stages))
+        if args.workers is not None and args.workers < 1:
+            raise ValueError('--workers must be at least 1')
+    except ValueError as error:
+        print(f'hrl_experiments: {error}', file=sys.stderr)
+        return 2
+    out = pathlib.Path(args.out or pathlib.Path('runs') / 'experiments' / profile.name)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / 'profile.json', 'w', encoding='utf-8') as stream:
+        json.dump(to_plain(dataclasses.asdict(profile)), stream, indent=1)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    print(f'hrl_experiments: profile {profile.name}, agents {",".join(profile.agents)}, seeds '
+          f'{",".join(map(str, profile.seeds))}, stages {",".join(profile.stages)} -> {out}',
+          flush=True)
+    errors = run_profile(profile, out, args.workers, args.resume, stop,
+                         log=lambda line: print(line, flush=True))
+    if not args.no_report:
+        from hrl_agent.report import write_report
+        report = write_report(out)
+        print(f'hrl_experiments: report {report}', flush=True)
+    if errors:
+        for error in errors:
+            print(f'hrl_experiments: error: {error}', file=sys.stderr)
+        return 1
+    if stop.is_set():
+        print(f'hrl_experiments: stopped; continue with --resume --out {out}', flush=True)
+        return 130
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""The chapter-4 experiment runner: curriculum, profiles, end-to-end run, resume, bad checkpoints."""
+
+import json
+
+import pytest
+
+from hrl_agent import experiments
+from hrl_agent.config import load_hparams
+from hrl_agent.experiments import Profile, run_chain, STAGES, StageError, StageRunner, \
+    with_parents
+
+
+def tiny_profile(agents=('hrl', 'dqn'), stages=('4.1.1',), **extra) -> Profile:
+    """The smoke hyperparameters, one seed, the given stages."""
+    data = {'name': 'tiny', 'seeds': [0], 'agents': list(agents), 'stages': list(stages),
+            'hparams': {'hrl': 'smoke', 'dqn': 'smoke'}, 'eval_episodes': 2,
+            'usage_episodes': 2}
+    data.update(extra)
+    return Profile.from_dict(data)
+
+
+def test_curriculum_is_chapter_4():
+    assert [s.name for s in experiments.CURRICULUM] == [
+        '4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
+    assert STAGES['4.1.1'].tasks == ('make_pancakes',)
+    assert STAGES['4.1.3'].tasks == ('make_tea', 'make_pasta', 'make_omelette')
+    assert experiments.seen_tasks(STAGES['4.1.6']) == (
+        'make_tea', 'make_pasta', 'make_soup', 'clean_stove', 'make_pancakes')
+    assert experiments.old_tasks(STAGES['4.1.5']) == ('make_tea', 'make_pasta', 'make_soup')
+    assert experiments.proposed_tasks(STAGES['4.1.4']) == ('make_soup',)
+    assert with_parents(['4.1.6', '4.1.1']) == ['4.1.1', '4.1.2', '4.1.4', '4.1.5', '4.1.6']
+    with pytest.raises(ValueError, match='unknown stage'):
+        with_parents(['4.1.7'])
+
+
+def test_profiles_as_files():
+    thesis = Profile.load('thesis')
+    assert thesis.seeds == [0, 1, 2] and thesis.threshold == 75
+    assert thesis.hparams == {'hrl': 'thesis_hrl', 'dqn': 'thesis_dqn'}
+    assert load_hparams(thesis.hparams['hrl'], 'hrl').cycles == 10000
+    assert load_hparams(thesis.hparams['dqn'], 'dqn').episodes == 10000
+    quick = Profile.load('quick')
+    assert quick.stages == with_parents(['4.1.6', '4.1.3', '4.1.1'])
+    assert load_hparams(quick.hparams['hrl'], 'hrl').cycles < 100
+    with pytest.raises(ValueError, match='unknown profile fields'):
+        tiny_profile(budget=3)
+    with pytest.raises(ValueError, match='unknown agent'):
+        tiny_profile(agents=['ppo'])
+    with pytest.raises(ValueError, match='not found|unknown'):
+        Profile.load('no_such_profile')
+
+
+@pytest.mark.timeout(240)
+def test_curriculum_end_to_end_and_report(tmp_path):
+    from hrl_agent.report import write_report
+    profile = tiny_profile(stages=[s.name for s in experiments.CURRICULUM])
+    assert experiments.run_profile(profile, tmp_path, workers=1, log=lambda line: None) == []
+    results = {}
+    for agent in profile.agents:
+        for stage in profile.stages:
+            result = experiments.read_result(tmp_path / agent / 'seed0' / stage)
+            assert result is not None, (agent, stage)
+            assert set(result['evaluation']) == set(experiments.seen_tasks(STAGES[stage]))
+            assert result['total_steps'] > 0
+            results[agent, stage] = result
+    assert results['hrl', '4.1.5']['retention'][1] == 3
+    assert set(results['hrl', '4.1.5']['usage']) == {'4.8a', '4.8b'}
+    report = write_report(tmp_path)
+    text = report.read_text(encoding='utf-8')
+    folder = report.parent
+    for table in ('4.1', '4.2', '4.3', '4.4', '4.5', '4.6'):
+        assert f'## Table {table}' in text
+        assert (folder / f'fig{table}_4.1.{table[-1]}_curves.png').stat().st_size > 1000
+    assert 'not run' not in text
+    for (agent, stage), result in results.items():
+        # the measured accuracy of every (agent, stage) appears in its table row
+        label = experiments.AGENT_LABELS[agent]
+        section = text.split(f'## Table 4.{stage[-1]}')[1].split('## ')[0]
+        row = next(line for line in section.splitlines() if line.startswith(f'| {label} |'))
+        assert f'{result["accuracy"]:.0f}%' in row
+        if not result['reached_threshold']:
+            assert row.split('|')[2].strip() == '-'
+    summary = json.loads((folder / 'summary.json').read_text(encoding='utf-8'))
+    assert summary['metrics']['hrl']['evaluation_matrix']['4.1.6']['make_pancakes']
+
+
+@pytest.mark.timeout(180)
+def test_resume_after_interruption(tmp_path, monkeypatch):
+    profile = tiny_profile(agents=['hrl'], stages=['4.1.2', '4.1.4'])
+    finished = StageRunner(profile, 'hrl', 0, STAGES['4.1.2'], tmp_path).run()
+    marker = tmp_path / 'hrl' / 'seed0' / '4.1.2' / experiments.RESULT_FILE
+    mtime = marker.stat().st_mtime_ns
+    # interrupt 4.1.4 after its second cycle, as a kill signal would
+    import threading
+    stop = threading.Event()
+    lines = []
+
+    def log(line):
+        lines.append(line)
+        if 'steps=' in line and len(lines) >= 3:
+            stop.set()
+
+    monkeypatch.setattr(experiments, 'PROGRESS_LINE_S', 0.0)
+    run_chain(profile, 'hrl', 0, tmp_path, stop_event=stop, log=log)
+    folder = tmp_path / 'hrl' / 'seed0' / '4.1.4'
+    assert experiments.read_result(folder) is None
+    interrupted = experiments.read_progress(folder)
+    assert 0 < len(interrupted) < load_hparams('smoke', 'hrl').cycles
+    with pytest.raises(StageError, match='--resume'):
+        run_chain(profile, 'hrl', 0, tmp_path, log=lambda line: None)
+    lines.clear()
+    results = run_chain(profile, 'hrl', 0, tmp_path, resume=True, log=lines.append)
+    assert marker.stat().st_mtime_ns == mtime
+    assert results['4.1.2'] == finished
+    assert any('4.1.2] already finished' in line for line in lines)
+    assert any(f'resumed at step {interrupted[-1]["steps"]}' in line for line in lines)
+    hparams = load_hparams('smoke', 'hrl')
+    assert results['4.1.4']['cycles'] == hparams.cycles
+    progress = experiments.read_progress(folder)
+    assert [r['cycles'] for r in progress] == list(range(1, hparams.cycles + 1))
+
+
+@pytest.mark.timeout(120)
+def test_missing_or_corrupt_stage_checkpoint_is_a_clear_error(tmp_path):
+    profile = tiny_profile(agents=['dqn'], stages=['4.1.4'])
+    with pytest.raises(StageError, match='4.1.2.*has not finished'):
+        StageRunner(profile, 'dqn', 0, STAGES['4.1.4'], tmp_path).run()
+    StageRunner(profile, 'dqn', 0, STAGES['4.1.2'], tmp_path).run()
+    parent = tmp_path / 'dqn' / 'seed0' / '4.1.2'
+    checkpoint = parent / experiments.read_result(parent)['checkpoint']
+    data = checkpoint.read_bytes()
+    checkpoint.write_bytes(data[:len(data) // 2])
+    with pytest.raises(StageError, match=r'stage 4\.1\.2: checkpoint .*checkpoint\.pt is corrupt'):
+        StageRunner(profile, 'dqn', 0, STAGES['4.1.4'], tmp_path).run()
+    checkpoint.unlink()
+    with pytest.raises(StageError, match=r'stage 4\.1\.2: checkpoint .*checkpoint\.pt is missing'):
+        StageRunner(profile, 'dqn', 0, STAGES['4.1.4'], tmp_path).run()
+    assert experiments.main(['--profile', 'quick', '--stages', '4.1.4', '--agents', 'dqn',
+                             '--seeds', '0', '--workers', '1', '--no-report',
+                             '--out', str(tmp_path)]) == 1
+
+
+def test_cli_rejects_bad_input(capsys):
+    assert experiments.main(['--profile', 'nope']) == 2
+    assert 'nope' in capsys.readouterr().err
+    assert experiments.main(['--stages', '4.2']) == 2
+    assert experiments.main(['--agents', 'ppo']) == 2
