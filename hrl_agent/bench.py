@@ -346,10 +346,12 @@ def main(argv=None) -> int:
     for agent in args.agents:
         report['agents'][agent] = bench_agent(agent, sets[agent], window_steps=window,
                                               cycles=args.hrl_cycles, seed=args.seed)
+        _note(f'{agent}: {report["agents"][agent]}')
     sb3 = None if (args.no_sb3 or args.quick) else load_sb3()
     if sb3 is not None:
         report['sb3_dqn'] = bench_sb3_dqn(sb3, load_hparams('thesis_dqn', agent='dqn').q,
                                           window_steps=window, seed=args.seed)
+        _note(f'sb3 dqn: {report["sb3_dqn"]}')
     hidden = (64, 32) if args.quick else (1000, 500)
     repeats = min(args.repeats, 20) if args.quick else args.repeats
     report['breakdown'] = {'hidden': list(hidden), 'batch_size': 32, 'per_optimizer': {}}
@@ -358,6 +360,7 @@ def main(argv=None) -> int:
                                  repeats=repeats, optimizer=variant, seed=args.seed)
         report['breakdown']['parameters'] = times['parameters']
         report['breakdown']['per_optimizer'][variant] = times
+        _note(f'breakdown, adam {variant}: {times}')
     report['limits'] = machine_limits(size_mb=8 if args.quick else 64)
     report['load_after'] = list(os.getloadavg())
     print(format_report(report))
@@ -366,6 +369,10 @@ def main(argv=None) -> int:
             json.dump(report, handle, indent=2)
     return 0
 
+
+
+def _note(text):
+    print(f'hrl_bench: {text}', file=sys.stderr, flush=True)
 
 
 if __name__ == '__main__':

@@ -201,3 +201,58 @@ def _maybe_int(text):
 
 def _maybe_float(text):
     return None if text in (None, '') else float(text)
+
+
+def summarize(run_dir: str, points: int = 20) -> dict:
+    """Where a run folder stands, from its CSV: steps, wall time, success rates and a curve.
+
+    :param points: how many (steps, success rates) points of the curve to keep, evenly spaced.
+    """
+    path = os.path.join(run_dir, CSV_NAME)
+    if not os.path.isfile(path):
+        raise ValueError(f'{run_dir}: no {CSV_NAME} (not a run folder, or nothing logged yet)')
+    with open(path, newline='') as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows:
+        raise ValueError(f'{path}: no rows yet')
+    prefix = 'train/success_rate/'
+    tasks = [key[len(prefix):] for key in rows[0] if key.startswith(prefix)]
+
+    def rates(row):
+        return {task: _maybe_float(row.get(prefix + task)) for task in tasks}
+
+    picks = sorted({round(i * (len(rows) - 1) / max(1, points - 1)) for i in range(points)})
+    last = rows[-1]
+    return {
+        'run_dir': os.path.abspath(run_dir),
+        'steps': _maybe_int(last['time/steps']),
+        'episodes': _maybe_int(last.get('time/episodes')),
+        'wall_s': _maybe_float(last.get('time/wall_s')),
+        'success_rate_last_100': rates(last),
+        'steps_to_threshold': _maybe_int(last.get('time/steps_to_threshold')),
+        'time_to_threshold_s': _maybe_float(last.get('time/time_to_threshold_s')),
+        'curve': [{'steps': _maybe_int(rows[i]['time/steps']), **rates(rows[i])}
+                  for i in picks],
+    }
+
+
+def main(argv=None) -> int:
+    """``python -m hrl_agent.run_logging RUN_DIR``: print :func:`summarize` as JSON."""
+    import argparse
+    import json
+    import sys
+    parser = argparse.ArgumentParser(prog='python -m hrl_agent.run_logging',
+                                     description='Summarise a run folder from its CSV log.')
+    parser.add_argument('run_dir')
+    parser.add_argument('--points', type=int, default=20, help='points of the success curve')
+    args = parser.parse_args(argv)
+    try:
+        print(json.dumps(summarize(args.run_dir, args.points), indent=2))
+    except ValueError as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

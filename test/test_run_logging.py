@@ -59,3 +59,20 @@ def test_logger_resumes_counters_from_its_files(tmp_path):
     assert [int(e['episode']) for e in _rows(tmp_path / EPISODE_CSV_NAME)] == [1, 2]
     assert second.steps_to_threshold == 50
     assert float(_rows(tmp_path / CSV_NAME)[-1]['train/cumulative_reward']) == 6.0
+
+
+def test_summarize_reads_the_run_folder(tmp_path, capsys):
+    from hrl_agent import run_logging
+    with pytest.raises(ValueError, match='no progress.csv'):
+        run_logging.summarize(str(tmp_path))
+    logger = RunLogger(str(tmp_path), tensorboard=False)
+    for step, rate in ((100, 0.0), (200, 0.5), (300, 0.8)):
+        logger({'steps': step, 'episodes': step // 100, 'elapsed_s': step / 100,
+                'success_rate': {'make_tea': rate}, 'threshold_reached': rate >= 0.75})
+    summary = run_logging.summarize(str(tmp_path), points=2)
+    assert (summary['steps'], summary['episodes'], summary['wall_s']) == (300, 3, 3.0)
+    assert summary['success_rate_last_100'] == {'make_tea': 0.8}
+    assert summary['steps_to_threshold'] == 300
+    assert summary['curve'] == [{'steps': 100, 'make_tea': 0.0}, {'steps': 300, 'make_tea': 0.8}]
+    assert run_logging.main([str(tmp_path / 'missing')]) == 2
+    assert 'no progress.csv' in capsys.readouterr().err
