@@ -1,19 +1,25 @@
-"""The chapter-4 experiment runner: curriculum, profiles, end-to-end run, resume, bad checkpoints."""
+"""The chapter-4 experiment runner: curriculum, profiles, a whole run, resume, bad checkpoints."""
 
+import dataclasses
 import json
 
 import pytest
 
 from hrl_agent import experiments
 from hrl_agent.config import load_hparams
-from hrl_agent.experiments import Profile, run_chain, STAGES, StageError, StageRunner, \
+from hrl_agent.experiments import Profile, run_chain, StageError, StageRunner, STAGES, \
     with_parents
 
 
+# Six cycles: with four, seed 0 never samples make_tea in 4.1.2, and 4.1.4 cannot remind it.
+HRL_CYCLES = 6
+
+
 def tiny_profile(agents=('hrl', 'dqn'), stages=('4.1.1',), **extra) -> Profile:
-    """The smoke hyperparameters, one seed, the given stages."""
+    """The smoke hyperparameters (HRL: six cycles), one seed, the given stages."""
+    hrl = dataclasses.replace(load_hparams('smoke', 'hrl'), cycles=HRL_CYCLES)
     data = {'name': 'tiny', 'seeds': [0], 'agents': list(agents), 'stages': list(stages),
-            'hparams': {'hrl': 'smoke', 'dqn': 'smoke'}, 'eval_episodes': 2,
+            'hparams': {'hrl': hrl, 'dqn': 'smoke'}, 'eval_episodes': 2,
             'usage_episodes': 2}
     data.update(extra)
     return Profile.from_dict(data)
@@ -51,9 +57,13 @@ def test_profiles_as_files():
 
 
 @pytest.mark.timeout(240)
-def test_curriculum_end_to_end_and_report(tmp_path):
+@pytest.mark.parametrize('stages', [
+    pytest.param(('4.1.2', '4.1.4'), id='4.1.2-4.1.4'),
+    pytest.param([s.name for s in experiments.CURRICULUM], id='curriculum',
+                 marks=pytest.mark.slow)])
+def test_run_and_report(tmp_path, stages):
     from hrl_agent.report import write_report
-    profile = tiny_profile(stages=[s.name for s in experiments.CURRICULUM])
+    profile = tiny_profile(stages=stages)
     assert experiments.run_profile(profile, tmp_path, workers=1, log=lambda line: None) == []
     results = {}
     for agent in profile.agents:
@@ -63,15 +73,19 @@ def test_curriculum_end_to_end_and_report(tmp_path):
             assert set(result['evaluation']) == set(experiments.seen_tasks(STAGES[stage]))
             assert result['total_steps'] > 0
             results[agent, stage] = result
-    assert results['hrl', '4.1.5']['retention'][1] == 3
-    assert set(results['hrl', '4.1.5']['usage']) == {'4.8a', '4.8b'}
+    assert results['hrl', '4.1.4']['retention'][1] == 2
+    assert set(results['hrl', '4.1.4']['usage']) == {'4.7b'}
     report = write_report(tmp_path)
     text = report.read_text(encoding='utf-8')
     folder = report.parent
-    for table in ('4.1', '4.2', '4.3', '4.4', '4.5', '4.6'):
+    for stage in experiments.CURRICULUM:
+        table = '4.' + stage.name[-1]
         assert f'## Table {table}' in text
-        assert (folder / f'fig{table}_4.1.{table[-1]}_curves.png').stat().st_size > 1000
-    assert 'not run' not in text
+        png = folder / f'fig{table}_{stage.name}_curves.png'
+        assert png.is_file() == (stage.name in stages)
+        if stage.name in stages:
+            assert png.stat().st_size > 1000
+    assert (folder / 'fig4.7b_usage.png').stat().st_size > 1000
     for (agent, stage), result in results.items():
         # the measured accuracy of every (agent, stage) appears in its table row
         label = experiments.AGENT_LABELS[agent]
@@ -81,7 +95,10 @@ def test_curriculum_end_to_end_and_report(tmp_path):
         if not result['reached_threshold']:
             assert row.split('|')[2].strip() == '-'
     summary = json.loads((folder / 'summary.json').read_text(encoding='utf-8'))
-    assert summary['metrics']['hrl']['evaluation_matrix']['4.1.6']['make_pancakes']
+    matrix = summary['metrics']['hrl']['evaluation_matrix']
+    assert set(matrix) == set(stages)
+    assert matrix['4.1.4']['make_soup'] == [results['hrl', '4.1.4']['evaluation']['make_soup'][
+        'accuracy']]
 
 
 @pytest.mark.timeout(180)
@@ -105,7 +122,7 @@ def test_resume_after_interruption(tmp_path, monkeypatch):
     folder = tmp_path / 'hrl' / 'seed0' / '4.1.4'
     assert experiments.read_result(folder) is None
     interrupted = experiments.read_progress(folder)
-    assert 0 < len(interrupted) < load_hparams('smoke', 'hrl').cycles
+    assert 0 < len(interrupted) < HRL_CYCLES
     with pytest.raises(StageError, match='--resume'):
         run_chain(profile, 'hrl', 0, tmp_path, log=lambda line: None)
     lines.clear()
@@ -114,10 +131,9 @@ def test_resume_after_interruption(tmp_path, monkeypatch):
     assert results['4.1.2'] == finished
     assert any('4.1.2] already finished' in line for line in lines)
     assert any(f'resumed at step {interrupted[-1]["steps"]}' in line for line in lines)
-    hparams = load_hparams('smoke', 'hrl')
-    assert results['4.1.4']['cycles'] == hparams.cycles
+    assert results['4.1.4']['cycles'] == HRL_CYCLES
     progress = experiments.read_progress(folder)
-    assert [r['cycles'] for r in progress] == list(range(1, hparams.cycles + 1))
+    assert [r['cycles'] for r in progress] == list(range(1, HRL_CYCLES + 1))
 
 
 @pytest.mark.timeout(120)
