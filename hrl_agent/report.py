@@ -92,12 +92,12 @@ def _sci(value) -> str:
     return f'{value / 10 ** exponent:.2f}e{exponent}'
 
 
-def _mean_std(values, fmt) -> str:
+def _mean_std(values, fmt, spread_fmt=None) -> str:
     if not values:
         return '-'
     if len(values) == 1:
         return fmt(values[0])
-    return f'{fmt(float(np.mean(values)))} ± {fmt(float(np.std(values)))}'
+    return f'{fmt(float(np.mean(values)))} ± {(spread_fmt or fmt)(float(np.std(values)))}'
 
 
 def _thesis_cells(reference) -> list:
@@ -127,11 +127,18 @@ def stage_row(results: list) -> dict:
         'cells': [
             _mean_std(times, _hms), _mean_std(steps, _sci),
             _mean_std(accuracy, lambda v: f'{v:.0f}%'),
-            '-' if not retention else _mean_std(
-                [r[0] for r in retention], lambda v: f'{v:.1f}'.rstrip('0').rstrip('.'))
-            + f'/{retention[0][1]}',
+            _retention_cell(retention),
             f'{len(reached)}/{len(results)}'],
     }
+
+
+def _retention_cell(retention) -> str:
+    if not retention:
+        return '-'
+    kept = [r[0] for r in retention]
+    if len(set(kept)) == 1:
+        return f'{kept[0]}/{retention[0][1]}'
+    return f'{np.mean(kept):.1f} ± {np.std(kept):.1f} of {retention[0][1]}'
 
 
 # --- figures ---------------------------------------------------------------------------------
@@ -329,10 +336,12 @@ def write_report(run_dir, reference_path=None, note=None) -> pathlib.Path:
                   f'last 100 episodes; stop at threshold: {profile["stop_at_threshold"]}; '
                   f'evaluation {profile["eval_episodes"]} greedy episodes per task.', '']
     lines += ['## What ran', '']
-    rows = [[stage, AGENT_LABELS[agent], seed, text]
-            for (agent, seed, stage), text in sorted(state.items(), key=lambda i: (i[0][2],
-                                                                                   i[0]))]
-    lines += _table(['Stage', 'Agent', 'Seed', 'State'], rows) if rows else ['Nothing ran.']
+    grouped = {}
+    for (agent, seed, stage), text in sorted(state.items()):
+        grouped.setdefault((stage, agent), []).append(f'seed {seed}: {text}')
+    rows = [[stage, AGENT_LABELS[agent], '; '.join(texts)]
+            for (stage, agent), texts in sorted(grouped.items())]
+    lines += _table(['Stage', 'Agent', 'Seeds'], rows) if rows else ['Nothing ran.']
     lines += ['', 'Stages not listed were not run. Time is wall-clock time to the threshold '
               '(ours h:mm:ss, thesis hh:mm on V100 GPUs); Steps are environment steps to the '
               'threshold; both are "-" when no seed reached it, and "reached" counts the seeds '
@@ -372,6 +381,15 @@ def write_report(run_dir, reference_path=None, note=None) -> pathlib.Path:
         if unreached:
             lines += ['', f'Did not reach the threshold within the budget: '
                       f'{", ".join(unreached)}.']
+        for (agent, seed), run in sorted(runs.items()):
+            if run['result'] is None and run['progress']:
+                last = run['progress'][-1]
+                rates = ', '.join(f'{task} {100 * rate:.0f}%'
+                                  for task, rate in (last.get('success_rate') or {}).items())
+                lines += ['', f'Partial (training not finished): {AGENT_LABELS[agent]} seed '
+                          f'{seed} at step {last.get("steps", 0)}, episode '
+                          f'{last.get("episodes", 0)}, after {_hms(last["elapsed_s"])} of '
+                          f'training; success over the last 100 training episodes: {rates}.']
         figure_index = table.replace('4.', '4.', 1)
         png = f'fig{figure_index}_{stage.name}_curves.png'
         if runs and plot_curves(stage, runs, out / png):
@@ -429,8 +447,8 @@ def write_report(run_dir, reference_path=None, note=None) -> pathlib.Path:
                       'end of the chain 4.1.2 → 4.1.4 → 4.1.5 → 4.1.6, percentage points):', '']
             lines += _table(['task', 'learnt in', 'chain ends at', 'forgetting'], [
                 [t, e['learnt_in'], ', '.join(sorted(set(e['final_stage']))),
-                 _mean_std(e['values'], lambda v: f'{v:+.0f}')] for t, e in sorted(
-                    forget.items())])
+                 _mean_std(e['values'], lambda v: f'{v:+.0f}', lambda v: f'{v:.0f}')]
+                for t, e in sorted(forget.items())])
             lines.append('')
         else:
             lines += ['Forgetting: not measured (needs 4.1.2 and at least 4.1.4 finished).', '']
