@@ -370,7 +370,6 @@ def main(argv=None) -> int:
     return 0
 
 
-
 def _note(text):
     print(f'hrl_bench: {text}', file=sys.stderr, flush=True)
 

@@ -1,4 +1,4 @@
-"""Command-line training of the HRL agent or the DQN baseline (``hrl_train``).
+r"""Command-line training of the HRL agent or the DQN baseline (``hrl_train``).
 
 One run folder holds everything of a run: ``config.yaml`` (the resolved configuration: the
 command's arguments and every hyperparameter), ``progress.csv`` and ``episodes.csv`` (see
@@ -78,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help='run folder (default runs/<agent>_<tasks>_<date-time>)')
     parser.add_argument('--seed', type=int, help='default 0')
     parser.add_argument('--max-steps', type=_step_count, metavar='N',
-                        help='environment step budget (e.g. 2e6); default: the set\'s own')
+                        help='environment step budget (e.g. 2e6); default: the budget of the set')
     parser.add_argument('--resume', action='store_true',
                         help='continue the run folder --out from its checkpoint, with the '
                              'agent, tasks, hyperparameters and seed saved in its config.yaml')
@@ -87,8 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--eval-episodes', type=_non_negative, default=100, metavar='N',
                         help='greedy evaluation episodes per task at the end (0: none)')
     parser.add_argument('--torch-threads', type=_non_negative, metavar='N',
-                        help='torch intra-op threads (overrides the set\'s torch_threads; '
-                             '0: torch\'s default); 1 is fastest on a busy 2-core machine')
+                        help='torch intra-op threads (overrides torch_threads of the set; '
+                             '0: the torch default); 1 is fastest on a busy 2-core machine')
     parser.add_argument('--no-tensorboard', action='store_true',
                         help='CSV logs only')
     parser.add_argument('--progress', choices=('auto', 'on', 'off'), default='auto',
