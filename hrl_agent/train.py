@@ -9,10 +9,10 @@ ratio) once the run ends. ``--resume`` continues a run folder from its checkpoin
 
 Examples::
 
-    hrl_train --agent dqn --tasks make_pancakes --hparams thesis_dqn --out runs/dqn_pancakes \\
+    hrl_train --agent dqn --tasks make_pancakes --hparams thesis_dqn --out runs/dqn_pancakes \
         --stop-at-threshold --max-steps 2e6
     hrl_train --agent hrl --tasks make_pasta make_tea --out runs/hrl_two
-    hrl_train --agent hrl --tasks make_pasta make_tea --new-task make_soup \\
+    hrl_train --agent hrl --tasks make_pasta make_tea --new-task make_soup \
         --init-checkpoint runs/hrl_two/checkpoint.pt --out runs/hrl_soup
 """
 
