@@ -84,8 +84,8 @@ class NumpyQNetwork:
         """Q-values of one observation (1-D) or a batch (2-D).
 
         ``einsum`` rather than ``@``: it runs in numpy's own loops, while ``@`` goes to
-        OpenBLAS, whose worker threads made a single forward pass take 14 ms instead of
-        0.16 ms on a busy 2-core machine.
+        OpenBLAS, whose worker threads made a single forward pass about a hundred times
+        slower on a busy 2-core machine.
         """
         x = np.asarray(obs, dtype=np.float32)
         last = len(self.layers) - 1
