@@ -84,7 +84,7 @@ class NumpyQNetwork:
         """Q-values of one observation (1-D) or a batch (2-D).
 
         ``einsum`` rather than ``@``: it runs in numpy's own loops, while ``@`` goes to
-        OpenBLAS, whose worker threads made a single forward pass about a hundred times
+        OpenBLAS, whose worker threads made a single forward pass many times
         slower on a busy 2-core machine.
         """
         x = np.asarray(obs, dtype=np.float32)
