@@ -161,3 +161,31 @@ def test_config_num_subpolicies():
     config = dataclasses.replace(load_hparams('smoke', 'hrl'), num_subpolicies=4)
     agent = HierarchicalAgent(config, 29, 29, seed=1)
     assert agent.num_subpolicies == 4 and agent.master(2).num_actions == 4
+
+
+def test_finish_episode_ends_cycles_at_episode_ends(world):
+    progress = []
+    for finish in (False, True):
+        trainer = build_trainer('hrl', smoke(cycles=3, finish_episode=finish), ['make_tea'],
+                                world=world)
+        records = []
+        trainer.run(on_progress=records.append)
+        progress.append(records)
+    cut, finished = progress
+    assert [p['steps'] for p in cut] == [100, 200, 300]
+    previous = 0
+    for record in finished:
+        collected = record['steps'] - previous
+        assert collected >= 100 and sum(record['episode_lengths']) == collected
+        previous = record['steps']
+
+
+@pytest.mark.parametrize('since_reset', [True, False])
+def test_master_epsilon_clock(world, since_reset):
+    trainer = build_trainer('hrl', smoke(cycles=2, master_eps_since_reset=since_reset),
+                            ['make_tea'], world=world)
+    records = []
+    trainer.run(on_progress=records.append)
+    step_in_run = records[-1]['steps'] - 1  # the last step's epsilon
+    clock = step_in_run - 100 if since_reset else step_in_run
+    assert records[-1]['epsilons']['master'] == pytest.approx(epsilon(clock, 1.0, 0.1, 50))
