@@ -163,3 +163,19 @@ def test_console_entry_point_reports_errors_on_stderr(tmp_path):
         cwd=REPO, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert 'hrl_train: error: unknown task' in result.stderr
+
+
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize('agent', ['dqn', 'hrl'])
+def test_new_task_starts_from_the_previous_stage(tmp_path, agent):
+    first, second = str(tmp_path / 'first'), str(tmp_path / 'second')
+    assert _train('--agent', agent, '--tasks', 'make_tea', '--out', first,
+                  '--eval-episodes', '0') == 0
+    assert _train('--agent', agent, '--tasks', 'make_tea', '--new-task', 'make_soup',
+                  '--init-checkpoint', os.path.join(first, 'checkpoint.pt'),
+                  '--out', second) == 0
+    with open(os.path.join(second, 'summary.json')) as handle:
+        summary = json.load(handle)
+    assert summary['new_task'] == 'make_soup'
+    assert set(summary['accuracy']) == {'make_tea', 'make_soup'}
+    assert summary['retention'] is not None
