@@ -146,8 +146,12 @@ def _check_inputs(args):
         raise UsageError(f'bad hyperparameter set {args.hparams!r}: {error}') from None
     if args.torch_threads is not None:
         hparams = dataclasses.replace(hparams, torch_threads=args.torch_threads)
-    if args.init_checkpoint and not os.path.isfile(args.init_checkpoint):
-        raise UsageError(f'checkpoint not found: {args.init_checkpoint}')
+    if args.init_checkpoint:
+        found = args.init_checkpoint
+        if os.path.isdir(found):
+            found = os.path.join(found, 'checkpoint.pt')
+        if not os.path.isfile(found):
+            raise UsageError(f'checkpoint not found: {found}')
     if args.new_task and not args.init_checkpoint and not args.resume:
         raise UsageError('--new-task needs --init-checkpoint (the agent that knows --tasks)')
     if not args.resume and args.out and os.path.exists(os.path.join(args.out, CONFIG_NAME)):

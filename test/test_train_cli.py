@@ -109,6 +109,7 @@ BAD_INPUTS = {
                                'already in --tasks'),
     'new task alone': (['--new-task', 'make_soup'], 'needs --init-checkpoint'),
     'missing checkpoint': (['--init-checkpoint', '{tmp}/nothing.pt'], 'checkpoint not found'),
+    'run folder without checkpoint': (['--init-checkpoint', '{tmp}'], 'checkpoint not found'),
     'corrupt checkpoint': (['--init-checkpoint', '{ckpt}'], 'cannot start'),
     'unknown hparams set': (['--hparams', 'no_such_set'], 'bad hyperparameter set'),
     'malformed hparams': (['--hparams', '{malformed}'], 'bad hyperparameter set'),
@@ -171,9 +172,10 @@ def test_new_task_starts_from_the_previous_stage(tmp_path, agent):
     first, second = str(tmp_path / 'first'), str(tmp_path / 'second')
     assert _train('--agent', agent, '--tasks', 'make_tea', '--out', first,
                   '--eval-episodes', '0') == 0
+    # a run folder or its checkpoint file
+    start = first if agent == 'hrl' else os.path.join(first, 'checkpoint.pt')
     assert _train('--agent', agent, '--tasks', 'make_tea', '--new-task', 'make_soup',
-                  '--init-checkpoint', os.path.join(first, 'checkpoint.pt'),
-                  '--out', second) == 0
+                  '--init-checkpoint', start, '--out', second) == 0
     with open(os.path.join(second, 'summary.json')) as handle:
         summary = json.load(handle)
     assert summary['new_task'] == 'make_soup'
