@@ -568,7 +568,7 @@ def main(argv=None) -> int:
     if not args.no_report:
         from hrl_agent.report import write_report
         report = write_report(out)
-        print(f'hrl_experiments: report {report}', flush=True)
+        print(f'hrl_experiments: report {report.resolve()}', flush=True)
     if errors:
         for error in errors:
             print(f'hrl_experiments: error: {error}', file=sys.stderr)
