@@ -19,8 +19,8 @@ import sys
 import numpy as np
 import yaml
 
-from hrl_agent.experiments import AGENT_LABELS, AGENTS, CURRICULUM, read_progress, \
-    read_result, seen_tasks, STAGES, to_plain, USAGE_FIGURES
+from hrl_agent.experiments import AGENT_LABELS, AGENTS, CURRICULUM, proposed_tasks, \
+    read_progress, read_result, seen_tasks, STAGES, to_plain, USAGE_FIGURES
 from kitchen_sim.paths import config_dir
 
 TABLE_OF_STAGE = {'4.1.1': '4.1', '4.1.2': '4.2', '4.1.3': '4.3', '4.1.4': '4.4',
@@ -153,6 +153,14 @@ def _episode_rewards(progress: list) -> list:
     return rewards
 
 
+def trailing_mean(values, window=100) -> np.ndarray:
+    """Mean of the last ``window`` values at each index (fewer at the start)."""
+    sums = np.cumsum(np.concatenate([[0.0], values]))
+    ends = np.arange(1, len(values) + 1)
+    starts = np.maximum(0, ends - window)
+    return (sums[ends] - sums[starts]) / (ends - starts)
+
+
 def plot_curves(stage, runs: dict, path) -> bool:
     """Figures 4.1-4.6: cumulative reward and reward per episode, one column per agent."""
     import matplotlib
@@ -161,7 +169,8 @@ def plot_curves(stage, runs: dict, path) -> bool:
     agents = [agent for agent in AGENTS if any(key[0] == agent for key in runs)]
     if not agents:
         return False
-    figure, axes = plt.subplots(2, len(agents), figsize=(6 * len(agents), 7), squeeze=False)
+    figure, axes = plt.subplots(2, len(agents), figsize=(max(7, 6 * len(agents)), 7),
+                                squeeze=False)
     for column, agent in enumerate(agents):
         top, bottom = axes[0][column], axes[1][column]
         for (run_agent, seed), run in sorted(runs.items()):
@@ -172,14 +181,12 @@ def plot_curves(stage, runs: dict, path) -> bool:
                 continue
             label = f'seed {seed}' + ('' if run['result'] else ' (partial)')
             style = '-' if run['result'] else '--'
-            top.plot(np.cumsum(rewards), style, label=label)
-            bottom.plot(rewards, style, alpha=0.25)
-            window = min(100, rewards.size)
-            smooth = np.convolve(rewards, np.ones(window) / window, mode='valid')
-            bottom.plot(np.arange(window - 1, rewards.size), smooth, style, label=label)
+            line, = top.plot(np.cumsum(rewards), style, label=label)
+            bottom.plot(rewards, style, alpha=0.25, color=line.get_color())
+            bottom.plot(trailing_mean(rewards), style, label=label, color=line.get_color())
         title = AGENT_LABELS[agent]
         top.set_title(f'{title}: cumulative reward')
-        bottom.set_title(f'{title}: reward per episode (mean of 100)')
+        bottom.set_title(f'{title}: reward per episode (faint) and mean of the last 100')
         for axis in (top, bottom):
             axis.set_xlabel('episode')
             if axis.lines:
@@ -187,8 +194,8 @@ def plot_curves(stage, runs: dict, path) -> bool:
         top.set_ylabel('cumulative reward')
         bottom.set_ylabel('reward')
     partial = any(run['result'] is None for run in runs.values())
-    figure.suptitle(f'{stage.name} {stage.title}: {", ".join(seen_tasks(stage)[-3:])}'
-                    + (' (partial: training not finished)' if partial else ''))
+    figure.suptitle(f'{stage.name} {stage.title}: {" + ".join(proposed_tasks(stage))}'
+                    + ('\npartial: training not finished' if partial else ''), fontsize=11)
     figure.tight_layout()
     figure.savefig(path, dpi=80)
     plt.close(figure)
