@@ -115,7 +115,7 @@ class Profile:
     agents: list
     stages: list
     hparams: dict                  # agent -> name in config/hparams, path or mapping
-    max_steps: dict                # agent -> environment-step cap per stage (None: budget C)
+    max_steps: dict = dataclasses.field(default_factory=dict)  # agent -> step cap per stage
     stop_at_threshold: bool = True
     threshold: int = 75            # successes out of the last 100 episodes (rho)
     eval_episodes: int = 100
@@ -139,9 +139,9 @@ class Profile:
 
     @classmethod
     def from_dict(cls, data: dict, source='<profile>') -> 'Profile':
-        """Validate and cast a profile mapping."""
-        known = {field.name: field for field in dataclasses.fields(cls)}
-        unknown = set(data) - set(known)
+        """Validate and cast a profile mapping (hyperparameter sets are loaded to check them)."""
+        from hrl_agent.config import load_hparams
+        unknown = set(data) - {field.name for field in dataclasses.fields(cls)}
         if unknown:
             raise ValueError(f'{source}: unknown profile fields {sorted(unknown)}')
         missing = [name for name in ('name', 'seeds', 'agents', 'stages', 'hparams')
@@ -152,25 +152,42 @@ class Profile:
         for agent in agents:
             if agent not in AGENTS:
                 raise ValueError(f'{source}: unknown agent {agent!r}; agents are {AGENTS}')
-        hparams = dict(data['hparams'])
-        for agent in agents:
-            if agent not in hparams:
-                raise ValueError(f'{source}: no hparams for agent {agent!r}')
-        max_steps = dict.fromkeys(AGENTS)
-        for agent, value in (data.get('max_steps') or {}).items():
-            max_steps[agent] = None if value is None else int(float(value))
-        values = dict(data, agents=agents, hparams=hparams, max_steps=max_steps,
-                      seeds=[int(seed) for seed in data['seeds']],
-                      stages=with_parents([str(stage) for stage in data['stages']]))
+        values = dict(data, agents=agents, hparams=dict(data['hparams']),
+                      seeds=[_integer(source, 'seeds', seed) for seed in data['seeds']],
+                      stages=with_parents([str(stage) for stage in data['stages']]),
+                      max_steps={agent: None if value is None
+                                 else _integer(source, f'max_steps.{agent}', value)
+                                 for agent, value in (data.get('max_steps') or {}).items()})
         for name in ('threshold', 'eval_episodes', 'usage_episodes', 'retrain_master_cycles'):
             if name in values:
-                values[name] = int(float(values[name]))
+                values[name] = _integer(source, name, values[name])
         for name in ('stop_at_threshold', 'usage_random_start'):
-            if name in values:
-                values[name] = bool(values[name])
-        if not 0 < values.get('threshold', 75) <= 100:
-            raise ValueError(f'{source}: threshold must be in 1..100')
-        return cls(**values)
+            if name in values and not isinstance(values[name], bool):
+                raise ValueError(f'{source}: {name} must be true or false, got '
+                                 f'{values[name]!r}')
+        profile = cls(**values)
+        if not 0 < profile.threshold <= 100:
+            raise ValueError(f'{source}: threshold must be in 1..100, got {profile.threshold}')
+        for agent in agents:
+            if agent not in profile.hparams:
+                raise ValueError(f'{source}: no hparams for agent {agent!r}')
+            config = load_hparams(profile.hparams[agent], agent)
+            if round(100 * config.success_threshold) != profile.threshold:
+                raise ValueError(f'{source}: threshold {profile.threshold} disagrees with the '
+                                 f"{agent} hyperparameters' success_threshold "
+                                 f'{config.success_threshold}')
+        return profile
+
+
+def _integer(source, name, value) -> int:
+    """``value`` as an int (YAML may hold ``1e4`` as a string), or a ValueError naming it."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not math.isfinite(number) or number != int(number) or isinstance(value, bool):
+        raise ValueError(f'{source}: {name} must be an integer, got {value!r}')
+    return int(number)
 
 
 class StageError(RuntimeError):

@@ -54,6 +54,14 @@ def test_profiles_as_files():
         tiny_profile(agents=['ppo'])
     with pytest.raises(ValueError, match='not found|unknown'):
         Profile.load('no_such_profile')
+    with pytest.raises(ValueError, match='seeds must be an integer'):
+        tiny_profile(seeds=['one'])
+    with pytest.raises(ValueError, match='stop_at_threshold must be true or false'):
+        tiny_profile(stop_at_threshold='no')
+    with pytest.raises(ValueError, match='threshold 80 disagrees'):
+        tiny_profile(threshold=80)
+    with pytest.raises(ValueError, match='no hparams for agent'):
+        tiny_profile(hparams={'hrl': 'smoke'})
 
 
 @pytest.mark.timeout(240)
