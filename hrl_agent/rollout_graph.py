@@ -25,6 +25,7 @@ from std_srvs.srv import Trigger
 
 from hrl_agent import ros_interface as ri
 from hrl_agent.graph_core import load_checked, reference_rollout
+from kitchen_sim.env import KitchenEnv
 
 PACKAGE = 'kitchen_sim'
 # One-process executors: rclpy's C++ EventsExecutor (experimental in Jazzy, several times
@@ -71,14 +72,20 @@ def spin_until(executor, predicate, timeout):
         executor.spin_once(timeout_sec=0.05)
 
 
-def run_episodes(executor, driver, episodes, timeout, executors=1, on_episode=None):
-    """Run ``episodes`` episodes through the graph; their end events, in order."""
+def run_episodes(executor, driver, episodes, timeout, executors=1, on_episode=None,
+                 timing=None):
+    """Run ``episodes`` episodes through the graph; their end events, in order.
+
+    :param timing: a dict that receives ``seconds``, from the first reset to the last end
+        (the graph's bring-up excluded)
+    """
     try:
         spin_until(executor, lambda: driver.ready(executors), timeout)
     except TimeoutError:
         raise TimeoutError(f'graph not ready after {timeout} s (simulator, master and '
                            f'executor nodes not all discovered)') from None
     ends = []
+    started = time.perf_counter()
     for _ in range(episodes):
         future = driver.reset_client.call_async(Trigger.Request())
         spin_until(executor, future.done, timeout)
@@ -90,6 +97,8 @@ def run_episodes(executor, driver, episodes, timeout, executors=1, on_episode=No
         ends.append(driver.ends.pop(episode))
         if on_episode is not None:
             on_episode(ends[-1])
+    if timing is not None:
+        timing['seconds'] = time.perf_counter() - started
     return ends
 
 
@@ -121,7 +130,7 @@ def graph_nodes(context, checkpoint, task, seed=0, step_rate_hz=0.0, per_index=F
 def rollout_in_process(checkpoint, task, episodes, seed=0, step_rate_hz=0.0,
                        per_index=False, max_episode_steps=1000, random_start=False,
                        executor='events', timeout=60.0, on_episode=None,
-                       policy_loader=None, domain_id=None):
+                       policy_loader=None, domain_id=None, timing=None):
     """Run the whole graph in this process; the episodes' end events."""
     context = rclpy.Context()
     rclpy.init(context=context, **({} if domain_id is None else {'domain_id': domain_id}))
@@ -134,7 +143,8 @@ def rollout_in_process(checkpoint, task, episodes, seed=0, step_rate_hz=0.0,
         nodes.append(driver)
         for node in nodes:
             executor.add_node(node)
-        return run_episodes(executor, driver, episodes, timeout, len(nodes) - 3, on_episode)
+        return run_episodes(executor, driver, episodes, timeout, len(nodes) - 3, on_episode,
+                            timing)
     finally:
         executor.shutdown(timeout_sec=5.0)
         for node in nodes:
@@ -198,7 +208,7 @@ def stop_processes(processes, timeout=10.0):
 
 def rollout_processes(checkpoint, task, episodes, seed=0, step_rate_hz=0.0, per_index=False,
                       max_episode_steps=1000, random_start=False, timeout=60.0,
-                      on_episode=None, log_level='warn'):
+                      on_episode=None, log_level='warn', timing=None):
     """Run the graph as child processes, drive it from here; (end events, exit codes)."""
     processes = start_graph_processes(checkpoint, task, seed, step_rate_hz, per_index,
                                       max_episode_steps, random_start, log_level)
@@ -209,7 +219,7 @@ def rollout_processes(checkpoint, task, episodes, seed=0, step_rate_hz=0.0, per_
     executor.add_node(driver)
     try:
         ends = run_episodes(executor, driver, episodes, timeout, len(processes) - 2,
-                            on_episode)
+                            on_episode, timing)
     finally:
         codes = stop_processes(processes)
         executor.shutdown(timeout_sec=5.0)
@@ -244,31 +254,37 @@ def smoke_checkpoint(task, directory):
 
 
 def bench(checkpoint, task, episodes, seed, max_episode_steps):
-    """Steps/s in-process, through the graph in one process, and across processes."""
+    """Steps/s in-process, through the graph in one process, and across processes.
+
+    Graph timings run from the first reset to the last episode end (bring-up excluded).
+    """
     policy = load_checked(checkpoint)
+    env = KitchenEnv(task=task, max_episode_steps=max_episode_steps)
     started = time.perf_counter()
-    reference = reference_rollout(policy, task, episodes, seed)
-    rows = [('in-process policy.act on KitchenEnv', reference,
+    reference = reference_rollout(policy, task, episodes, seed, env=env)
+    rows = [('in-process: policy.act on KitchenEnv', reference,
              time.perf_counter() - started)]
-    started = time.perf_counter()
-    ends = rollout_in_process(checkpoint, task, episodes, seed,
-                              max_episode_steps=max_episode_steps)
-    rows.append(('graph, one process (SingleThreadedExecutor)', ends,
-                 time.perf_counter() - started))
-    started = time.perf_counter()
+    for name, executor in (('EventsExecutor', 'events'), ('SingleThreadedExecutor', 'single')):
+        timing = {}
+        ends = rollout_in_process(checkpoint, task, episodes, seed,
+                                  max_episode_steps=max_episode_steps, executor=executor,
+                                  timing=timing)
+        rows.append((f'graph, one process, {name}', ends, timing['seconds']))
+    timing = {}
     ends, codes = rollout_processes(checkpoint, task, episodes, seed,
-                                    max_episode_steps=max_episode_steps)
-    rows.append(('graph, 3 processes (loopback DDS)', ends, time.perf_counter() - started))
-    print(f'{"mode":<46s}{"steps":>7s}{"seconds":>9s}{"steps/s":>9s}  same trajectory')
+                                    max_episode_steps=max_episode_steps, timing=timing)
+    rows.append(('graph, 3 processes + driver (loopback)', ends, timing['seconds']))
+    print(f'{"mode":<48s}{"steps":>7s}{"seconds":>9s}{"steps/s":>9s}  same trajectory')
+    identical = True
     for name, ends, seconds in rows:
         steps = sum(e['steps'] for e in ends)
         same = [e['actions'] for e in ends] == [e['actions'] for e in reference]
-        print(f'{name:<46s}{steps:7d}{seconds:9.2f}{steps / seconds:9.0f}  '
+        identical = identical and same
+        print(f'{name:<48s}{steps:7d}{seconds:9.2f}{steps / seconds:9.0f}  '
               f'{"yes" if same else "NO"}')
     if any(codes):
         print(f'child exit codes {codes}', file=sys.stderr)
-    return 0 if all([e['actions'] for e in ends] == [e['actions'] for e in reference]
-                    for _, ends, _ in rows) and not any(codes) else 1
+    return 0 if identical and not any(codes) else 1
 
 
 def main(argv=None):
