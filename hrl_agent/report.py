@@ -295,6 +295,30 @@ def optimality(found, agent) -> dict:
     return out
 
 
+def throughput_lines(found, reference) -> list:
+    """Training speed per (stage, agent): our steps per training second next to the thesis's."""
+    rows = []
+    for stage in CURRICULUM:
+        for agent in AGENTS:
+            runs = [run for (a, _, st), run in sorted(found.items())
+                    if a == agent and st == stage.name and run['progress']]
+            if not runs:
+                continue
+            rates = [run['progress'][-1]['steps'] / run['progress'][-1]['elapsed_s']
+                     for run in runs if run['progress'][-1].get('elapsed_s')]
+            ref = reference.get(stage.name, {}).get(agent) or {}
+            thesis = (f'{float(ref["steps"][0]) / (60 * float(ref["time_min"][0])):.0f}'
+                      if ref.get('steps') and ref.get('time_min') else '-')
+            rows.append([stage.name, AGENT_LABELS[agent],
+                         _mean_std(rates, lambda v: f'{v:.0f}'), thesis])
+    if not rows:
+        return []
+    intro = ("Environment steps per second of training (all the stage's steps so far over its "
+             "training time); the thesis's is its mean Steps over its mean Time (V100 GPU).")
+    return ['## Training speed', '', intro, ''] \
+        + _table(['Stage', 'Agent', 'steps/s', 'thesis steps/s'], rows) + ['']
+
+
 # --- the report ------------------------------------------------------------------------------
 def _table(header, rows) -> list:
     lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
@@ -425,6 +449,7 @@ def write_report(run_dir, reference_path=None, note=None) -> pathlib.Path:
     if usage_found:
         lines += ['Each curve is the fraction of the greedy episodes that chose sub-policy '
                   'φ_k at that timestep.', '']
+    lines += throughput_lines(found, reference)
     lines += ['## Continual learning', '']
     for agent in AGENTS:
         matrix = evaluation_matrix(found, agent)
