@@ -237,4 +237,3 @@ class CheckpointedNode(Node):
                                                 msg.data)])[0]
         if not result.successful:
             self.get_logger().error(f'checkpoint_updated {msg.data!r} refused: {result.reason}')
-
