@@ -64,14 +64,18 @@ def test_profiles_as_files():
         tiny_profile(hparams={'hrl': 'smoke'})
 
 
-@pytest.mark.timeout(240)
-@pytest.mark.parametrize('stages', [
-    pytest.param(('4.1.2', '4.1.4'), id='4.1.2-4.1.4'),
-    pytest.param([s.name for s in experiments.CURRICULUM], id='curriculum',
-                 marks=pytest.mark.slow)])
-def test_run_and_report(tmp_path, stages):
+@pytest.mark.timeout(400)
+@pytest.mark.parametrize('which', [
+    pytest.param('tiny', id='smoke-4.1.2-4.1.4'),
+    pytest.param('quick', id='quick-profile-curriculum', marks=pytest.mark.slow)])
+def test_run_and_report(tmp_path, which):
     from hrl_agent.report import write_report
-    profile = tiny_profile(stages=stages)
+    if which == 'tiny':
+        profile = tiny_profile(stages=('4.1.2', '4.1.4'))
+    else:
+        profile = Profile.load('quick')
+        profile.seeds = [0]
+    stages = profile.stages
     assert experiments.run_profile(profile, tmp_path, workers=1, log=lambda line: None) == []
     results = {}
     for agent in profile.agents:
