@@ -340,10 +340,17 @@ def _run_state(found) -> dict:
     return state
 
 
-def write_report(run_dir, reference_path=None, note=None) -> pathlib.Path:
-    """Write ``<run_dir>/report/report.md`` with its figures and data; returns its path."""
+def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.Path:
+    """Write ``report.md``, its figures and data (default in ``<run_dir>/report``).
+
+    :param run_dir: the run folder.
+    :param reference_path: the thesis's tables (default ``thesis_reference.yaml``).
+    :param note: a paragraph put under the title.
+    :param out: the folder to write to.
+    :returns: the path of ``report.md``.
+    """
     run_dir = pathlib.Path(run_dir)
-    out = run_dir / 'report'
+    out = pathlib.Path(out) if out is not None else run_dir / 'report'
     out.mkdir(parents=True, exist_ok=True)
     found = collect(run_dir)
     reference = load_reference(reference_path)
@@ -517,11 +524,12 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description='Write the report of an experiment run.')
     parser.add_argument('run_dir', help='the run folder given to hrl_experiments --out')
     parser.add_argument('--note', help="a paragraph added under the report's title")
+    parser.add_argument('--out', help='folder to write the report to (default RUN_DIR/report)')
     args = parser.parse_args(argv)
     if not pathlib.Path(args.run_dir).is_dir():
         print(f'report: {args.run_dir} is not a folder', file=sys.stderr)
         return 2
-    print(write_report(args.run_dir, note=args.note))
+    print(write_report(args.run_dir, note=args.note, out=args.out))
     return 0
 
 
