@@ -105,8 +105,8 @@ class TrainerNode(Node):
     # --- work on the worker thread --------------------------------------------------
     @property
     def busy(self):
-        """Whether training or remind is running."""
-        return self._worker is not None and self._worker.is_alive()
+        """Whether training or remind is running (cleared before the done event is sent)."""
+        return self._job is not None
 
     def _start(self, job, work, response):
         if self.busy:
@@ -134,9 +134,11 @@ class TrainerNode(Node):
             result = work(trainer)
             path = str(trainer.save())
         except Exception as error:  # report on the topic; the node keeps serving
+            self._job = None
             self.get_logger().error(f'{job} failed: {type(error).__name__}: {error}')
             self._publish_progress({'event': 'error', 'job': job, 'error': str(error)})
             return
+        self._job = None
         self._announce(path)
         self._publish_progress({'event': 'done', 'job': job, 'result': result,
                                 'checkpoint': path,
@@ -225,7 +227,7 @@ class TrainerNode(Node):
         """State, the last progress report and (while idle) the trainer's status, as JSON."""
         with self._lock:
             progress = dict(self._last_progress)
-        status = {'state': self._job if self.busy else 'idle', 'last_progress': progress,
+        status = {'state': self._job or 'idle', 'last_progress': progress,
                   'last_checkpoint': self.last_checkpoint}
         if not self.busy and self.trainer is not None:
             status['trainer'] = self.trainer.status()
