@@ -4,7 +4,10 @@ The TD target is ``r + gamma * (1 - terminated) * max_a' Q_target(s', a')``: a t
 episode (time-out) is not terminal, so its last transition still bootstraps.
 """
 
+import concurrent.futures
 import copy
+import os
+import threading
 
 import numpy as np
 import torch
@@ -55,17 +58,27 @@ class QLearner:
         with torch.inference_mode():
             return int(self.online(obs).argmax())
 
-    def update(self, batch: Batch) -> float:
-        """One minibatch Q-learning step; returns the TD loss."""
-        obs = torch.from_numpy(batch.obs).float()
-        next_obs = torch.from_numpy(batch.next_obs).float()
-        actions = torch.from_numpy(batch.action).long().unsqueeze(1)
-        rewards = torch.from_numpy(batch.reward)
+    @torch.no_grad()
+    def td_target(self, batch: Batch) -> torch.Tensor:
+        """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of a batch."""
+        next_q = self.target(torch.from_numpy(batch.next_obs).float()).max(dim=1).values
         not_done = torch.from_numpy(~batch.terminated).float()
-        with torch.no_grad():
-            next_q = self.target(next_obs).max(dim=1).values
-            target = rewards + self.config.gamma * not_done * next_q
+        return torch.from_numpy(batch.reward) + self.config.gamma * not_done * next_q
+
+    def update(self, batch: Batch, helper: concurrent.futures.Executor | None = None) -> float:
+        """One minibatch Q-learning step; returns the TD loss.
+
+        :param helper: an executor that computes the TD target (target network pass) while
+            this thread runs the online forward pass; the same operations on the same
+            tensors, so the result is the same as without it.
+        """
+        pending = helper.submit(self.td_target, batch) if helper is not None else None
+        target = self.td_target(batch) if pending is None else None
+        obs = torch.from_numpy(batch.obs).float()
+        actions = torch.from_numpy(batch.action).long().unsqueeze(1)
         q = self.online(obs).gather(1, actions).squeeze(1)
+        if pending is not None:
+            target = pending.result()
         if self.config.loss == 'mse':
             loss = nn.functional.mse_loss(q, target)
         else:
@@ -107,14 +120,113 @@ class QLearner:
             raise ValueError(f'optimiser state does not fit: {error}') from None
 
 
+# updates a worker takes from one learner at a time: small enough to balance the workers
+# at the end of a block, large enough that the hand-offs cost nothing against 2 ms updates
+UPDATE_CHUNK = 16
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else os.cpu_count()
+
+
+class _Lane:
+    """One learner's updates of a block, in order, and which of them a worker took."""
+
+    def __init__(self, learner):
+        self.learner = learner
+        self.jobs = []
+        self.next = 0
+        self.busy = False
+
+    @property
+    def left(self) -> int:
+        return len(self.jobs) - self.next
+
+
+class UpdateRunner:
+    """Runs a block of updates of several learners, on one thread or on several.
+
+    A job is ``(learner, buffer, indices, relabel)``: one update of ``learner`` on the
+    transitions of ``buffer`` at ``indices`` (with ``relabel`` the stored option is the
+    action, as for a master). Every learner's jobs run in the order given and never two at
+    once; different learners share nothing, so running them on different threads changes
+    no weight: the indices are drawn before the block, and each update is the same
+    operations on the same tensors whichever thread runs it. Torch releases the GIL inside
+    its operations, so the threads run on separate cores.
+    """
+
+    def __init__(self, threads: int = 1):
+        if threads < 1:
+            raise ValueError(f'update threads must be >= 1, got {threads}')
+        self.threads = threads
+        self._executor = None
+
+    def run(self, jobs) -> list:
+        """The TD loss of every job, in the order of ``jobs``."""
+        losses = [None] * len(jobs)
+        lanes = {}
+        for slot, (learner, buffer, indices, relabel) in enumerate(jobs):
+            lane = lanes.get(id(learner))
+            if lane is None:
+                lane = lanes[id(learner)] = _Lane(learner)
+            lane.jobs.append((slot, buffer, indices, relabel))
+        lanes = list(lanes.values())
+        workers = min(self.threads, len(lanes))
+        if workers <= 1:
+            for lane in lanes:
+                _run_jobs(lane.learner, lane.jobs, losses)
+            return losses
+        if self._executor is None:
+            self._executor = concurrent.futures.ThreadPoolExecutor(
+                self.threads - 1, thread_name_prefix='updates')
+        lock = threading.Lock()
+
+        def work():
+            # a worker that finds no free lane with jobs left stops: every such lane is
+            # held by another worker, and no lane gains jobs during the block
+            while True:
+                with lock:
+                    free = [lane for lane in lanes if not lane.busy and lane.left]
+                    if not free:
+                        return
+                    lane = max(free, key=lambda candidate: candidate.left)
+                    start, stop = lane.next, min(lane.next + UPDATE_CHUNK, len(lane.jobs))
+                    lane.next, lane.busy = stop, True
+                try:
+                    _run_jobs(lane.learner, lane.jobs[start:stop], losses)
+                finally:
+                    with lock:
+                        lane.busy = False
+
+        helpers = [self._executor.submit(work) for _ in range(workers - 1)]
+        try:
+            work()
+        finally:
+            for helper in helpers:
+                helper.result()
+        return losses
+
+
+def _run_jobs(learner, jobs, losses):
+    for slot, buffer, indices, relabel in jobs:
+        batch = buffer.gather(indices)
+        if relabel:
+            batch = batch._replace(action=batch.option)
+        losses[slot] = learner.update(batch)
+
+
 class DQNAgent:
     """The flat baseline: one Q-network over primitive actions and one replay buffer."""
 
     def __init__(self, config: QLearnerConfig, obs_size: int, num_actions: int,
-                 generator: torch.Generator):
+                 generator: torch.Generator, overlap_target: bool = False):
         self.config = config
         self.q = QLearner(config, obs_size, num_actions, generator)
         self.buffer = ReplayBuffer(config.buffer_size, obs_size)
+        # computes each update's TD target beside the online pass (QLearner.update)
+        self._helper = concurrent.futures.ThreadPoolExecutor(
+            1, thread_name_prefix='td-target') if overlap_target else None
 
     def act(self, obs: torch.Tensor, eps: float, rng: np.random.Generator) -> int:
         """Epsilon-greedy action; the network runs only when the draw exploits."""
@@ -130,7 +242,7 @@ class DQNAgent:
         """One minibatch update once the buffer holds ``learning_starts``; the loss or None."""
         if len(self.buffer) < self.config.learning_starts:
             return None
-        return self.q.update(self.buffer.sample(self.config.batch_size, rng))
+        return self.q.update(self.buffer.sample(self.config.batch_size, rng), self._helper)
 
 
 def _adam(net: nn.Module, learning_rate: float) -> torch.optim.Adam:

@@ -74,21 +74,24 @@ class HierarchicalAgent:
         learner.reinitialise(_generator(master_init_seed(self.seed, task_id, cycle, retrain)))
         return learner
 
-    def update_master(self, task_id: int, rng: np.random.Generator):
-        """One update of the task's master from its master buffer; the loss or None."""
+    def master_jobs(self, task_id: int, count: int, rng: np.random.Generator) -> list:
+        """``count`` update jobs (``UpdateRunner``) of the task's master, indices drawn now.
+
+        Empty while its master buffer holds fewer than ``learning_starts`` transitions. The
+        stored k is the master's action (``relabel``).
+        """
         buffer = self.master_replay[task_id]
         cfg = self.config.master
         if len(buffer) < cfg.learning_starts:
-            return None
-        batch = buffer.sample(cfg.batch_size, rng)
-        # the master's action is the sub-policy index it chose
-        return self.masters[task_id].update(batch._replace(action=batch.option))
+            return []
+        learner = self.masters[task_id]
+        return [(learner, buffer, buffer.sample_indices(cfg.batch_size, rng), True)
+                for _ in range(count)]
 
-    # --- sub-policies -----------------------------------------------------------------
-    def update_subpolicy(self, task_id: int, rng: np.random.Generator):
-        """One phi update: k from one master-buffer transition, then a sub-policy minibatch.
+    def subpolicy_job(self, task_id: int, rng: np.random.Generator):
+        """One phi update job: k from one master-buffer transition, then a minibatch.
 
-        Returns ``(k, loss)``, or None when a buffer is still below ``learning_starts`` (or,
+        Returns ``(k, job)``, or None when a buffer is still below ``learning_starts`` (or,
         with ``subpolicy_batch_by_k``, holds nothing collected under k).
         """
         master_buffer = self.master_replay[task_id]
@@ -98,24 +101,25 @@ class HierarchicalAgent:
             return None
         k = int(master_buffer.option[master_buffer.sample_indices(1, rng)[0]])
         option = k if self.config.subpolicy_batch_by_k else None
-        batch = sub_buffer.sample(cfg.batch_size, rng, option)
-        if batch is None:
+        indices = sub_buffer.sample_indices(cfg.batch_size, rng, option)
+        if indices is None:
             return None
-        return k, self.subpolicies[k].update(batch)
+        return k, (self.subpolicies[k], sub_buffer, indices, False)
 
-    def remind(self, task_id: int, rng: np.random.Generator):
-        """One remind iteration on an old task: every sub-policy updated from its buffer.
+    def remind_jobs(self, task_id: int, rng: np.random.Generator):
+        """One remind iteration on an old task: a job per sub-policy, on its buffer.
 
         Each sub-policy gets its own minibatch, or all share one with
-        ``remind_shared_batch``. Returns the K losses, or None below ``learning_starts``.
+        ``remind_shared_batch``. Returns the K jobs, or None below ``learning_starts``.
         """
         buffer = self.subpolicy_replay[task_id]
         cfg = self.config.subpolicy
         if len(buffer) < cfg.learning_starts:
             return None
-        shared = buffer.sample(cfg.batch_size, rng) if self.config.remind_shared_batch else None
-        return [learner.update(shared if shared is not None
-                               else buffer.sample(cfg.batch_size, rng))
+        shared = buffer.sample_indices(cfg.batch_size, rng) \
+            if self.config.remind_shared_batch else None
+        return [(learner, buffer, shared if shared is not None
+                 else buffer.sample_indices(cfg.batch_size, rng), False)
                 for learner in self.subpolicies]
 
     def add_subpolicy(self) -> int:

@@ -18,7 +18,7 @@ import yaml
 
 from hrl_agent import checkpoint
 from hrl_agent.config import load_hparams, to_dict
-from hrl_agent.dqn import DQNAgent
+from hrl_agent.dqn import DQNAgent, UpdateRunner, usable_cores
 from hrl_agent.hrl import HierarchicalAgent
 from hrl_agent.metrics import evaluate_policy, retention, SuccessTracker
 from hrl_agent.policy import task_id_of
@@ -30,7 +30,8 @@ from kitchen_sim.world import World
 CHECKPOINT_NAME = 'checkpoint.pt'
 REPLAY_DIR = 'replay'
 # config fields a resumed run may change: budgets and bookkeeping, not the learning rule
-RESUMABLE_CHANGES = {'cycles', 'episodes', 'checkpoint', 'torch_threads'}
+RESUMABLE_CHANGES = {'cycles', 'episodes', 'checkpoint', 'torch_threads', 'parallel_updates',
+                     'overlap_target'}
 
 
 def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_dir=None,
@@ -337,6 +338,7 @@ class HRLTrainer(Trainer):
 
     def _build_agent(self):
         self.agent = HierarchicalAgent(self.config, OBS_SIZE, NUM_ACTIONS, self.seed)
+        self._updates = UpdateRunner(usable_cores() if self.config.parallel_updates else 1)
         self.cycle = 0
         self.added_subpolicies = 0
         self.master_reset_step = {}  # task id -> env step of its master's last reset
@@ -371,17 +373,20 @@ class HRLTrainer(Trainer):
         if cfg.reset_master_each_cycle or task.id not in self.agent.masters:
             self.agent.reset_master(task.id, cycle)
             self.master_reset_step[task.id] = self.steps
-        master_losses = [self.agent.update_master(task.id, rng) for _ in range(cfg.master_updates)]
-        sub_results = [self.agent.update_subpolicy(task.id, rng)
-                       for _ in range(cfg.subpolicy_updates)]
+        # every index is drawn here, in the order of the serial algorithm; the runner may
+        # then run the master and each sub-policy on its own thread
+        master_jobs = self.agent.master_jobs(task.id, cfg.master_updates, rng)
+        sub_jobs = [self.agent.subpolicy_job(task.id, rng) for _ in range(cfg.subpolicy_updates)]
+        sub_jobs = [job for job in sub_jobs if job is not None]
+        losses = self._updates.run(master_jobs + [job for _, job in sub_jobs])
         collected = self._collect(task)
         progress = {
             'cycles': cycle + 1,
             'algorithm': self.algorithm,
             'task': task.name,
-            'losses': {'master': _mean(master_losses),
-                       'subpolicy': _mean([r[1] for r in sub_results if r is not None])},
-            'subpolicy_updates': np.bincount([r[0] for r in sub_results if r is not None],
+            'losses': {'master': _mean(losses[:len(master_jobs)]),
+                       'subpolicy': _mean(losses[len(master_jobs):])},
+            'subpolicy_updates': np.bincount([k for k, _ in sub_jobs],
                                              minlength=self.agent.num_subpolicies).tolist(),
         }
         progress.update(collected)
@@ -457,14 +462,16 @@ class HRLTrainer(Trainer):
     @_locked
     def remind(self) -> dict:
         """The remind block: for every old task, I_phi iterations updating all sub-policies."""
-        losses = {}
         for task in self.old_tasks:
             if task.id not in self.agent.subpolicy_replay:
                 raise ValueError(f'no sub-policy buffer for old task {task.name!r} to remind')
-            results = [self.agent.remind(task.id, self.rng)
-                       for _ in range(self.config.subpolicy_updates)]
-            losses[task.name] = _mean([x for r in results if r is not None for x in r])
-        return {'losses': losses}
+        jobs = {task.name: [job for _ in range(self.config.subpolicy_updates)
+                            for job in self.agent.remind_jobs(task.id, self.rng) or ()]
+                for task in self.old_tasks}
+        # one block over all old tasks: each sub-policy's updates stay in task order
+        losses = iter(self._updates.run([job for block in jobs.values() for job in block]))
+        return {'losses': {name: _mean([next(losses) for _ in block])
+                           for name, block in jobs.items()}}
 
     @_locked
     def add_subpolicy(self) -> int:
@@ -491,8 +498,7 @@ class HRLTrainer(Trainer):
             for i in range(cycles):
                 self.agent.reset_master(task.id, i, retrain=True)
                 self.master_reset_step[task.id] = self.steps
-                for _ in range(cfg.master_updates):
-                    self.agent.update_master(task.id, self.rng)
+                self._updates.run(self.agent.master_jobs(task.id, cfg.master_updates, self.rng))
                 self._collect(task)
             return {'success_rate': self.tracker.success_rate(task.id)}
         finally:
@@ -618,7 +624,8 @@ class DQNTrainer(Trainer):
     def _build_agent(self):
         generator = torch.Generator().manual_seed(
             int(np.random.SeedSequence([self.seed, 3]).generate_state(1)[0]))
-        self.agent = DQNAgent(self.config.q, OBS_SIZE, NUM_ACTIONS, generator)
+        self.agent = DQNAgent(self.config.q, OBS_SIZE, NUM_ACTIONS, generator,
+                              overlap_target=self.config.overlap_target)
         self._replay_files = {'snapshot': None, 'chunks': [], 'saved_added': 0, 'saves': 0}
 
     def _units_done(self):

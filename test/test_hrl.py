@@ -96,9 +96,9 @@ def test_remind_trains_every_subpolicy_on_old_task_data(world, tmp_path):
     sampled = []
     for task_id in (1, 2, 3):
         buffer = trainer.agent.subpolicy_replay[task_id]
-        original = buffer.sample
-        buffer.sample = (lambda orig, t: lambda *a, **k: sampled.append(t) or orig(*a, **k))(
-            original, task_id)
+        original = buffer.sample_indices
+        buffer.sample_indices = (
+            lambda orig, t: lambda *a, **k: sampled.append(t) or orig(*a, **k))(original, task_id)
     before = [weights(s) for s in trainer.agent.subpolicies]
     result = trainer.remind()
     after = [weights(s) for s in trainer.agent.subpolicies]
@@ -118,9 +118,11 @@ def test_remind_shared_batch_samples_once_per_iteration(world):
     for i in range(20):
         buffer.add(np.zeros(29), i % 29, 0.0, np.ones(29), False, option=i % 2)
     calls = []
-    original = buffer.sample
-    buffer.sample = lambda *a, **k: calls.append(1) or original(*a, **k)
-    assert len(agent.remind(1, rng)) == 2 and len(calls) == 1
+    original = buffer.sample_indices
+    buffer.sample_indices = lambda *a, **k: calls.append(1) or original(*a, **k)
+    jobs = agent.remind_jobs(1, rng)
+    assert len(jobs) == 2 and len(calls) == 1
+    assert [job[0] for job in jobs] == agent.subpolicies and jobs[0][2] is jobs[1][2]
 
 
 def test_subpolicy_batch_by_k(world):
@@ -130,13 +132,10 @@ def test_subpolicy_batch_by_k(world):
     for i in range(40):
         agent.master_replay[1].add(np.zeros(29), 0, 0.0, np.ones(29), False, option=1)
         agent.subpolicy_replay[1].add(np.zeros(29), 3, 0.0, np.ones(29), False, option=i % 2)
-    seen = []
-    original = agent.subpolicy_replay[1].sample
-    agent.subpolicy_replay[1].sample = lambda *a, **k: seen.append(
-        original(*a, **k).option) or original(*a, **k)
     agent.master(1)
-    k, _ = agent.update_subpolicy(1, rng)
-    assert k == 1 and (seen[0] == 1).all()
+    k, (learner, buffer, indices, relabel) = agent.subpolicy_job(1, rng)
+    assert k == 1 and learner is agent.subpolicies[1] and not relabel
+    assert (buffer.option[indices] == 1).all()
 
 
 def test_add_subpolicy_keeps_weights_and_grows_masters(world):
