@@ -176,8 +176,6 @@ class DQNConfig:
     """Minibatch updates after every environment step (algorithm 4: one)."""
     torch_threads: int = 0
     """torch.set_num_threads for the run; 0 leaves torch's default."""
-    overlap_target: bool = False
-    """Compute each update's target-network pass on a second thread (same weights)."""
     q: QLearnerConfig = QLearnerConfig(
         learning_rate=2.5e-4, gamma=0.85, target_update=1000, buffer_size=1000000,
         eps_decay=5e5, learning_starts=1000)

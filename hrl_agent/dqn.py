@@ -58,27 +58,17 @@ class QLearner:
         with torch.inference_mode():
             return int(self.online(obs).argmax())
 
-    @torch.no_grad()
-    def td_target(self, batch: Batch) -> torch.Tensor:
-        """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of a batch."""
-        next_q = self.target(torch.from_numpy(batch.next_obs).float()).max(dim=1).values
-        not_done = torch.from_numpy(~batch.terminated).float()
-        return torch.from_numpy(batch.reward) + self.config.gamma * not_done * next_q
-
-    def update(self, batch: Batch, helper: concurrent.futures.Executor | None = None) -> float:
-        """One minibatch Q-learning step; returns the TD loss.
-
-        :param helper: an executor that computes the TD target (target network pass) while
-            this thread runs the online forward pass; the same operations on the same
-            tensors, so the result is the same as without it.
-        """
-        pending = helper.submit(self.td_target, batch) if helper is not None else None
-        target = self.td_target(batch) if pending is None else None
+    def update(self, batch: Batch) -> float:
+        """One minibatch Q-learning step; returns the TD loss."""
         obs = torch.from_numpy(batch.obs).float()
+        next_obs = torch.from_numpy(batch.next_obs).float()
         actions = torch.from_numpy(batch.action).long().unsqueeze(1)
+        rewards = torch.from_numpy(batch.reward)
+        not_done = torch.from_numpy(~batch.terminated).float()
+        with torch.no_grad():
+            next_q = self.target(next_obs).max(dim=1).values
+            target = rewards + self.config.gamma * not_done * next_q
         q = self.online(obs).gather(1, actions).squeeze(1)
-        if pending is not None:
-            target = pending.result()
         if self.config.loss == 'mse':
             loss = nn.functional.mse_loss(q, target)
         else:
@@ -220,13 +210,10 @@ class DQNAgent:
     """The flat baseline: one Q-network over primitive actions and one replay buffer."""
 
     def __init__(self, config: QLearnerConfig, obs_size: int, num_actions: int,
-                 generator: torch.Generator, overlap_target: bool = False):
+                 generator: torch.Generator):
         self.config = config
         self.q = QLearner(config, obs_size, num_actions, generator)
         self.buffer = ReplayBuffer(config.buffer_size, obs_size)
-        # computes each update's TD target beside the online pass (QLearner.update)
-        self._helper = concurrent.futures.ThreadPoolExecutor(
-            1, thread_name_prefix='td-target') if overlap_target else None
 
     def act(self, obs: torch.Tensor, eps: float, rng: np.random.Generator) -> int:
         """Epsilon-greedy action; the network runs only when the draw exploits."""
@@ -242,7 +229,7 @@ class DQNAgent:
         """One minibatch update once the buffer holds ``learning_starts``; the loss or None."""
         if len(self.buffer) < self.config.learning_starts:
             return None
-        return self.q.update(self.buffer.sample(self.config.batch_size, rng), self._helper)
+        return self.q.update(self.buffer.sample(self.config.batch_size, rng))
 
 
 def _adam(net: nn.Module, learning_rate: float) -> torch.optim.Adam:

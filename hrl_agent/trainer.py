@@ -30,8 +30,7 @@ from kitchen_sim.world import World
 CHECKPOINT_NAME = 'checkpoint.pt'
 REPLAY_DIR = 'replay'
 # config fields a resumed run may change: budgets and bookkeeping, not the learning rule
-RESUMABLE_CHANGES = {'cycles', 'episodes', 'checkpoint', 'torch_threads', 'parallel_updates',
-                     'overlap_target'}
+RESUMABLE_CHANGES = {'cycles', 'episodes', 'checkpoint', 'torch_threads', 'parallel_updates'}
 
 
 def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_dir=None,
@@ -624,8 +623,7 @@ class DQNTrainer(Trainer):
     def _build_agent(self):
         generator = torch.Generator().manual_seed(
             int(np.random.SeedSequence([self.seed, 3]).generate_state(1)[0]))
-        self.agent = DQNAgent(self.config.q, OBS_SIZE, NUM_ACTIONS, generator,
-                              overlap_target=self.config.overlap_target)
+        self.agent = DQNAgent(self.config.q, OBS_SIZE, NUM_ACTIONS, generator)
         self._replay_files = {'snapshot': None, 'chunks': [], 'saved_added': 0, 'saves': 0}
 
     def _units_done(self):
