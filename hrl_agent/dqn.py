@@ -146,10 +146,11 @@ class UpdateRunner:
     its operations, so the threads run on separate cores.
     """
 
-    def __init__(self, threads: int = 1):
+    def __init__(self, threads: int = 1, flush_denormal: bool = False):
         if threads < 1:
             raise ValueError(f'update threads must be >= 1, got {threads}')
         self.threads = threads
+        self.flush_denormal = flush_denormal
         self._executor = None
 
     def run(self, jobs) -> list:
@@ -164,6 +165,7 @@ class UpdateRunner:
         lanes = list(lanes.values())
         workers = min(self.threads, len(lanes))
         if workers <= 1:
+            self._set_float_mode()
             for lane in lanes:
                 _run_jobs(lane.learner, lane.jobs, losses)
             return losses
@@ -173,6 +175,7 @@ class UpdateRunner:
         lock = threading.Lock()
 
         def work():
+            self._set_float_mode()
             # a worker that finds no free lane with jobs left stops: every such lane is
             # held by another worker, and no lane gains jobs during the block
             while True:
@@ -196,6 +199,11 @@ class UpdateRunner:
             for helper in helpers:
                 helper.result()
         return losses
+
+    def _set_float_mode(self):
+        # the flush-to-zero flag is a per-thread CPU setting
+        if self.flush_denormal:
+            torch.set_flush_denormal(True)
 
 
 def _run_jobs(learner, jobs, losses):

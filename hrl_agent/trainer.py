@@ -62,6 +62,7 @@ def _locked(method):
     @functools.wraps(method)
     def wrapper(self, *args, **kwargs):
         with self.lock:
+            self._set_float_mode()
             return method(self, *args, **kwargs)
     return wrapper
 
@@ -121,6 +122,11 @@ class Trainer:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             (self.out_dir / 'hparams.yaml').write_text(
                 yaml.safe_dump(to_dict(self.config), sort_keys=False), encoding='utf-8')
+
+    def _set_float_mode(self):
+        # flush-to-zero is a per-thread CPU flag: set in whichever thread trains
+        if self.config.flush_denormal:
+            torch.set_flush_denormal(True)
 
     # --- tasks ------------------------------------------------------------------------
     @property
@@ -191,6 +197,7 @@ class Trainer:
             if stop_at_threshold and self.tracker.reached:
                 break
             with self.lock:
+                self._set_float_mode()
                 self._unit_started = time.perf_counter()
                 progress = self._run_unit()
                 self.elapsed_s += time.perf_counter() - self._unit_started
@@ -337,7 +344,8 @@ class HRLTrainer(Trainer):
 
     def _build_agent(self):
         self.agent = HierarchicalAgent(self.config, OBS_SIZE, NUM_ACTIONS, self.seed)
-        self._updates = UpdateRunner(usable_cores() if self.config.parallel_updates else 1)
+        self._updates = UpdateRunner(usable_cores() if self.config.parallel_updates else 1,
+                                     self.config.flush_denormal)
         self.cycle = 0
         self.added_subpolicies = 0
         self.master_reset_step = {}  # task id -> env step of its master's last reset

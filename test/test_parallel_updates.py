@@ -2,6 +2,7 @@
 
 import dataclasses
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -128,3 +129,30 @@ def test_resume_after_kill_is_bit_identical(world, tmp_path, serial_and_parallel
     assert resumed.resumed and resumed.cycle == 2
     resumed.run()
     assert_same(weights(resumed), weights(serial_and_parallel[True]))
+
+
+class _SubnormalProbe:
+    """A stand-in learner whose 'loss' is a subnormal float times one, computed in-thread."""
+
+    def __init__(self, threads: set):
+        self.threads = threads
+
+    def update(self, batch):
+        self.threads.add(threading.get_ident())
+        time.sleep(0.002)  # long enough for the second worker to take the other lane
+        return float(torch.full((1,), 1e-39) * 1.0)
+
+
+@pytest.mark.parametrize('flush', [False, True])
+def test_flush_denormal_reaches_every_update_thread(flush):
+    buffer = ReplayBuffer(4, 2)
+    buffer.add(np.zeros(2), 0, 0.0, np.zeros(2), False)
+    threads = set()
+    probes = [_SubnormalProbe(threads), _SubnormalProbe(threads)]
+    try:
+        losses = UpdateRunner(2, flush_denormal=flush).run(
+            [(probes[i % 2], buffer, np.array([0]), False) for i in range(40)])
+    finally:
+        torch.set_flush_denormal(False)
+    assert len(threads) == 2
+    assert all((loss == 0.0) == flush for loss in losses)
