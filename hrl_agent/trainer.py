@@ -308,8 +308,10 @@ class Trainer:
                                  f'it {registry[name]}')
         if resume:
             mine = to_dict(self.config)
+            # a field added since the checkpoint was written counts with its default
+            stored = {**to_dict(type(self.config)()), **state['config']}
             changed = sorted(k for k in mine if k not in RESUMABLE_CHANGES
-                             and mine[k] != state['config'].get(k))
+                             and mine[k] != stored.get(k))
             if changed:
                 raise ValueError(f'{where}: resumed with different hyperparameters {changed}')
             if state['old_tasks'] != [t.name for t in self.old_tasks] or state['new_task'] != (

@@ -125,6 +125,22 @@ def test_resume_without_checkpoint_starts_fresh_and_refuses_changes(world, tmp_p
     assert longer.run()['cycles'] == 6
 
 
+@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
+def test_resume_of_a_checkpoint_without_the_newer_switches(world, tmp_path, agent):
+    tasks = ['make_tea']
+    build_trainer(agent, smoke(agent), tasks, world=world, out_dir=tmp_path).run(max_steps=100)
+    path = tmp_path / 'checkpoint.pt'
+    state = checkpoint.load(path, agent)
+    for key in ('flush_denormal', 'parallel_updates'):  # fields added later
+        state['config'].pop(key, None)
+    checkpoint.save(path, agent, state)
+    assert build_trainer(agent, smoke(agent), tasks, world=world, out_dir=tmp_path,
+                         resume=True).resumed
+    with pytest.raises(ValueError, match='flush_denormal'):
+        build_trainer(agent, smoke(agent, flush_denormal=True), tasks, world=world,
+                      out_dir=tmp_path, resume=True)
+
+
 @pytest.mark.timeout(120)
 def test_algorithm_3_keeps_old_masters_and_buffers(world, tmp_path):
     first = build_trainer('hrl', smoke('hrl', cycles=8), ['make_tea', 'clean_stove'],
