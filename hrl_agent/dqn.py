@@ -142,8 +142,9 @@ class UpdateRunner:
     action, as for a master). Every learner's jobs run in the order given and never two at
     once; different learners share nothing, so running them on different threads changes
     no weight: the indices are drawn before the block, and each update is the same
-    operations on the same tensors whichever thread runs it. Torch releases the GIL inside
-    its operations, so the threads run on separate cores.
+    operations on the same tensors, with the caller's torch thread count, whichever thread
+    runs it. Torch releases the GIL inside its operations, so the threads run on separate
+    cores.
     """
 
     def __init__(self, threads: int = 1, flush_denormal: bool = False):
@@ -173,8 +174,12 @@ class UpdateRunner:
             self._executor = concurrent.futures.ThreadPoolExecutor(
                 self.threads - 1, thread_name_prefix='updates')
         lock = threading.Lock()
+        # a new thread starts with OpenMP's default team size, not torch's setting, and a
+        # different team size changes the rounding of the same update
+        torch_threads = torch.get_num_threads()
 
         def work():
+            torch.set_num_threads(torch_threads)
             self._set_float_mode()
             # a worker that finds no free lane with jobs left stops: every such lane is
             # held by another worker, and no lane gains jobs during the block

@@ -55,15 +55,27 @@ def test_parallel_cycles_give_the_serial_weights(serial_and_parallel):
     assert serial.steps == parallel.steps
 
 
-def test_runner_keeps_each_learners_order_and_uses_threads():
-    buffer = ReplayBuffer(64, 4)
+@pytest.fixture
+def one_torch_thread():
+    """One torch thread, as the trainers of these tests use (torch_threads: 1)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_runner_keeps_each_learners_order_and_uses_threads(one_torch_thread):
+    buffer = ReplayBuffer(64, 29)
     rng = np.random.default_rng(0)
     for i in range(64):
-        buffer.add(rng.integers(0, 2, 4), i % 3, float(i % 5), rng.integers(0, 2, 4), i % 7 == 0)
-    config = load_hparams('smoke', 'dqn').q
+        buffer.add(rng.integers(0, 9, 29), i % 3, float(i % 5), rng.integers(0, 9, 29),
+                   i % 7 == 0)
+    # thesis-sized networks: large enough for torch's kernels to use its thread setting,
+    # which a new thread does not inherit
+    config = load_hparams('thesis_hrl', 'hrl').subpolicy
 
     def learners():
-        return [QLearner(config, 4, 3, torch.Generator().manual_seed(s)) for s in range(3)]
+        return [QLearner(config, 29, 3, torch.Generator().manual_seed(s)) for s in range(3)]
 
     jobs_rng = np.random.default_rng(1)
     plan = [(i % 3, jobs_rng.integers(0, 64, 8)) for i in range(60)]
