@@ -168,3 +168,15 @@ def test_flush_denormal_reaches_every_update_thread(flush):
         torch.set_flush_denormal(False)
     assert len(threads) == 2
     assert all((loss == 0.0) == flush for loss in losses)
+
+
+@pytest.mark.slow
+def test_thesis_sized_cycles_parallel_equal_serial(world):
+    results = []
+    for parallel in (False, True):
+        config = dataclasses.replace(load_hparams('thesis_hrl', 'hrl'), cycles=2,
+                                     torch_threads=1, parallel_updates=parallel)
+        trainer = build_trainer('hrl', config, ['make_pancakes'], world=world, seed=3)
+        trainer.run()
+        results.append(weights(trainer))
+    assert_same(*results)
