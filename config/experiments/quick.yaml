@@ -1,7 +1,9 @@
 # The whole curriculum, both agents, in a few minutes on two CPU cores: small networks,
-# short cycles and episodes, a tiny budget. It exercises every stage, checkpoint hand-over,
-# the remind block, evaluation and the report; it does not learn the tasks (expect "-" for
-# Time and Steps and low accuracy). The README's main job and CI's smoke run.
+# short cycles, a tiny budget (HRL: 6 cycles of 200 steps; DQN: max_steps 2000 per stage).
+# It exercises every stage, checkpoint hand-over, the remind block, evaluation and the
+# report; it does not learn the tasks (expect "-" for Time and Steps and 0 % accuracy; the
+# algorithms need far more steps, see docs/experiments.md). The README's main job and CI's
+# smoke run.
 name: quick
 description: 'Smoke-sized curriculum: every stage and the report, minutes on 2 cores.'
 seeds: [0, 1]
@@ -10,7 +12,7 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl: quick
   dqn: quick
-max_steps: {hrl: null, dqn: null}
+max_steps: {hrl: null, dqn: 2000}
 stop_at_threshold: true
 threshold: 75
 eval_episodes: 5
