@@ -29,8 +29,11 @@ from kitchen_sim.world import World
 
 CHECKPOINT_NAME = 'checkpoint.pt'
 REPLAY_DIR = 'replay'
-# config fields a resumed run may change: budgets and bookkeeping, not the learning rule
-RESUMABLE_CHANGES = {'cycles', 'episodes', 'checkpoint', 'torch_threads', 'parallel_updates'}
+# config fields a resumed run may change: budgets, bookkeeping and numerics switches that
+# leave the learning rule as it is (flush_denormal only rounds values below 1.2e-38 to 0;
+# a run resumed with it changed is a valid continuation, not a bit-identical one)
+RESUMABLE_CHANGES = {'cycles', 'episodes', 'checkpoint', 'torch_threads', 'parallel_updates',
+                     'flush_denormal'}
 
 
 def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_dir=None,

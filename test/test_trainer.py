@@ -136,9 +136,11 @@ def test_resume_of_a_checkpoint_without_the_newer_switches(world, tmp_path, agen
     checkpoint.save(path, agent, state)
     assert build_trainer(agent, smoke(agent), tasks, world=world, out_dir=tmp_path,
                          resume=True).resumed
-    with pytest.raises(ValueError, match='flush_denormal'):
-        build_trainer(agent, smoke(agent, flush_denormal=True), tasks, world=world,
-                      out_dir=tmp_path, resume=True)
+    # flush_denormal is a numerics switch a resumed run may turn on
+    switched = build_trainer(agent, smoke(agent, flush_denormal=True), tasks, world=world,
+                             out_dir=tmp_path, resume=True)
+    assert switched.resumed and switched.config.flush_denormal
+    torch.set_flush_denormal(False)
 
 
 @pytest.mark.timeout(120)
