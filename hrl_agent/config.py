@@ -137,8 +137,8 @@ class HRLConfig:
     """torch.set_num_threads for the run; 0 leaves torch's default."""
     parallel_updates: bool = True
     """Run the master's and each sub-policy's updates on their own threads (same weights)."""
-    flush_denormal: bool = False
-    """Flush subnormal floats to zero in training (faster; not bit-identical to off)."""
+    flush_denormal: bool = True
+    """Flush subnormal floats to zero in training (subnormal CPU arithmetic is far slower)."""
     master: QLearnerConfig = QLearnerConfig(
         learning_rate=1e-2, gamma=0.9, target_update=20, buffer_size=2000, eps_decay=450)
     """The master policy theta."""
@@ -178,8 +178,8 @@ class DQNConfig:
     """Minibatch updates after every environment step (algorithm 4: one)."""
     torch_threads: int = 0
     """torch.set_num_threads for the run; 0 leaves torch's default."""
-    flush_denormal: bool = False
-    """Flush subnormal floats to zero in training (faster; not bit-identical to off)."""
+    flush_denormal: bool = True
+    """Flush subnormal floats to zero in training (subnormal CPU arithmetic is far slower)."""
     q: QLearnerConfig = QLearnerConfig(
         learning_rate=2.5e-4, gamma=0.85, target_update=1000, buffer_size=1000000,
         eps_decay=5e5, learning_starts=1000)

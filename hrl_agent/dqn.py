@@ -206,9 +206,8 @@ class UpdateRunner:
         return losses
 
     def _set_float_mode(self):
-        # the flush-to-zero flag is a per-thread CPU setting
-        if self.flush_denormal:
-            torch.set_flush_denormal(True)
+        # the flush-to-zero flag is a per-thread CPU setting, inherited by new threads
+        torch.set_flush_denormal(self.flush_denormal)
 
 
 def _run_jobs(learner, jobs, losses):

@@ -127,9 +127,9 @@ class Trainer:
                 yaml.safe_dump(to_dict(self.config), sort_keys=False), encoding='utf-8')
 
     def _set_float_mode(self):
-        # flush-to-zero is a per-thread CPU flag: set in whichever thread trains
-        if self.config.flush_denormal:
-            torch.set_flush_denormal(True)
+        # flush-to-zero is a per-thread CPU flag (inherited by new threads): set it either
+        # way in whichever thread trains
+        torch.set_flush_denormal(self.config.flush_denormal)
 
     # --- tasks ------------------------------------------------------------------------
     @property
