@@ -133,8 +133,8 @@ class HRLConfig:
     """Remind block: update all K sub-policies on one shared minibatch per iteration."""
     finish_episode: bool = False
     """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
-    torch_threads: int = 0
-    """torch.set_num_threads for the run; 0 leaves torch's default."""
+    torch_threads: int = 1
+    """torch.set_num_threads for the run (per update worker); 0 leaves torch's default."""
     parallel_updates: bool = True
     """Run the master's and each sub-policy's updates on their own threads (same weights)."""
     flush_denormal: bool = True
@@ -176,8 +176,8 @@ class DQNConfig:
     """rho: fraction of the last 100 training episodes a task must solve."""
     updates_per_step: int = 1
     """Minibatch updates after every environment step (algorithm 4: one)."""
-    torch_threads: int = 0
-    """torch.set_num_threads for the run; 0 leaves torch's default."""
+    torch_threads: int = 1
+    """torch.set_num_threads for the run (per update worker); 0 leaves torch's default."""
     flush_denormal: bool = True
     """Flush subnormal floats to zero in training (subnormal CPU arithmetic is far slower)."""
     q: QLearnerConfig = QLearnerConfig(
