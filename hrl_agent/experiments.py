@@ -453,7 +453,7 @@ class StageRunner:
             if retrained:
                 trainer.retrain_master(task, cycles=self.profile.retrain_master_cycles)
             usage[figure] = subpolicy_usage(
-                trainer.world, trainer._greedy_act(), trainer.agent.num_subpolicies, task,
+                trainer.world, trainer.greedy_act(), trainer.agent.num_subpolicies, task,
                 self.profile.usage_episodes, retrained, self.profile.usage_random_start,
                 self.seed, trainer.config.env.max_episode_steps)
         return usage

@@ -251,7 +251,7 @@ class Trainer:
             self._planner = Planner(self.world)
         untrained = [t for t in tasks if not self._can_act(t.id)]
         result = evaluate_policy(
-            self.world, self._greedy_act(), [t for t in tasks if t not in untrained],
+            self.world, self.greedy_act(), [t for t in tasks if t not in untrained],
             episodes, self.config.env.max_episode_steps, self.config.env.random_start,
             np.random.default_rng([self.seed, 7]), self._num_subpolicies(), self._planner)
         # a task whose master was never trained cannot be solved
@@ -537,7 +537,8 @@ class HRLTrainer(Trainer):
     def _can_act(self, task_id):
         return task_id in self.agent.masters
 
-    def _greedy_act(self):
+    def greedy_act(self):
+        """The current greedy policy as ``act(obs) -> (k, a)`` (ValueError for untrained tasks)."""
         masters = self.agent.masters
         subpolicies = self.agent.subpolicies
 
@@ -695,7 +696,8 @@ class DQNTrainer(Trainer):
     def _can_act(self, task_id):
         return True
 
-    def _greedy_act(self):
+    def greedy_act(self):
+        """The current greedy policy as ``act(obs) -> (0, a)``."""
         learner = self.agent.q
         return lambda obs: (0, learner.greedy(torch.from_numpy(obs).unsqueeze(0)))
 

@@ -30,7 +30,7 @@ def test_hrl_save_load_same_actions(world, tmp_path):
     trainer = trained(world, 'hrl', ['make_tea', 'clean_stove'], cycles=8)
     policy = load_policy(trainer.save(tmp_path / 'p.pt'))
     assert policy.num_subpolicies == 2 and policy.task_ids == [1, 2]
-    act = trainer._greedy_act()
+    act = trainer.greedy_act()
     for task_id in (1, 2):
         for obs in observations(world, task_id):
             k, a = policy.act(obs)
@@ -50,7 +50,7 @@ def test_policy_from_run_folder(world, tmp_path):
     trainer.run()
     policy = load_policy(tmp_path)
     obs = observations(world, 2, 1)[0]
-    assert policy.act(obs) == trainer._greedy_act()(obs)
+    assert policy.act(obs) == trainer.greedy_act()(obs)
 
 
 def test_dqn_checkpoint_is_a_one_subpolicy_hierarchy(world, tmp_path):
@@ -58,7 +58,7 @@ def test_dqn_checkpoint_is_a_one_subpolicy_hierarchy(world, tmp_path):
     policy = load_policy(trainer.save(tmp_path / 'q.pt'))
     assert policy.num_subpolicies == 1 and policy.task_ids == [2]
     for obs in observations(world, 2):
-        assert policy.act(obs) == trainer._greedy_act()(obs)
+        assert policy.act(obs) == trainer.greedy_act()(obs)
         assert policy.act(obs)[0] == 0
 
 

@@ -70,7 +70,7 @@ def test_same_seed_same_weights_and_actions(world, agent):
         runs.append(trainer)
     assert same(all_weights(runs[0]), all_weights(runs[1]))
     obs = world.observe(world.initial_state(), 2)
-    assert runs[0]._greedy_act()(obs) == runs[1]._greedy_act()(obs)
+    assert runs[0].greedy_act()(obs) == runs[1].greedy_act()(obs)
     other = build_trainer(agent, smoke(agent), ['make_tea'], world=world, seed=12)
     other.run()
     assert not same(all_weights(runs[0]), all_weights(other))
