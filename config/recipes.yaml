@@ -45,6 +45,7 @@ actions:
     # A whisked bowl is always poured first; saucepan variants wait until it is.
     - at: stove   # the whisked bowl into the frying pan
       requires: {frying_pan_in_hand: true, whisked: true, pan_batter: false}
+      transfer: {has_eggs: bowl_eggs, has_milk: bowl_milk, has_pancake_mix: bowl_mix}
       sets: {whisked: false, pan_batter: true}
     - at: stove   # tea into boiling water (tea goes in first when pasta is held too)
       requires: {has_tea: true, has_boiling_water: true, saucepan_full: true, whisked: false}
@@ -117,18 +118,24 @@ actions:
       requires: {cabinet_door_open: true, has_cleaning_product: false}
       sets: {has_cleaning_product: true}
   get_eggs:
-    - {at: cabinet, requires: {cabinet_door_open: true, has_eggs: false}, sets: {has_eggs: true}}
+    - at: cabinet
+      requires: {cabinet_door_open: true, has_eggs: false}
+      sets: {has_eggs: true, whisked: false}
   get_milk:
-    - {at: cabinet, requires: {cabinet_door_open: true, has_milk: false}, sets: {has_milk: true}}
+    - at: cabinet
+      requires: {cabinet_door_open: true, has_milk: false}
+      sets: {has_milk: true, whisked: false}
   get_pancake_mix:
     - at: cabinet
       requires: {cabinet_door_open: true, has_pancake_mix: false}
-      sets: {has_pancake_mix: true}
+      sets: {has_pancake_mix: true, whisked: false}
   whisk:
-    - at: pan_shelf   # whatever batter ingredient is held goes into the bowl
-      requires: {pan_batter: false}
+    # The held batter ingredients are whisked in the bowl; they stay visible as has_* until
+    # the bowl is poured, and an ingredient fetched later un-whisks the bowl, so the
+    # observation always tells what the bowl holds and whether it is ready.
+    - at: pan_shelf
+      requires: {whisked: false, pan_batter: false}
       requires_any: [has_eggs, has_milk, has_pancake_mix]
-      transfer: {has_eggs: bowl_eggs, has_milk: bowl_milk, has_pancake_mix: bowl_mix}
       sets: {whisked: true}
   flip:
     - {at: stove, requires: {pan_heated: true, pan_flipped: false},

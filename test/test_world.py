@@ -109,3 +109,19 @@ def test_variants_at_two_appliances_must_exclude_where_both_are_in_reach(tmp_pat
     World.load('compact_kitchen', path)
     with pytest.raises(ValueError, match=r'both usable from \(9, 1\)'):
         World.load('open_house', path)
+
+
+def test_the_bowl_is_visible_until_it_is_poured(world):
+    """Whisked ingredients stay ``has_*``; a later one un-whisks; the pour moves them all."""
+    # (2, 2) is by the cabinet, (3, 2) by the pan shelf, (3, 3) by the stove
+    actions = [Action.OPEN_DOOR, Action.GET_EGGS, Action.MOVE_RIGHT, Action.WHISK,
+               Action.MOVE_LEFT, Action.GET_MILK, Action.MOVE_RIGHT, Action.WHISK, Action.WHISK,
+               Action.GET_FRYING_PAN, Action.MOVE_DOWN, Action.ADD_AND_MIX]
+    states, outcomes = run(world, world.initial_state((2, 2)), [int(a) for a in actions])
+    facts = [set(world.fact_names(s)) for s in states]
+    assert {'has_eggs', 'whisked'} <= facts[4]
+    assert {'has_eggs', 'has_milk'} <= facts[6] and 'whisked' not in facts[6]
+    assert {'has_eggs', 'has_milk', 'whisked'} <= facts[8]
+    assert outcomes[8] == (REWARD_INADEQUATE, False)  # nothing new to whisk
+    assert {'bowl_eggs', 'bowl_milk', 'pan_batter'} <= facts[12]
+    assert not facts[12] & {'has_eggs', 'has_milk', 'whisked', 'bowl_mix'}
