@@ -2,6 +2,13 @@
 
 The TD target is ``r + gamma * (1 - terminated) * max_a' Q_target(s', a')``: a truncated
 episode (time-out) is not terminal, so its last transition still bootstraps.
+
+Between two target syncs the target network is fixed, and the world is small and
+deterministic, so the same next observations come back in batch after batch: each learner
+keeps ``max_a' Q_target(s', a')`` per distinct next observation (``TargetMaxCache``) and runs
+the target network only on observations it has not seen since the last sync. The online
+network's forward and backward passes are written out (``MLPBackprop``): the same operations
+autograd runs, into buffers kept between updates.
 """
 
 import concurrent.futures
@@ -14,8 +21,154 @@ import torch
 from torch import nn
 
 from hrl_agent.config import QLearnerConfig
-from hrl_agent.networks import init_network, q_network
+from hrl_agent.networks import init_network, MLPBackprop, q_network
 from hrl_agent.replay import Batch, ReplayBuffer
+
+
+MEAN = 1  # aten's code for reduction='mean'
+
+
+class TargetMaxCache:
+    """``max_a Q_target(s', a)`` per distinct next observation, valid until the next sync.
+
+    Observations are keyed by their uint8 bytes. ``lookup`` runs the target network once on
+    the observations of a batch that are not stored yet (each distinct one once) and serves
+    the others from the store. The store is part of the learner's state: a value computed in
+    a pass over m rows may differ in the last bits from the same row in a pass over 32 (the
+    matrix kernels depend on the shape), so a resumed run needs the stored values themselves
+    to continue bit for bit.
+    """
+
+    def __init__(self, obs_size: int):
+        self.obs_size = obs_size
+        self.lookups = 0  # rows looked up (counters of this process, not saved)
+        self.computed = 0  # rows that went through the target network
+        self.passes = 0  # target network passes (lookups with at least one new row)
+        self.clear()
+
+    def __len__(self):
+        return len(self._slots)
+
+    def clear(self):
+        """Forget every value (the target network changed)."""
+        self._slots = {}
+        self._values = np.empty(1024, np.float32)
+
+    def lookup(self, target: nn.Module, next_obs: np.ndarray) -> torch.Tensor:
+        """``max_a target(s', a)`` of every row of a uint8 batch (rows, obs_size)."""
+        size = self.obs_size
+        raw = np.ascontiguousarray(next_obs, np.uint8).tobytes()
+        keys = [raw[i:i + size] for i in range(0, len(raw), size)]
+        slots = self._slots
+        rows = [slots.get(key, -1) for key in keys]
+        self.lookups += len(rows)
+        if -1 in rows:
+            new = {}
+            for key, row in zip(keys, rows):
+                if row < 0 and key not in new:
+                    new[key] = len(slots) + len(new)
+            obs = np.frombuffer(bytearray(b''.join(new)), np.uint8).reshape(len(new), size)
+            with torch.no_grad():
+                values = target(torch.from_numpy(obs).float()).max(dim=1).values.numpy()
+            self._store(new, values)
+            rows = [slots[key] for key in keys]
+            self.computed += len(new)
+            self.passes += 1
+        return torch.from_numpy(self._values[rows])
+
+    def _store(self, new: dict, values: np.ndarray):
+        start = len(self._slots)
+        stop = start + len(values)
+        if stop > len(self._values):
+            grown = np.empty(max(stop, 2 * len(self._values)), np.float32)
+            grown[:start] = self._values[:start]
+            self._values = grown
+        self._values[start:stop] = values
+        self._slots.update(new)
+
+    def state_dict(self) -> dict:
+        """The stored observations (uint8, insertion order) and their values."""
+        obs = np.frombuffer(bytearray(b''.join(self._slots)), np.uint8)
+        return {'obs': obs.reshape(len(self._slots), self.obs_size),
+                'max_q': self._values[:len(self._slots)].copy()}
+
+    def load_state_dict(self, state: dict):
+        """Restore from ``state_dict`` output; ValueError on a shape mismatch."""
+        obs = np.asarray(state['obs'])
+        values = np.asarray(state['max_q'])
+        if obs.dtype != np.uint8 or obs.ndim != 2 or obs.shape[1] != self.obs_size or \
+                values.dtype != np.float32 or values.shape != (obs.shape[0],):
+            raise ValueError(f'target cache: stored obs {obs.dtype}{obs.shape} and values '
+                             f'{values.dtype}{values.shape}, expected uint8 (n, '
+                             f'{self.obs_size}) and float32 (n,)')
+        self.clear()
+        raw = np.ascontiguousarray(obs).tobytes()
+        size = self.obs_size
+        keys = {raw[i * size:(i + 1) * size]: i for i in range(obs.shape[0])}
+        if len(keys) != obs.shape[0]:
+            raise ValueError('target cache: observations repeat')
+        self._store(keys, values)
+
+
+class FusedAdamStep:
+    """``step()`` of a fused ``torch.optim.Adam``, calling its kernel on its own state.
+
+    ``Adam.step`` spends a quarter to a third of its time on these MLPs in Python bookkeeping
+    around what a fused CPU Adam computes: the step counts' increment, then one
+    ``torch._fused_adam_`` kernel. This makes the same two calls on the optimiser's own tensors and
+    hyperparameters, so arithmetic and state are the optimiser's (tested bit for bit). The
+    first step, and every step after the optimiser, its state or a gradient tensor changed,
+    goes through ``optimizer.step()`` (which creates the state); so does every step of an
+    optimiser with settings this does not handle (amsgrad, weight decay, several groups).
+    """
+
+    def __init__(self):
+        self._bound = None
+
+    def reset(self):
+        """Forget the optimiser's tensors (its state was loaded or replaced)."""
+        self._bound = None
+
+    def step(self, optimizer: torch.optim.Adam):
+        """One Adam step on the parameters' current ``.grad``."""
+        bound = self._bound
+        if bound is None or bound[0] is not optimizer or not self._current(bound):
+            optimizer.step()
+            self._bound = self._bind(optimizer)
+            return
+        _, group, tensors = bound
+        beta1, beta2 = group['betas']
+        torch._foreach_add_(tensors[5], 1)
+        torch._fused_adam_(*tensors, amsgrad=False, lr=group['lr'], beta1=beta1, beta2=beta2,
+                           weight_decay=0.0, eps=group['eps'], maximize=False,
+                           grad_scale=None, found_inf=None)
+
+    @staticmethod
+    def _current(bound) -> bool:
+        _, group, (params, grads, exp_avgs, _, _, _) = bound
+        return all(p.grad is g for p, g in zip(params, grads)) and \
+            group['params'][0] is params[0] and len(group['params']) == len(params) and \
+            bound[0].state[params[0]].get('exp_avg') is exp_avgs[0]
+
+    @staticmethod
+    def _bind(optimizer):
+        if len(optimizer.param_groups) != 1:
+            return None
+        group = optimizer.param_groups[0]
+        plain = group.get('fused') and not group.get('amsgrad') and not group.get('maximize') \
+            and group.get('weight_decay') == 0 and not group.get('differentiable') \
+            and not group.get('capturable') and not group.get('decoupled_weight_decay') \
+            and not isinstance(group['lr'], torch.Tensor)
+        params = list(group['params'])
+        states = [optimizer.state.get(p, {}) for p in params]
+        if not plain or any(p.grad is None or 'exp_avg' not in st for p, st in
+                            zip(params, states)) or any(p.dtype != torch.float32 or
+                                                        p.device.type != 'cpu' for p in params):
+            return None
+        return (optimizer, group, (params, [p.grad for p in params],
+                                   [st['exp_avg'] for st in states],
+                                   [st['exp_avg_sq'] for st in states], [],
+                                   [st['step'] for st in states]))
 
 
 class QLearner:
@@ -29,6 +182,9 @@ class QLearner:
         self.online = q_network(obs_size, config.hidden_sizes, num_actions)
         self.target = q_network(obs_size, config.hidden_sizes, num_actions)
         self.target.requires_grad_(False)
+        self.target_cache = TargetMaxCache(obs_size)
+        self.backprop = MLPBackprop(self.online)
+        self.adam_step = FusedAdamStep()
         self.reinitialise(generator)
 
     def reinitialise(self, generator: torch.Generator):
@@ -44,38 +200,61 @@ class QLearner:
         self.num_actions = net[-1].out_features
         self.target = q_network(self.obs_size, self.config.hidden_sizes, self.num_actions)
         self.target.requires_grad_(False)
+        self.backprop = MLPBackprop(self.online)
         self.sync_target()
         self.optimizer = _adam(self.online, self.config.learning_rate)
 
     @torch.no_grad()
     def sync_target(self):
-        """Hard copy of the online weights into the target network."""
+        """Hard copy of the online weights into the target network (the cache is emptied)."""
         for target, online in zip(self.target.parameters(), self.online.parameters()):
             target.copy_(online)
+        self.target_cache.clear()
 
     def greedy(self, obs: torch.Tensor) -> int:
         """Arg-max action of one float observation tensor of shape (1, obs_size)."""
         with torch.inference_mode():
             return int(self.online(obs).argmax())
 
-    def update(self, batch: Batch) -> float:
-        """One minibatch Q-learning step; returns the TD loss."""
-        obs = torch.from_numpy(batch.obs).float()
-        next_obs = torch.from_numpy(batch.next_obs).float()
-        actions = torch.from_numpy(batch.action).long().unsqueeze(1)
+    def td_target(self, batch: Batch) -> torch.Tensor:
+        """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of every row."""
+        next_q = self.target_cache.lookup(self.target, batch.next_obs)
         rewards = torch.from_numpy(batch.reward)
         not_done = torch.from_numpy(~batch.terminated).float()
-        with torch.no_grad():
-            next_q = self.target(next_obs).max(dim=1).values
-            target = rewards + self.config.gamma * not_done * next_q
-        q = self.online(obs).gather(1, actions).squeeze(1)
+        return rewards + self.config.gamma * not_done * next_q
+
+    def forward(self, batch: Batch, target: torch.Tensor):
+        """Q of the taken actions and the TD loss (a float tensor), no autograd graph."""
+        obs = torch.from_numpy(batch.obs).float()
+        actions = torch.from_numpy(batch.action).long().unsqueeze(1)
+        q = self.backprop.forward(obs).gather(1, actions).squeeze(1)
         if self.config.loss == 'mse':
             loss = nn.functional.mse_loss(q, target)
         else:
             loss = nn.functional.smooth_l1_loss(q, target)
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        self.optimizer.step()
+        return q, actions, loss
+
+    def backward(self, q: torch.Tensor, actions: torch.Tensor, target: torch.Tensor):
+        """The loss gradient of every online parameter, written into its ``.grad``.
+
+        The loss's own backward function gives d loss / dq, which flows only into the
+        outputs of the taken actions; the rest is ``MLPBackprop.backward``.
+        """
+        one = torch.ones(())
+        if self.config.loss == 'mse':
+            grad_q = torch.ops.aten.mse_loss_backward(one, q, target, MEAN)
+        else:
+            grad_q = torch.ops.aten.smooth_l1_loss_backward(one, q, target, MEAN, 1.0)
+        grad_out = torch.zeros(q.shape[0], self.num_actions)
+        grad_out.scatter_add_(1, actions, grad_q.unsqueeze(1))
+        self.backprop.backward(grad_out)
+
+    def update(self, batch: Batch) -> float:
+        """One minibatch Q-learning step; returns the TD loss."""
+        target = self.td_target(batch)
+        q, actions, loss = self.forward(batch, target)
+        self.backward(q, actions, target)
+        self.adam_step.step(self.optimizer)
         self.updates += 1
         if self.updates % self.config.target_update == 0:
             self.sync_target()
@@ -84,13 +263,15 @@ class QLearner:
     def state_dict(self) -> dict:
         """Online and target weights, optimiser state and update counter."""
         return {'online': self.online.state_dict(), 'target': self.target.state_dict(),
-                'optimizer': self.optimizer.state_dict(), 'updates': self.updates}
+                'optimizer': self.optimizer.state_dict(), 'updates': self.updates,
+                'target_cache': self.target_cache.state_dict()}
 
     def load_state_dict(self, state: dict):
         """Restore from ``state_dict`` output; ValueError on a shape mismatch.
 
         A state with only ``online`` and ``updates`` loads the weights, copies them into the
-        target and starts a fresh optimiser.
+        target and starts a fresh optimiser. A state without ``target_cache`` (written before
+        the cache existed) starts with an empty one.
         """
         out = state['online'][f'{len(self.config.hidden_sizes) * 2}.weight'].shape[0]
         if out != self.num_actions:
@@ -102,10 +283,14 @@ class QLearner:
             self.optimizer = _adam(self.online, self.config.learning_rate)
             return
         _load_weights(self.target, state['target'])
+        self.target_cache.clear()
+        if 'target_cache' in state:
+            self.target_cache.load_state_dict(state['target_cache'])
         try:
             # deep copy: Optimizer.load_state_dict keeps the given tensors when dtype and
             # device already match, which would tie two learners' moments together
             self.optimizer.load_state_dict(copy.deepcopy(state['optimizer']))
+            self.adam_step.reset()
         except (ValueError, KeyError, RuntimeError) as error:
             raise ValueError(f'optimiser state does not fit: {error}') from None
 

@@ -1,4 +1,4 @@
-"""Q-networks: plain ReLU MLPs, seeded initialisation, output growth, a numpy forward pass."""
+"""Q-networks: ReLU MLPs, seeded init, output growth, written-out backprop, numpy forward."""
 
 import math
 
@@ -94,3 +94,68 @@ class NumpyQNetwork:
             if i < last:
                 np.maximum(x, 0.0, out=x)
         return x
+
+
+class MLPBackprop:
+    """Forward and backward passes of a ``q_network`` MLP without autograd.
+
+    The passes are the operations autograd runs for ``nn.Linear`` and ``nn.ReLU``: ``addmm``
+    forward; ``mm`` for the weight and input gradients, a column sum for the bias and
+    ``threshold_backward`` for the ReLU. They write into buffers kept from one call to the
+    next: the activations of the last forward pass and every parameter's ``.grad``, which
+    ``backward`` overwrites, so that a ``torch.optim`` optimiser steps on them as after
+    ``loss.backward()``. Buffers are made for the batch size of the last call and remade when
+    it changes.
+    """
+
+    def __init__(self, net: nn.Module):
+        self.net = net
+        self.layers = linear_layers(net)
+        self._batch = None
+        self._input = None
+        with torch.no_grad():
+            for layer in self.layers:
+                for param in (layer.weight, layer.bias):
+                    if param.grad is None or param.grad.shape != param.shape:
+                        param.grad = torch.zeros_like(param)
+
+    def _buffers(self, batch: int):
+        if batch != self._batch:
+            self._batch = batch
+            self._outputs = [torch.empty(batch, layer.out_features) for layer in self.layers]
+            # gradients of the hidden layers' outputs
+            self._grads = [torch.empty(batch, layer.out_features) for layer in self.layers[:-1]]
+
+    @torch.no_grad()
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Outputs of a float batch ``x`` (batch, in); the result is a buffer of this object."""
+        self._buffers(x.shape[0])
+        self._input = x
+        last = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            out = self._outputs[i]
+            torch.addmm(layer.bias, x, layer.weight.t(), out=out)
+            if i < last:
+                out.relu_()
+            x = out
+        return x
+
+    @torch.no_grad()
+    def backward(self, grad_output: torch.Tensor):
+        """Write d loss / d parameter into every ``.grad``, given d loss / d output.
+
+        ``grad_output`` (batch, out) belongs to the inputs of the last ``forward`` call.
+        """
+        grad = grad_output
+        for i in range(len(self.layers) - 1, -1, -1):
+            layer = self.layers[i]
+            inputs = self._outputs[i - 1] if i > 0 else self._input
+            torch.mm(grad.t(), inputs, out=layer.weight.grad)
+            torch.sum(grad, 0, out=layer.bias.grad)
+            if i > 0:
+                below = self._grads[i - 1]
+                torch.mm(grad, layer.weight, out=below)
+                # ReLU's backward: zero where the ReLU output is 0
+                torch.ops.aten.threshold_backward.grad_input(below, inputs, 0.0,
+                                                             grad_input=below)
+                grad = below

@@ -1,0 +1,261 @@
+"""The update's fast paths: target cache, written-out backprop, direct fused Adam step."""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from hrl_agent import checkpoint
+from hrl_agent.config import QLearnerConfig
+from hrl_agent.dqn import FusedAdamStep, QLearner, TargetMaxCache
+from hrl_agent.networks import init_network, MLPBackprop, q_network
+from hrl_agent.replay import Batch, ReplayBuffer
+
+torch.set_num_threads(1)
+
+OBS, ACTIONS = 6, 4
+
+
+def config(**changes):
+    fields = {'hidden_sizes': (24, 12), 'learning_rate': 1e-2, 'gamma': 0.8, 'batch_size': 8,
+              'target_update': 5, 'buffer_size': 100, 'learning_starts': 8}
+    fields.update(changes)
+    return QLearnerConfig(**fields)
+
+
+def filled_buffer(seed=0, states=12, size=100):
+    """Transitions between a few distinct observations, as in the small world."""
+    rng = np.random.default_rng(seed)
+    pool = rng.integers(0, 3, (states, OBS))
+    buffer = ReplayBuffer(size, OBS)
+    for _ in range(size):
+        buffer.add(pool[rng.integers(states)], int(rng.integers(ACTIONS)),
+                   float(rng.normal()), pool[rng.integers(states)], bool(rng.random() < 0.2))
+    return buffer
+
+
+def autograd_update(learner, batch):
+    """The update as autograd computes it (the reference the fast paths must match)."""
+    obs = torch.from_numpy(batch.obs).float()
+    next_obs = torch.from_numpy(batch.next_obs).float()
+    actions = torch.from_numpy(batch.action).long().unsqueeze(1)
+    with torch.no_grad():
+        next_q = learner.target(next_obs).max(dim=1).values
+        target = torch.from_numpy(batch.reward) + learner.config.gamma * torch.from_numpy(
+            ~batch.terminated).float() * next_q
+    q = learner.online(obs).gather(1, actions).squeeze(1)
+    loss_fn = nn.functional.mse_loss if learner.config.loss == 'mse' else \
+        nn.functional.smooth_l1_loss
+    loss = loss_fn(q, target)
+    learner.optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    learner.optimizer.step()
+    learner.updates += 1
+    if learner.updates % learner.config.target_update == 0:
+        learner.sync_target()
+    return loss.item()
+
+
+def weights(learner):
+    return [p.detach().clone() for net in (learner.online, learner.target)
+            for p in net.parameters()]
+
+
+def close(a, b, tol=1e-5):
+    return all(torch.allclose(x, y, rtol=tol, atol=tol) for x, y in zip(a, b))
+
+
+# --- written-out backprop ---------------------------------------------------------------
+@pytest.mark.parametrize('hidden', [(16,), (24, 12), (40, 30, 20)])
+@pytest.mark.parametrize('batch', [1, 8, 32])
+def test_backprop_gives_the_autograd_gradients(hidden, batch):
+    torch.manual_seed(0)
+    net = q_network(OBS, hidden, ACTIONS)
+    init_network(net, torch.Generator().manual_seed(1))
+    x = torch.randint(0, 4, (batch, OBS)).float()
+    grad_out = torch.randn(batch, ACTIONS)
+    reference = net(x)
+    (reference * grad_out).sum().backward()
+    expected = [p.grad.clone() for p in net.parameters()]
+    backprop = MLPBackprop(net)
+    for _ in range(2):  # the second call reuses the buffers
+        out = backprop.forward(x)
+        assert torch.allclose(out, reference, rtol=1e-6, atol=1e-6)
+        backprop.backward(grad_out)
+        for param, grad in zip(net.parameters(), expected):
+            assert torch.allclose(param.grad, grad, rtol=1e-5, atol=1e-6)
+    assert not out.requires_grad
+
+
+def test_backprop_follows_a_new_batch_size():
+    net = q_network(OBS, (10,), ACTIONS)
+    backprop = MLPBackprop(net)
+    for batch in (4, 9, 4):
+        x = torch.rand(batch, OBS)
+        assert backprop.forward(x).shape == (batch, ACTIONS)
+        backprop.backward(torch.ones(batch, ACTIONS))
+        assert torch.allclose(net[-1].bias.grad, torch.full((ACTIONS,), float(batch)))
+
+
+@pytest.mark.parametrize('loss', ['mse', 'huber'])
+def test_updates_follow_the_autograd_updates(loss):
+    fast = QLearner(config(loss=loss), OBS, ACTIONS, torch.Generator().manual_seed(3))
+    slow = copy.deepcopy(fast)
+    rng = np.random.default_rng(0)
+    buffer = filled_buffer()
+    for _ in range(12):  # two target syncs
+        batch = buffer.sample(8, rng)
+        assert fast.update(batch) == pytest.approx(autograd_update(slow, batch), rel=1e-5,
+                                                   abs=1e-6)
+        assert close(weights(fast), weights(slow))
+    assert fast.updates == slow.updates == 12
+
+
+# --- target cache ----------------------------------------------------------------------
+def test_cache_gives_the_uncached_maxima_and_computes_each_observation_once():
+    learner = QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(0))
+    cache = TargetMaxCache(OBS)
+    rng = np.random.default_rng(1)
+    buffer = filled_buffer(states=10)
+    for _ in range(20):
+        batch = buffer.sample(16, rng)
+        got = cache.lookup(learner.target, batch.next_obs)
+        with torch.no_grad():
+            want = learner.target(torch.from_numpy(batch.next_obs).float()).max(1).values
+        assert got.dtype == torch.float32 and torch.allclose(got, want, rtol=1e-6, atol=1e-6)
+    distinct = len({row.tobytes() for row in buffer.next_obs})
+    assert len(cache) == cache.computed <= distinct
+    assert cache.lookups == 20 * 16 and cache.passes <= cache.computed
+
+
+def test_td_targets_match_the_uncached_formula():
+    learner = QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(0))
+    batch = filled_buffer().sample(32, np.random.default_rng(2))
+    with torch.no_grad():
+        next_q = learner.target(torch.from_numpy(batch.next_obs).float()).max(1).values
+    want = torch.from_numpy(batch.reward) + 0.8 * torch.from_numpy(
+        ~batch.terminated).float() * next_q
+    for _ in range(2):  # filled by the first call, served by the second
+        assert torch.allclose(learner.td_target(batch), want, rtol=1e-6, atol=1e-6)
+    assert learner.target_cache.passes == 1
+
+
+def test_cache_is_emptied_at_every_target_sync():
+    learner = QLearner(config(target_update=4), OBS, ACTIONS, torch.Generator().manual_seed(0))
+    rng = np.random.default_rng(3)
+    buffer = filled_buffer()
+    for step in range(1, 9):
+        learner.update(buffer.sample(8, rng))
+        assert (len(learner.target_cache) == 0) == (step % 4 == 0)
+    batch = buffer.sample(8, rng)
+    with torch.no_grad():  # after the sync the values are the new target's
+        want = learner.target(torch.from_numpy(batch.next_obs).float()).max(1).values
+    assert torch.allclose(learner.target_cache.lookup(learner.target, batch.next_obs), want,
+                          rtol=1e-6, atol=1e-6)
+    learner.reinitialise(torch.Generator().manual_seed(5))
+    assert len(learner.target_cache) == 0
+
+
+def test_cache_round_trips_through_a_checkpoint_and_keeps_updates_identical(tmp_path):
+    rng = np.random.default_rng(4)
+    buffer = filled_buffer()
+    first = QLearner(config(target_update=50), OBS, ACTIONS, torch.Generator().manual_seed(0))
+    for _ in range(6):
+        first.update(buffer.sample(8, rng))
+    assert len(first.target_cache) > 0
+    path = checkpoint.save(tmp_path / 'q.pt', 'dqn', {'q': first.state_dict()})
+    second = QLearner(config(target_update=50), OBS, ACTIONS, torch.Generator().manual_seed(9))
+    second.load_state_dict(checkpoint.load(path, 'dqn')['q'])
+    a, b = first.target_cache.state_dict(), second.target_cache.state_dict()
+    assert np.array_equal(a['obs'], b['obs']) and np.array_equal(a['max_q'], b['max_q'])
+    for _ in range(10):
+        batch = buffer.sample(8, rng)
+        assert first.update(batch) == second.update(batch)
+    assert all(torch.equal(x, y) for x, y in zip(weights(first), weights(second)))
+
+
+def test_state_without_a_cache_loads_with_an_empty_one_and_bad_caches_are_refused():
+    learner = QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(0))
+    learner.update(filled_buffer().sample(8, np.random.default_rng(0)))
+    state = learner.state_dict()
+    other = QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(1))
+    other.update(filled_buffer(seed=1).sample(8, np.random.default_rng(1)))
+    old = dict(state)
+    del old['target_cache']
+    other.load_state_dict(old)
+    assert len(other.target_cache) == 0
+    bad = dict(state, target_cache={'obs': np.zeros((2, OBS + 1), np.uint8),
+                                    'max_q': np.zeros(2, np.float32)})
+    with pytest.raises(ValueError, match='target cache'):
+        other.load_state_dict(bad)
+    twice = np.zeros((2, OBS), np.uint8)
+    with pytest.raises(ValueError, match='repeat'):
+        other.load_state_dict(dict(state, target_cache={'obs': twice,
+                                                        'max_q': np.zeros(2, np.float32)}))
+
+
+def test_cache_keys_are_whole_observations():
+    cache = TargetMaxCache(3)
+    net = nn.Linear(3, 2)
+    rows = np.array([[1, 2, 3], [1, 2, 4], [1, 2, 3], [3, 2, 1]], np.uint8)
+    values = cache.lookup(net, rows)
+    assert len(cache) == 3 and cache.computed == 3 and values[0] == values[2]
+    with torch.no_grad():
+        assert torch.allclose(values, net(torch.from_numpy(rows).float()).max(1).values)
+
+
+# --- direct fused Adam step ------------------------------------------------------------
+def test_direct_adam_step_is_the_optimizer_step_bit_for_bit():
+    torch.manual_seed(0)
+    net = q_network(OBS, (20, 10), ACTIONS)
+    twin = copy.deepcopy(net)
+    adam = torch.optim.Adam(net.parameters(), lr=1e-2, fused=True)
+    twin_adam = torch.optim.Adam(twin.parameters(), lr=1e-2, fused=True)
+    step = FusedAdamStep()
+    for p, q in zip(net.parameters(), twin.parameters()):
+        p.grad, q.grad = torch.empty_like(p), torch.empty_like(q)
+    for i in range(6):
+        for p, q in zip(net.parameters(), twin.parameters()):
+            g = torch.randn_like(p)
+            p.grad.copy_(g)
+            q.grad.copy_(g)
+        step.step(adam)
+        twin_adam.step()
+        if i == 3:  # a loaded state: same tensors replaced, the step rebinds
+            adam.load_state_dict(copy.deepcopy(adam.state_dict()))
+            step.reset()
+        assert all(torch.equal(p, q) for p, q in zip(net.parameters(), twin.parameters()))
+    assert step._bound is not None
+    assert all(torch.equal(adam.state[p]['exp_avg'], twin_adam.state[q]['exp_avg'])
+               for p, q in zip(net.parameters(), twin.parameters()))
+
+
+def test_direct_adam_step_falls_back_for_other_settings_and_new_grads():
+    net = q_network(OBS, (8,), ACTIONS)
+    for p in net.parameters():
+        p.grad = torch.ones_like(p)
+    amsgrad = torch.optim.Adam(net.parameters(), lr=1e-2, fused=True, amsgrad=True)
+    step = FusedAdamStep()
+    step.step(amsgrad)
+    step.step(amsgrad)
+    assert step._bound is None and int(amsgrad.state[net[0].weight]['step']) == 2
+    plain = torch.optim.Adam(net.parameters(), lr=1e-2, fused=True)
+    step.step(plain)
+    assert step._bound is not None
+    net[0].weight.grad = torch.zeros_like(net[0].weight)  # a new gradient tensor
+    before = net[0].weight.detach().clone()
+    step.step(plain)
+    assert int(plain.state[net[0].weight]['step']) == 2
+    assert step._bound[2][1][0] is net[0].weight.grad
+    assert not torch.equal(before, net[0].weight)  # the moment still moves it
+
+
+def test_terminal_rows_do_not_bootstrap():
+    learner = QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(0))
+    obs = np.arange(8 * OBS, dtype=np.uint8).reshape(8, OBS)
+    rewards = np.linspace(-1, 1, 8).astype(np.float32)
+    batch = Batch(obs, np.zeros(8, np.uint8), np.zeros(8, np.uint8), rewards, obs[::-1].copy(),
+                  np.ones(8, np.bool_))
+    assert torch.equal(learner.td_target(batch), torch.from_numpy(rewards))
