@@ -7,7 +7,11 @@ a batch, the HRL for ``--hrl-cycles`` whole cycles after its first. In the same 
 measures Stable-Baselines3's DQN on the same environment with the same hyperparameters (when
 ``stable-baselines3`` is installed; see ``requirements-bench.txt``) and breaks one Q-network
 update into its pieces (sampling, target computation, forward, backward, optimizer step, and
-the action selection of one environment step). ``--quick`` runs everything smoke-sized.
+the action selection of one environment step): the DQN agent's own update, on its buffer at
+the end of its window, and a plain autograd update of the same MLP with each Adam
+implementation for reference. Beside wall-clock rates it reports the share of the window the
+process was on a CPU (below 1 when other processes share the core) and the target cache's hit
+rate. ``--quick`` runs everything smoke-sized.
 """
 
 import argparse
@@ -119,6 +123,51 @@ def update_breakdown(hidden=(1000, 500), batch_size=32, capacity=1_000_000, gamm
     return result
 
 
+def learner_breakdown(learner, buffer, batch_size: int, repeats: int = 300,
+                      seed: int = 0) -> dict:
+    """Time each piece of ``learner``'s own update on ``buffer``, in milliseconds (mean).
+
+    The pieces of ``QLearner.update``: ``sample`` (a batch of ``buffer``), ``target`` (the TD
+    target, through the target cache), ``forward`` (Q of the taken actions and the loss),
+    ``backward`` (the gradients), ``optimizer`` (the Adam step); and ``act``, one greedy
+    action. The updates are real: they go on training ``learner``. ``hit_rate`` is the share
+    of next observations the cache served over these updates.
+    """
+    rng = np.random.default_rng(seed)
+    pieces = ('act', 'sample', 'target', 'forward', 'backward', 'optimizer')
+    totals = dict.fromkeys(pieces, 0.0)
+    cache = learner.target_cache
+    one_obs = torch.from_numpy(buffer.obs[:1]).float()
+    clock = time.perf_counter
+    warm = 20
+    for rep in range(repeats + warm):
+        if rep == warm:
+            lookups, computed = cache.lookups, cache.computed
+        marks = [clock()]
+        learner.greedy(one_obs)
+        marks.append(clock())
+        batch = buffer.sample(batch_size, rng)
+        marks.append(clock())
+        target = learner.td_target(batch)
+        marks.append(clock())
+        q, actions, loss = learner.forward(batch, target)
+        loss.item()
+        marks.append(clock())
+        learner.backward(q, actions, target)
+        marks.append(clock())
+        learner.adam_step.step(learner.optimizer)
+        learner.count_update()
+        marks.append(clock())
+        if rep >= warm:
+            for name, start, end in zip(pieces, marks, marks[1:]):
+                totals[name] += end - start
+    result = {name: 1e3 * total / repeats for name, total in totals.items()}
+    result['update'] = sum(result[name] for name in pieces if name != 'act')
+    looked = cache.lookups - lookups
+    result['hit_rate'] = 1 - (cache.computed - computed) / looked if looked else None
+    return result
+
+
 def machine_limits(size_mb: int = 64, repeats: int = 20) -> dict:
     """Copy bandwidth (GB/s, read + write) and large float32 matmul rate (GFLOP/s) here."""
     source = torch.ones(size_mb * 2 ** 18)
@@ -165,7 +214,8 @@ def _window_rate(marks, warm_steps, window_steps, warm_cycles=None, window_cycle
     """Steps/s, updates/s and the share of time in updates over the measured window.
 
     :param marks: (wall time, steps, updates, cycles, seconds inside updates) after each
-        ``on_progress`` call.
+        ``on_progress`` call, optionally followed by the process's CPU seconds and the target
+        caches' (lookups, computed rows, target passes) summed over the learners.
     """
     if warm_cycles is None:
         start = next((m for m in marks if m[1] >= warm_steps), None)
@@ -181,15 +231,40 @@ def _window_rate(marks, warm_steps, window_steps, warm_cycles=None, window_cycle
     updates = end[2] - start[2]
     update_s = end[4] - start[4]
     steps = end[1] - start[1]
-    return {'steps_per_s': steps / seconds, 'updates_per_s': updates / seconds,
+    rate = {'steps_per_s': steps / seconds, 'updates_per_s': updates / seconds,
             'window_steps': steps, 'window_s': seconds, 'update_share': update_s / seconds,
             'ms_per_update': 1e3 * update_s / updates if updates else None,
             'ms_per_step_besides_updates': 1e3 * (seconds - update_s) / steps}
+    if len(start) > 5:
+        rate['cpu_share'] = (end[5] - start[5]) / seconds
+    if len(start) > 6:
+        lookups, computed, passes = (e - s for s, e in zip(start[6], end[6]))
+        rate['target_cache'] = {
+            'hit_rate': 1 - computed / lookups if lookups else None,
+            'updates_with_target_pass': passes / updates if updates else None,
+            'rows_per_target_pass': computed / passes if passes else None}
+    return rate
+
+
+def _learners(trainer) -> list:
+    if trainer.kind == 'dqn':
+        return [trainer.agent.q]
+    return list(trainer.agent.subpolicies) + list(trainer.agent.masters.values())
+
+
+def _cache_counters(trainer) -> tuple:
+    caches = [learner.target_cache for learner in _learners(trainer)]
+    return (sum(c.lookups for c in caches), sum(c.computed for c in caches),
+            sum(c.passes for c in caches))
 
 
 def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int = 1,
-                seed: int = 0) -> dict:
-    """Train ``agent`` briefly on make_pancakes and measure the throughput after warm-up."""
+                seed: int = 0, breakdown_repeats: int = 0) -> dict:
+    """Train ``agent`` briefly on make_pancakes and measure the throughput after warm-up.
+
+    :param breakdown_repeats: with the DQN, then time this many more updates piece by piece
+        (``learner_breakdown``) on its buffer; 0 for none.
+    """
     from hrl_agent.config import load_hparams
     from hrl_agent.trainer import build_trainer
     with counting_updates() as counter:
@@ -200,7 +275,8 @@ def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int 
 
         def record(metrics):
             marks.append((time.perf_counter(), int(metrics['steps']), counter['updates'],
-                          int(metrics.get('cycles', 0)), counter['seconds']))
+                          int(metrics.get('cycles', 0)), counter['seconds'],
+                          time.process_time(), _cache_counters(trainer)))
 
         if agent == 'dqn':
             warm = hp.q.learning_starts
@@ -209,6 +285,9 @@ def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int 
         else:
             trainer.run(max_steps=(cycles + 1) * hp.collect_steps, on_progress=record)
             result = _window_rate(marks, 0, 0, warm_cycles=1, window_cycles=cycles)
+    if agent == 'dqn' and breakdown_repeats:
+        result['breakdown'] = learner_breakdown(trainer.agent.q, trainer.agent.buffer,
+                                                hp.q.batch_size, breakdown_repeats, seed)
     result['thesis_steps_per_s'] = thesis_steps_per_second(agent)
     result['vs_thesis'] = result['steps_per_s'] / result['thesis_steps_per_s']
     return result
@@ -284,13 +363,18 @@ def format_report(report: dict) -> str:
              f'threads; load average {report["machine"]["load_average"]} before, '
              f'{report["load_after"]} after',
              f'{"agent":<12}{"env steps/s":>12}{"updates/s":>11}{"thesis":>9}{"x thesis":>10}'
-             f'{"target":>8}{"ms/update":>11}{"in updates":>12}{"ms/step else":>14}']
+             f'{"target":>8}{"ms/update":>11}{"in updates":>12}{"ms/step else":>14}'
+             f'{"on cpu":>8}{"cache hits":>12}']
     for name, row in report['agents'].items():
+        cache = row.get('target_cache') or {}
+        hits = cache.get('hit_rate')
         lines.append(f'{name:<12}{row["steps_per_s"]:>12.0f}{row["updates_per_s"]:>11.0f}'
                      f'{row["thesis_steps_per_s"]:>9.0f}{row["vs_thesis"]:>10.2f}'
                      f'{TARGET_FACTORS[name]:>7.0f}x{row["ms_per_update"] or 0:>11.3f}'
                      f'{100 * row["update_share"]:>11.0f}%'
-                     f'{row["ms_per_step_besides_updates"]:>14.3f}')
+                     f'{row["ms_per_step_besides_updates"]:>14.3f}'
+                     f'{100 * row.get("cpu_share", 0):>7.0f}%'
+                     f'{"" if hits is None else f"{100 * hits:.1f}%":>12}')
     sb3 = report.get('sb3_dqn')
     if sb3:
         lines.append(f'{"sb3 dqn":<12}{sb3["steps_per_s"]:>12.0f}{sb3["updates_per_s"]:>11.0f}'
@@ -298,13 +382,19 @@ def format_report(report: dict) -> str:
         if 'dqn' in report['agents']:
             ratio = report['agents']['dqn']['steps_per_s'] / sb3['steps_per_s']
             lines.append(f'dqn / sb3 dqn: {ratio:.2f} (target {TARGET_VS_SB3:.0f}x)')
+    pieces = ('sample', 'target', 'forward', 'backward', 'optimizer')
+    own = report['agents'].get('dqn', {}).get('breakdown')
+    if own:
+        hits = '' if own['hit_rate'] is None else f', cache hits {100 * own["hit_rate"]:.1f}%'
+        lines.append(f'dqn agent\'s own update on its buffer, ms: update {own["update"]:.3f} = '
+                     + ', '.join(f'{k} {own[k]:.3f}' for k in pieces)
+                     + f'; act {own["act"]:.3f}{hits}')
     breakdown = report['breakdown']
-    lines.append(f'one update of a {breakdown["hidden"]} MLP, batch {breakdown["batch_size"]} '
-                 f'({breakdown["parameters"]} parameters), ms:')
+    lines.append(f'autograd update of a {breakdown["hidden"]} MLP, batch '
+                 f'{breakdown["batch_size"]} ({breakdown["parameters"]} parameters), ms:')
     for variant, times in breakdown['per_optimizer'].items():
-        pieces = ', '.join(f'{k} {times[k]:.3f}' for k in
-                           ('sample', 'target', 'forward', 'backward', 'optimizer'))
-        lines.append(f'  adam {variant:<8} update {times["update"]:.3f} = {pieces}; '
+        timed = ', '.join(f'{k} {times[k]:.3f}' for k in pieces)
+        lines.append(f'  adam {variant:<8} update {times["update"]:.3f} = {timed}; '
                      f'act {times["act"]:.3f}; adam {times["optimizer_gb_per_s"]:.1f} GB/s, '
                      f'fwd+bwd {times["forward_backward_gflop_per_s"]:.1f} GFLOP/s')
     limits = report['limits']
@@ -344,8 +434,9 @@ def main(argv=None) -> int:
     window = min(args.dqn_window, 300) if args.quick else args.dqn_window
     report = {'machine': machine(), 'quick': args.quick, 'agents': {}}
     for agent in args.agents:
-        report['agents'][agent] = bench_agent(agent, sets[agent], window_steps=window,
-                                              cycles=args.hrl_cycles, seed=args.seed)
+        report['agents'][agent] = bench_agent(
+            agent, sets[agent], window_steps=window, cycles=args.hrl_cycles, seed=args.seed,
+            breakdown_repeats=min(args.repeats, 20) if args.quick else args.repeats)
         _note(f'{agent}: {report["agents"][agent]}')
     sb3 = None if (args.no_sb3 or args.quick) else load_sb3()
     if sb3 is not None:

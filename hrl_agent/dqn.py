@@ -213,8 +213,7 @@ class QLearner:
 
     def greedy(self, obs: torch.Tensor) -> int:
         """Arg-max action of one float observation tensor of shape (1, obs_size)."""
-        with torch.inference_mode():
-            return int(self.online(obs).argmax())
+        return int(self.backprop.forward_one(obs).argmax())
 
     def td_target(self, batch: Batch) -> torch.Tensor:
         """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of every row."""
@@ -255,10 +254,14 @@ class QLearner:
         q, actions, loss = self.forward(batch, target)
         self.backward(q, actions, target)
         self.adam_step.step(self.optimizer)
+        self.count_update()
+        return loss.item()
+
+    def count_update(self):
+        """Count one update; every ``target_update``-th syncs the target network."""
         self.updates += 1
         if self.updates % self.config.target_update == 0:
             self.sync_target()
-        return loss.item()
 
     def state_dict(self) -> dict:
         """Online and target weights, optimiser state and update counter."""

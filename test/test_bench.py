@@ -3,7 +3,9 @@
 import json
 import sys
 
+import numpy as np
 import pytest
+import torch
 
 from hrl_agent import bench
 
@@ -41,6 +43,34 @@ def test_update_breakdown_times_every_piece():
         bench.update_breakdown(hidden=(4,), capacity=64, repeats=1, optimizer='sgd')
 
 
+def test_window_rate_reports_cpu_share_and_target_cache():
+    # marks with process CPU seconds and cache counters (lookups, computed rows, passes)
+    marks = [(0.0, 100, 0, 0, 0.0, 10.0, (0, 0, 0)),
+             (2.0, 300, 200, 0, 1.0, 11.5, (6400, 64, 20))]
+    rate = bench._window_rate(marks, warm_steps=100, window_steps=200)
+    assert rate['cpu_share'] == pytest.approx(0.75)
+    cache = rate['target_cache']
+    assert cache['hit_rate'] == pytest.approx(0.99)
+    assert cache['updates_with_target_pass'] == pytest.approx(0.1)
+    assert cache['rows_per_target_pass'] == pytest.approx(3.2)
+
+
+def test_learner_breakdown_times_the_agents_own_update():
+    from hrl_agent.config import QLearnerConfig
+    from hrl_agent.dqn import DQNAgent
+    config = QLearnerConfig(hidden_sizes=(16,), batch_size=8, buffer_size=64, target_update=7)
+    agent = DQNAgent(config, 5, 3, torch.Generator().manual_seed(0))
+    rng = np.random.default_rng(0)
+    for _ in range(64):
+        agent.store(rng.integers(0, 2, 5), int(rng.integers(3)), 1.0, rng.integers(0, 2, 5),
+                    False)
+    times = bench.learner_breakdown(agent.q, agent.buffer, 8, repeats=10)
+    pieces = ('sample', 'target', 'forward', 'backward', 'optimizer')
+    assert all(times[name] > 0 for name in pieces + ('act',))
+    assert times['update'] == pytest.approx(sum(times[name] for name in pieces))
+    assert 0 <= times['hit_rate'] <= 1 and agent.q.updates == 30
+
+
 def test_missing_sb3_is_skipped_with_a_message(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, 'stable_baselines3', None)
     assert bench.load_sb3() is None
@@ -61,7 +91,11 @@ def test_quick_bench_runs_both_agents_without_sb3(tmp_path, capsys):
     assert hrl['updates_per_s'] == pytest.approx(0.4 * hrl['steps_per_s'], rel=0.05)
     assert 'sb3_dqn' not in report
     assert set(report['breakdown']['per_optimizer']) == {'foreach', 'fused', 'single'}
-    assert 'env steps/s' in capsys.readouterr().out
+    for row in (dqn, hrl):
+        assert 0 < row['cpu_share'] <= 1.05 and 0 <= row['target_cache']['hit_rate'] <= 1
+    assert dqn['breakdown']['update'] > 0
+    out = capsys.readouterr().out
+    assert 'env steps/s' in out and "dqn agent's own update" in out
 
 
 def test_bad_flags_exit_non_zero(capsys):

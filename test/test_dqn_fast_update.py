@@ -259,3 +259,15 @@ def test_terminal_rows_do_not_bootstrap():
     batch = Batch(obs, np.zeros(8, np.uint8), np.zeros(8, np.uint8), rewards, obs[::-1].copy(),
                   np.ones(8, np.bool_))
     assert torch.equal(learner.td_target(batch), torch.from_numpy(rewards))
+
+
+def test_one_observation_forward_and_greedy_follow_the_network():
+    learner = QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(7))
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        obs = torch.from_numpy(rng.integers(0, 4, (1, OBS)).astype(np.float32))
+        with torch.no_grad():
+            want = learner.online(obs)[0]
+        got = learner.backprop.forward_one(obs)
+        assert got.shape == (ACTIONS,) and torch.allclose(got, want, rtol=1e-6, atol=1e-6)
+        assert learner.greedy(obs) == int(want.argmax())
