@@ -43,10 +43,10 @@ actions:
       sets: {saucepan_full: true, pot_water: true}
   add_and_mix:
     # A whisked bowl is always poured first; saucepan variants wait until it is.
-    - at: stove   # the whisked bowl into the frying pan
+    - at: stove   # the whisked bowl into the frying pan (whisked stays true: batter in the pan)
       requires: {frying_pan_in_hand: true, whisked: true, pan_batter: false}
       transfer: {has_eggs: bowl_eggs, has_milk: bowl_milk, has_pancake_mix: bowl_mix}
-      sets: {whisked: false, pan_batter: true}
+      sets: {pan_batter: true}
     - at: stove   # tea into boiling water (tea goes in first when pasta is held too)
       requires: {has_tea: true, has_boiling_water: true, saucepan_full: true, whisked: false}
       sets: {has_tea: false, pot_tea: true, item_cooked: true}
@@ -119,20 +119,21 @@ actions:
       sets: {has_cleaning_product: true}
   get_eggs:
     - at: cabinet
-      requires: {cabinet_door_open: true, has_eggs: false}
+      requires: {cabinet_door_open: true, has_eggs: false, pan_batter: false}
       sets: {has_eggs: true, whisked: false}
   get_milk:
     - at: cabinet
-      requires: {cabinet_door_open: true, has_milk: false}
+      requires: {cabinet_door_open: true, has_milk: false, pan_batter: false}
       sets: {has_milk: true, whisked: false}
   get_pancake_mix:
     - at: cabinet
-      requires: {cabinet_door_open: true, has_pancake_mix: false}
+      requires: {cabinet_door_open: true, has_pancake_mix: false, pan_batter: false}
       sets: {has_pancake_mix: true, whisked: false}
   whisk:
     # The held batter ingredients are whisked in the bowl; they stay visible as has_* until
-    # the bowl is poured, and an ingredient fetched later un-whisks the bowl, so the
-    # observation always tells what the bowl holds and whether it is ready.
+    # the bowl is poured, and an ingredient fetched later un-whisks the bowl; after the pour
+    # whisked stays true with no has_*. So the observation always tells what the bowl holds,
+    # whether it is ready, and whether the batter is in the frying pan.
     - at: pan_shelf
       requires: {whisked: false, pan_batter: false}
       requires_any: [has_eggs, has_milk, has_pancake_mix]

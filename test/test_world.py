@@ -112,7 +112,10 @@ def test_variants_at_two_appliances_must_exclude_where_both_are_in_reach(tmp_pat
 
 
 def test_the_bowl_is_visible_until_it_is_poured(world):
-    """Whisked ingredients stay ``has_*``; a later one un-whisks; the pour moves them all."""
+    """Whisked ingredients stay ``has_*``; a later one un-whisks; the pour moves them all.
+
+    After the pour ``whisked`` stays true with no ``has_*``: batter in the pan is visible.
+    """
     # (2, 2) is by the cabinet, (3, 2) by the pan shelf, (3, 3) by the stove
     actions = [Action.OPEN_DOOR, Action.GET_EGGS, Action.MOVE_RIGHT, Action.WHISK,
                Action.MOVE_LEFT, Action.GET_MILK, Action.MOVE_RIGHT, Action.WHISK, Action.WHISK,
@@ -124,4 +127,8 @@ def test_the_bowl_is_visible_until_it_is_poured(world):
     assert {'has_eggs', 'has_milk', 'whisked'} <= facts[8]
     assert outcomes[8] == (REWARD_INADEQUATE, False)  # nothing new to whisk
     assert {'bowl_eggs', 'bowl_milk', 'pan_batter'} <= facts[12]
-    assert not facts[12] & {'has_eggs', 'has_milk', 'whisked', 'bowl_mix'}
+    assert 'whisked' in facts[12]
+    assert not facts[12] & {'has_eggs', 'has_milk', 'bowl_mix'}
+    _, outcomes = run(world, states[-1], [int(Action.MOVE_UP), int(Action.MOVE_LEFT),
+                                          int(Action.GET_PANCAKE_MIX)])
+    assert outcomes[-1] == (REWARD_INADEQUATE, False)  # the bowl is used
