@@ -47,6 +47,10 @@ actions:
       requires: {frying_pan_in_hand: true, whisked: true, pan_batter: false}
       transfer: {has_eggs: bowl_eggs, has_milk: bowl_milk, has_pancake_mix: bowl_mix}
       sets: {pan_batter: true}
+    - at: stove   # a batter ingredient fetched later into the batter, before it is flipped
+      requires: {frying_pan_in_hand: true, whisked: true, pan_batter: true, pan_flipped: false}
+      requires_any: [has_eggs, has_milk, has_pancake_mix]
+      transfer: {has_eggs: bowl_eggs, has_milk: bowl_milk, has_pancake_mix: bowl_mix}
     - at: stove   # tea into boiling water (tea goes in first when pasta is held too)
       requires: {has_tea: true, has_boiling_water: true, saucepan_full: true, whisked: false}
       sets: {has_tea: false, pot_tea: true, item_cooked: true}
@@ -121,19 +125,30 @@ actions:
     - at: cabinet
       requires: {cabinet_door_open: true, has_eggs: false, pan_batter: false}
       sets: {has_eggs: true, whisked: false}
+    - at: cabinet   # the batter is already in the pan: it stays whisked
+      requires: {cabinet_door_open: true, has_eggs: false, pan_batter: true}
+      sets: {has_eggs: true}
   get_milk:
     - at: cabinet
       requires: {cabinet_door_open: true, has_milk: false, pan_batter: false}
       sets: {has_milk: true, whisked: false}
+    - at: cabinet   # the batter is already in the pan: it stays whisked
+      requires: {cabinet_door_open: true, has_milk: false, pan_batter: true}
+      sets: {has_milk: true}
   get_pancake_mix:
     - at: cabinet
       requires: {cabinet_door_open: true, has_pancake_mix: false, pan_batter: false}
       sets: {has_pancake_mix: true, whisked: false}
+    - at: cabinet   # the batter is already in the pan: it stays whisked
+      requires: {cabinet_door_open: true, has_pancake_mix: false, pan_batter: true}
+      sets: {has_pancake_mix: true}
   whisk:
     # The held batter ingredients are whisked in the bowl; they stay visible as has_* until
     # the bowl is poured, and an ingredient fetched later un-whisks the bowl; after the pour
     # whisked stays true with no has_*. So the observation always tells what the bowl holds,
-    # whether it is ready, and whether the batter is in the frying pan.
+    # whether it is ready, and whether the batter is in the frying pan. An ingredient fetched
+    # after the pour goes straight into the batter (add_and_mix) until it is flipped, so a
+    # bowl poured too early is no dead end.
     - at: pan_shelf
       requires: {whisked: false, pan_batter: false}
       requires_any: [has_eggs, has_milk, has_pancake_mix]

@@ -92,7 +92,10 @@ def test_goal_state_has_an_empty_plan(world, planner):
 
 
 def test_dead_end_has_no_plan(world, planner):
-    """Milk whisked into the bowl and the batter poured: no omelette, no pancakes any more."""
+    """Milk whisked into the bowl and the batter poured: no omelette any more.
+
+    Pancakes stay possible: the eggs and the mix fetched later go into the batter.
+    """
     names = [Action.OPEN_DOOR, Action.GET_MILK, Action.CLOSE_DOOR, Action.MOVE_RIGHT,
              Action.GET_FRYING_PAN, Action.WHISK, Action.MOVE_DOWN, Action.ADD_AND_MIX]
     state = world.initial_state((2, 2))
@@ -100,7 +103,7 @@ def test_dead_end_has_no_plan(world, planner):
         state, _, adequate = world.step(state, int(action))
         assert adequate, action.name
     assert planner.plan(state, 'make_omelette') is None
-    assert planner.plan(state, 'make_pancakes') is None
+    assert planner.plan(state, 'make_pancakes') is not None
     assert planner.distance(state, 5) is None
     assert planner.optimal_actions(state, 5) == frozenset()
     assert planner.plan(state, 'clean_stove') is not None  # the stove can still be cleaned

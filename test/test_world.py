@@ -129,6 +129,10 @@ def test_the_bowl_is_visible_until_it_is_poured(world):
     assert {'bowl_eggs', 'bowl_milk', 'pan_batter'} <= facts[12]
     assert 'whisked' in facts[12]
     assert not facts[12] & {'has_eggs', 'has_milk', 'bowl_mix'}
-    _, outcomes = run(world, states[-1], [int(Action.MOVE_UP), int(Action.MOVE_LEFT),
-                                          int(Action.GET_PANCAKE_MIX)])
-    assert outcomes[-1] == (REWARD_INADEQUATE, False)  # the bowl is used
+    # an ingredient fetched after the pour keeps the batter whisked and goes into it
+    later = [Action.MOVE_UP, Action.MOVE_LEFT, Action.GET_PANCAKE_MIX, Action.MOVE_DOWN,
+             Action.ADD_AND_MIX]
+    more, outcomes = run(world, states[-1], [int(a) for a in later])
+    assert {'has_pancake_mix', 'whisked'} <= set(world.fact_names(more[3]))
+    assert all(adequate for _, adequate in outcomes[2:])
+    assert {'bowl_eggs', 'bowl_milk', 'bowl_mix', 'whisked'} <= set(world.fact_names(more[5]))
