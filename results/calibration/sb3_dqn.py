@@ -44,6 +44,7 @@ class SuccessPrinter(BaseCallback):
 
 
 def main():
+    """Train and print the success curve."""
     total = int(float(sys.argv[1])) if len(sys.argv) > 1 else 2_000_000
     torch.set_num_threads(1)
     sb3_dqn.F.smooth_l1_loss = torch.nn.functional.mse_loss  # eq. 2.19, not SB3's Huber
