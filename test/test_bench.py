@@ -91,8 +91,10 @@ def test_quick_bench_runs_both_agents_without_sb3(tmp_path, capsys):
     assert hrl['updates_per_s'] == pytest.approx(0.4 * hrl['steps_per_s'], rel=0.05)
     assert 'sb3_dqn' not in report
     assert set(report['breakdown']['per_optimizer']) == {'foreach', 'fused', 'single'}
-    for row in (dqn, hrl):
-        assert 0 < row['cpu_share'] <= 1.05 and 0 <= row['target_cache']['hit_rate'] <= 1
+    # the HRL runs its master and sub-policy updates on two threads where two cores are free
+    for row, threads in ((dqn, 1), (hrl, 2)):
+        assert 0 < row['cpu_share'] <= 1.05 * threads
+        assert 0 <= row['target_cache']['hit_rate'] <= 1
     assert dqn['breakdown']['update'] > 0
     out = capsys.readouterr().out
     assert 'env steps/s' in out and "dqn agent's own update" in out
