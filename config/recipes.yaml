@@ -5,10 +5,12 @@
 # A rule variant:  at: <appliance the robot must stand next to>
 #                  requires: {fact: bool, ...}      all must hold
 #                  requires_any: [fact, ...]        at least one must be true (optional)
+#                  unless: {fact: bool, ...}        not applicable when all of these hold
 #                  sets: {fact: bool, ...}          written after the transfers
 #                  transfer: {src_fact: dst_fact}   for every true src: src := false, dst := true
 # The variants of one action must exclude each other (for every pair, some fact is required
-# true by one and false by the other), so at most one can apply; an action whose matching
+# true by one and false by the other, or one requires all of the other's `unless`), so at most
+# one can apply; an action whose matching
 # variant changes nothing, or with no matching variant, is inadequate. Facts are the 22
 # observed flags (kitchen_sim/vocabulary.py) plus the hidden facts declared here (what is
 # inside which vessel).
@@ -21,12 +23,6 @@ hidden_facts:
   - pot_pasta        # pasta in the saucepan
   - pot_sauce        # sauce added to the drained pasta
   - pot_cooked       # the saucepan's content is cooked
-  - bowl_eggs        # eggs whisked into the bowl
-  - bowl_milk
-  - bowl_mix
-  - pan_batter       # the bowl's content poured into the frying pan
-  - pan_heated
-  - pan_flipped
 
 actions:
   open_door:
@@ -42,52 +38,53 @@ actions:
       requires: {tap_open: true, saucepan_in_hand: true, saucepan_full: false}
       sets: {saucepan_full: true, pot_water: true}
   add_and_mix:
-    # A whisked bowl is always poured first; saucepan variants wait until it is.
-    - at: stove   # the whisked bowl into the frying pan (whisked stays true: batter in the pan)
-      requires: {frying_pan_in_hand: true, whisked: true, pan_batter: false}
-      transfer: {has_eggs: bowl_eggs, has_milk: bowl_milk, has_pancake_mix: bowl_mix}
-      sets: {pan_batter: true}
-    - at: stove   # a batter ingredient fetched later into the batter, before it is flipped
-      requires: {frying_pan_in_hand: true, whisked: true, pan_batter: true, pan_flipped: false}
-      requires_any: [has_eggs, has_milk, has_pancake_mix]
-      transfer: {has_eggs: bowl_eggs, has_milk: bowl_milk, has_pancake_mix: bowl_mix}
+    # A whisked bowl in hand is always poured first; the saucepan variants wait until it is.
+    - at: stove   # the whisked bowl into the frying pan, which goes onto the stove
+      requires: {frying_pan_in_hand: true, whisked: true, heated_up: false}
+      sets: {frying_pan_in_hand: false}
     - at: stove   # tea into boiling water (tea goes in first when pasta is held too)
-      requires: {has_tea: true, has_boiling_water: true, saucepan_full: true, whisked: false}
+      requires: {has_tea: true, has_boiling_water: true, saucepan_full: true}
+      unless: &bowl_ready {frying_pan_in_hand: true, whisked: true, heated_up: false}
       sets: {has_tea: false, pot_tea: true, item_cooked: true}
     - at: stove   # pasta into boiling water
       requires: {has_pasta: true, has_tea: false, has_boiling_water: true, saucepan_full: true,
-                 pot_pasta: false, whisked: false}
+                 pot_pasta: false}
+      unless: *bowl_ready
       sets: {has_pasta: false, pot_pasta: true}
     - at: stove   # sauce onto the drained pasta
       requires: {has_sauce: true, pasta_drained: true, has_boiling_water: false,
-                 pot_sauce: false, whisked: false}
+                 pot_sauce: false}
+      unless: *bowl_ready
       sets: {has_sauce: false, pot_sauce: true}
     - at: stove   # soup into the empty saucepan
       requires: {has_soup_jar: true, saucepan_in_hand: true, saucepan_full: false,
-                 pasta_drained: false, whisked: false}
+                 pasta_drained: false}
+      unless: *bowl_ready
       sets: {has_soup_jar: false, saucepan_full: true, pot_soup: true}
   turn_on_fire:
     - {at: stove, requires: {fire_on: false}, sets: {fire_on: true}}
   turn_off_fire:
     - {at: stove, requires: {fire_on: true}, sets: {fire_on: false}}
   heat_up:
-    # Batter in the frying pan takes the heat; a saucepan cannot be heated once batter is in
-    # the frying pan (so that exactly one variant can ever match).
+    # Batter in the frying pan on the stove takes the heat first. heated_up belongs to the
+    # frying pan alone, so the observation tells its every stage apart.
     - at: stove   # heat the batter
-      requires: {fire_on: true, pan_batter: true, pan_heated: false}
-      sets: {pan_heated: true, heated_up: true}
+      requires: {fire_on: true, whisked: true, frying_pan_in_hand: false, heated_up: false}
+      sets: {heated_up: true}
     - at: stove   # boil the water
       requires: {fire_on: true, saucepan_in_hand: true, pot_water: true,
-                 has_boiling_water: false, pan_batter: false}
-      sets: {has_boiling_water: true, heated_up: true}
+                 has_boiling_water: false}
+      unless: &batter_on_stove {whisked: true, frying_pan_in_hand: false, heated_up: false}
+      sets: {has_boiling_water: true}
     - at: stove   # cook the pasta in boiling water
       requires: {fire_on: true, pot_pasta: true, pot_water: true, has_boiling_water: true,
-                 pot_cooked: false, pan_batter: false}
+                 pot_cooked: false}
+      unless: *batter_on_stove
       sets: {pot_cooked: true, item_cooked: true}
     - at: stove   # heat the soup
-      requires: {fire_on: true, pot_soup: true, pot_water: false, pot_cooked: false,
-                 pan_batter: false}
-      sets: {pot_cooked: true, heated_up: true, item_cooked: true}
+      requires: {fire_on: true, pot_soup: true, pot_water: false, pot_cooked: false}
+      unless: *batter_on_stove
+      sets: {pot_cooked: true, item_cooked: true}
   drain:
     - at: sink
       requires: {pot_pasta: true, pot_cooked: true, pasta_drained: false}
@@ -101,8 +98,10 @@ actions:
     - {at: stove, requires: {stove_cleaned: true, rinsed: false}, sets: {rinsed: true}}
   get_saucepan:
     - {at: pan_shelf, requires: {saucepan_in_hand: false}, sets: {saucepan_in_hand: true}}
-  get_frying_pan:
-    - {at: pan_shelf, requires: {frying_pan_in_hand: false}, sets: {frying_pan_in_hand: true}}
+  get_frying_pan:   # not while it stands on the stove with the batter (whisked, not in hand)
+    - at: pan_shelf
+      requires: {frying_pan_in_hand: false, whisked: false}
+      sets: {frying_pan_in_hand: true}
   get_tea:
     - {at: cabinet, requires: {cabinet_door_open: true, has_tea: false}, sets: {has_tea: true}}
   get_soup_jar:
@@ -122,44 +121,61 @@ actions:
       requires: {cabinet_door_open: true, has_cleaning_product: false}
       sets: {has_cleaning_product: true}
   get_eggs:
-    - at: cabinet
-      requires: {cabinet_door_open: true, has_eggs: false, pan_batter: false}
+    - at: cabinet   # into the bowl, before whisking
+      requires: {cabinet_door_open: true, has_eggs: false, whisked: false}
+      sets: {has_eggs: true}
+    - at: cabinet   # the bowl was whisked but not poured: it needs whisking again
+      requires: {cabinet_door_open: true, has_eggs: false, whisked: true,
+                 frying_pan_in_hand: true, heated_up: false}
       sets: {has_eggs: true, whisked: false}
-    - at: cabinet   # the batter is already in the pan: it stays whisked
-      requires: {cabinet_door_open: true, has_eggs: false, pan_batter: true}
+    - at: cabinet   # straight into the batter on the stove, before it is flipped
+      requires: {cabinet_door_open: true, has_eggs: false, whisked: true,
+                 frying_pan_in_hand: false}
       sets: {has_eggs: true}
   get_milk:
-    - at: cabinet
-      requires: {cabinet_door_open: true, has_milk: false, pan_batter: false}
+    - at: cabinet   # into the bowl, before whisking
+      requires: {cabinet_door_open: true, has_milk: false, whisked: false}
+      sets: {has_milk: true}
+    - at: cabinet   # the bowl was whisked but not poured: it needs whisking again
+      requires: {cabinet_door_open: true, has_milk: false, whisked: true,
+                 frying_pan_in_hand: true, heated_up: false}
       sets: {has_milk: true, whisked: false}
-    - at: cabinet   # the batter is already in the pan: it stays whisked
-      requires: {cabinet_door_open: true, has_milk: false, pan_batter: true}
+    - at: cabinet   # straight into the batter on the stove, before it is flipped
+      requires: {cabinet_door_open: true, has_milk: false, whisked: true,
+                 frying_pan_in_hand: false}
       sets: {has_milk: true}
   get_pancake_mix:
-    - at: cabinet
-      requires: {cabinet_door_open: true, has_pancake_mix: false, pan_batter: false}
+    - at: cabinet   # into the bowl, before whisking
+      requires: {cabinet_door_open: true, has_pancake_mix: false, whisked: false}
+      sets: {has_pancake_mix: true}
+    - at: cabinet   # the bowl was whisked but not poured: it needs whisking again
+      requires: {cabinet_door_open: true, has_pancake_mix: false, whisked: true,
+                 frying_pan_in_hand: true, heated_up: false}
       sets: {has_pancake_mix: true, whisked: false}
-    - at: cabinet   # the batter is already in the pan: it stays whisked
-      requires: {cabinet_door_open: true, has_pancake_mix: false, pan_batter: true}
+    - at: cabinet   # straight into the batter on the stove, before it is flipped
+      requires: {cabinet_door_open: true, has_pancake_mix: false, whisked: true,
+                 frying_pan_in_hand: false}
       sets: {has_pancake_mix: true}
   whisk:
-    # The held batter ingredients are whisked in the bowl; they stay visible as has_* until
-    # the bowl is poured, and an ingredient fetched later un-whisks the bowl; after the pour
-    # whisked stays true with no has_*. So the observation always tells what the bowl holds,
-    # whether it is ready, and whether the batter is in the frying pan. An ingredient fetched
-    # after the pour goes straight into the batter (add_and_mix) until it is flipped, so a
-    # bowl poured too early is no dead end.
+    # The batter is visible at every stage: has_eggs, has_milk and has_pancake_mix say what is
+    # in it from the fetch to the plate (nothing takes them out), whisked that it is batter,
+    # frying_pan_in_hand false that it is in the pan on the stove, heated_up that it has been
+    # heated, and the frying pan back in hand after that, that it is flipped. An ingredient
+    # fetched after the pour goes into the batter until it is flipped, so a bowl poured too
+    # early is no dead end.
     - at: pan_shelf
-      requires: {whisked: false, pan_batter: false}
+      requires: {whisked: false, frying_pan_in_hand: true}
       requires_any: [has_eggs, has_milk, has_pancake_mix]
       sets: {whisked: true}
-  flip:
-    - {at: stove, requires: {pan_heated: true, pan_flipped: false},
-       sets: {pan_flipped: true, item_cooked: true}}
+  flip:   # the robot lifts the frying pan off the stove to flip the pancake
+    - at: stove
+      requires: {whisked: true, frying_pan_in_hand: false, heated_up: true}
+      sets: {frying_pan_in_hand: true}
 
 # Goal fragments shared by several tasks (merged into goals with YAML's `<<: *name`).
 fragments:
   safe_kitchen: &safe_kitchen {cabinet_door_open: false, tap_open: false, fire_on: false}
+  flipped: &flipped {whisked: true, heated_up: true, frying_pan_in_hand: true}
 
 tasks:
   clean_stove:
@@ -195,16 +211,16 @@ tasks:
       - [stove, [add_and_mix]]
   make_omelette:
     id: 5
-    goal: {<<: *safe_kitchen, pan_flipped: true, bowl_eggs: true, bowl_milk: false,
-           bowl_mix: false}
+    goal: {<<: [*safe_kitchen, *flipped], has_eggs: true, has_milk: false,
+           has_pancake_mix: false}
     canonical:
       - [cabinet, [open_door, get_eggs, close_door]]
       - [pan_shelf, [get_frying_pan, whisk]]
       - [stove, [turn_on_fire, add_and_mix, heat_up, flip, turn_off_fire]]
   make_pancakes:
     id: 6
-    goal: {<<: *safe_kitchen, pan_flipped: true, bowl_eggs: true, bowl_milk: true,
-           bowl_mix: true}
+    goal: {<<: [*safe_kitchen, *flipped], has_eggs: true, has_milk: true,
+           has_pancake_mix: true}
     canonical:
       - [cabinet, [open_door, get_pancake_mix, get_milk, get_eggs, close_door]]
       - [pan_shelf, [get_frying_pan, whisk]]

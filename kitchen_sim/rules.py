@@ -15,7 +15,7 @@ from kitchen_sim.vocabulary import ACTION_NAMES, APPLIANCES, MAX_TASK_ID, MOVE_D
     OBSERVED_FACTS
 
 _RECIPE_KEYS = {'version', 'hidden_facts', 'actions', 'tasks', 'fragments'}
-_VARIANT_KEYS = {'at', 'requires', 'requires_any', 'sets', 'transfer'}
+_VARIANT_KEYS = {'at', 'requires', 'requires_any', 'unless', 'sets', 'transfer'}
 _TASK_KEYS = {'id', 'goal', 'canonical', 'description'}
 _NAME = re.compile(r'^[a-z][a-z0-9_]*$')
 MOVE_ACTIONS = frozenset(int(a) for a in MOVE_DELTAS)
@@ -32,16 +32,27 @@ class Variant:
     transfers: tuple  # ((src_bit, dst_bit), ...)
     set_mask: int
     set_value: int
+    unless_mask: int = 0
+    unless_value: int = 0
 
     def matches(self, bits: int) -> bool:
         """Whether the fact preconditions hold (adjacency is checked by the caller)."""
         return ((bits & self.require_mask) == self.require_value
-                and (self.any_mask == 0 or bits & self.any_mask != 0))
+                and (self.any_mask == 0 or bits & self.any_mask != 0)
+                and (self.unless_mask == 0 or bits & self.unless_mask != self.unless_value))
 
     def excludes(self, other: 'Variant') -> bool:
-        """Whether some fact is required true by one variant and false by the other."""
+        """Whether no facts can match both: some fact is required true by one variant and false
+        by the other, or one variant requires everything the other's ``unless`` names."""
         shared = self.require_mask & other.require_mask
-        return (self.require_value ^ other.require_value) & shared != 0
+        return ((self.require_value ^ other.require_value) & shared != 0
+                or self._blocked_by(other) or other._blocked_by(self))
+
+    def _blocked_by(self, other: 'Variant') -> bool:
+        """Whether every state ``other`` requires falls under this variant's ``unless``."""
+        return (self.unless_mask != 0
+                and other.require_mask & self.unless_mask == self.unless_mask
+                and other.require_value & self.unless_mask == self.unless_value)
 
     def writes(self) -> frozenset:
         """The literals (fact bit, value) this variant may write."""
@@ -178,6 +189,11 @@ class Recipes:
                 if spec.get('at') not in APPLIANCES:
                     fail(f'{where}: `at` must be an appliance, one of {list(APPLIANCES)}')
                 req_mask, req_value = assignment(spec.get('requires') or {}, where)
+                unless_mask, unless_value = assignment(spec.get('unless') or {}, where)
+                if unless_mask and req_mask & unless_mask == unless_mask \
+                        and req_value & unless_mask == unless_value:
+                    fail(f'{where}: contradictory: it requires everything its `unless` names,'
+                         ' so it can never apply')
                 set_mask, set_value = assignment(spec.get('sets') or {}, where)
                 any_names = spec.get('requires_any') or []
                 if not isinstance(any_names, list):
@@ -200,14 +216,16 @@ class Recipes:
                     fail(f'{where}: contradictory: its effects are already required to hold,'
                          ' so it can never change the world')
                 compiled.append(Variant(spec['at'], req_mask, req_value, any_mask,
-                                        tuple(transfers), set_mask, set_value))
+                                        tuple(transfers), set_mask, set_value,
+                                        unless_mask, unless_value))
             for i, first in enumerate(compiled):
                 for j in range(i + 1, len(compiled)):
                     # Different appliances are checked against the layout by World.
                     if first.appliance == compiled[j].appliance \
                             and not first.excludes(compiled[j]):
                         fail(f'action {name}: variants {i} and {j} can both match (no fact is '
-                             'required true by one and false by the other)')
+                             'required true by one and false by the other, and neither '
+                             "requires all of the other's `unless`)")
             variants[index] = tuple(compiled)
 
         raw_tasks = data.get('tasks')

@@ -84,8 +84,10 @@ BROKEN = {
     'variant without effect': (lambda d: _variant(d, 'fill').pop('sets'), 'has no effect'),
     'contradictory variant': (lambda d: _variant(d, 'open_tap').update(
         requires={'tap_open': True}), 'contradictory'),
-    'non-exclusive variants': (lambda d: d['actions']['heat_up'][1]['requires'].pop(
-        'pan_batter'), 'variants 0 and 1 can both match'),
+    'non-exclusive variants': (lambda d: d['actions']['heat_up'][1].pop('unless'),
+                               'variants 0 and 1 can both match'),
+    'unless that always blocks': (lambda d: d['actions']['heat_up'][1].update(
+        unless={'fire_on': True}), 'requires everything its `unless` names'),
     'goal nothing can reach': (lambda d: d['actions'].pop('rinse_and_dry'),
                                r"clean_stove: unreachable goal: no rule ever makes \['rinsed'\]"),
     'duplicate task id': (lambda d: d['tasks']['make_tea'].update(id=1),

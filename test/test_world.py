@@ -111,28 +111,35 @@ def test_variants_at_two_appliances_must_exclude_where_both_are_in_reach(tmp_pat
         World.load('open_house', path)
 
 
-def test_the_bowl_is_visible_until_it_is_poured(world):
-    """Whisked ingredients stay ``has_*``; a later one un-whisks; the pour moves them all.
-
-    After the pour ``whisked`` stays true with no ``has_*``: batter in the pan is visible.
-    """
+def test_the_batter_is_visible_at_every_stage(world):
+    """has_* say what is in the batter from the fetch to the flip; whisked, the frying pan off
+    the hand (on the stove) and heated_up tell the stages apart; a later ingredient un-whisks a
+    bowl still in hand and goes straight into batter already on the stove."""
     # (2, 2) is by the cabinet, (3, 2) by the pan shelf, (3, 3) by the stove
     actions = [Action.OPEN_DOOR, Action.GET_EGGS, Action.MOVE_RIGHT, Action.WHISK,
-               Action.MOVE_LEFT, Action.GET_MILK, Action.MOVE_RIGHT, Action.WHISK, Action.WHISK,
-               Action.GET_FRYING_PAN, Action.MOVE_DOWN, Action.ADD_AND_MIX]
+               Action.GET_FRYING_PAN, Action.WHISK, Action.MOVE_LEFT, Action.GET_MILK,
+               Action.MOVE_RIGHT, Action.WHISK, Action.WHISK, Action.MOVE_DOWN,
+               Action.TURN_ON_FIRE, Action.ADD_AND_MIX]
     states, outcomes = run(world, world.initial_state((2, 2)), [int(a) for a in actions])
     facts = [set(world.fact_names(s)) for s in states]
-    assert {'has_eggs', 'whisked'} <= facts[4]
-    assert {'has_eggs', 'has_milk'} <= facts[6] and 'whisked' not in facts[6]
-    assert {'has_eggs', 'has_milk', 'whisked'} <= facts[8]
-    assert outcomes[8] == (REWARD_INADEQUATE, False)  # nothing new to whisk
-    assert {'bowl_eggs', 'bowl_milk', 'pan_batter'} <= facts[12]
-    assert 'whisked' in facts[12]
-    assert not facts[12] & {'has_eggs', 'has_milk', 'bowl_mix'}
-    # an ingredient fetched after the pour keeps the batter whisked and goes into it
-    later = [Action.MOVE_UP, Action.MOVE_LEFT, Action.GET_PANCAKE_MIX, Action.MOVE_DOWN,
-             Action.ADD_AND_MIX]
+    assert outcomes[3] == (REWARD_INADEQUATE, False)  # whisking needs the frying pan
+    assert {'has_eggs', 'whisked', 'frying_pan_in_hand'} <= facts[6]
+    assert {'has_eggs', 'has_milk'} <= facts[8] and 'whisked' not in facts[8]
+    assert {'has_eggs', 'has_milk', 'whisked'} <= facts[10]
+    assert outcomes[10] == (REWARD_INADEQUATE, False)  # nothing new to whisk
+    poured = facts[14]
+    assert {'has_eggs', 'has_milk', 'whisked'} <= poured and 'frying_pan_in_hand' not in poured
+    # an ingredient fetched after the pour goes into the batter, which stays whisked
+    later = [Action.MOVE_UP, Action.MOVE_LEFT, Action.GET_PANCAKE_MIX, Action.MOVE_RIGHT,
+             Action.GET_FRYING_PAN, Action.MOVE_DOWN, Action.FLIP, Action.HEAT_UP, Action.FLIP]
     more, outcomes = run(world, states[-1], [int(a) for a in later])
-    assert {'has_pancake_mix', 'whisked'} <= set(world.fact_names(more[3]))
-    assert all(adequate for _, adequate in outcomes[2:])
-    assert {'bowl_eggs', 'bowl_milk', 'bowl_mix', 'whisked'} <= set(world.fact_names(more[5]))
+    facts = [set(world.fact_names(s)) for s in more]
+    assert {'has_pancake_mix', 'whisked'} <= facts[3] and 'frying_pan_in_hand' not in facts[3]
+    assert outcomes[4] == (REWARD_INADEQUATE, False)  # the pan is on the stove
+    assert outcomes[6] == (REWARD_INADEQUATE, False)  # not heated yet
+    assert 'heated_up' in facts[8] and 'frying_pan_in_hand' not in facts[8]
+    assert {'heated_up', 'frying_pan_in_hand', 'whisked'} <= facts[9]
+    observations = {world.observe(s, 0).tobytes() for s in (states[6], states[8], states[14],
+                                                           more[3], more[8], more[9])}
+    assert len(observations) == 6
+    assert world.step(more[-1], int(Action.ADD_AND_MIX))[2] is False  # no second pour
