@@ -42,8 +42,11 @@ class Variant:
                 and (self.unless_mask == 0 or bits & self.unless_mask != self.unless_value))
 
     def excludes(self, other: 'Variant') -> bool:
-        """Whether no facts can match both: some fact is required true by one variant and false
-        by the other, or one variant requires everything the other's ``unless`` names."""
+        """Whether no facts can match both variants.
+
+        Either some fact is required true by one and false by the other, or one requires
+        everything the other's ``unless`` names.
+        """
         shared = self.require_mask & other.require_mask
         return ((self.require_value ^ other.require_value) & shared != 0
                 or self._blocked_by(other) or other._blocked_by(self))

@@ -112,9 +112,12 @@ def test_variants_at_two_appliances_must_exclude_where_both_are_in_reach(tmp_pat
 
 
 def test_the_batter_is_visible_at_every_stage(world):
-    """has_* say what is in the batter from the fetch to the flip; whisked, the frying pan off
-    the hand (on the stove) and heated_up tell the stages apart; a later ingredient un-whisks a
-    bowl still in hand and goes straight into batter already on the stove."""
+    """The batter's content and stage are in the observation from the fetch to the flip.
+
+    has_* say what is in it; whisked, the frying pan off the hand (on the stove) and heated_up
+    tell the stages apart; a later ingredient un-whisks a bowl still in hand and goes straight
+    into batter already on the stove.
+    """
     # (2, 2) is by the cabinet, (3, 2) by the pan shelf, (3, 3) by the stove
     actions = [Action.OPEN_DOOR, Action.GET_EGGS, Action.MOVE_RIGHT, Action.WHISK,
                Action.GET_FRYING_PAN, Action.WHISK, Action.MOVE_LEFT, Action.GET_MILK,
@@ -139,7 +142,7 @@ def test_the_batter_is_visible_at_every_stage(world):
     assert outcomes[6] == (REWARD_INADEQUATE, False)  # not heated yet
     assert 'heated_up' in facts[8] and 'frying_pan_in_hand' not in facts[8]
     assert {'heated_up', 'frying_pan_in_hand', 'whisked'} <= facts[9]
-    observations = {world.observe(s, 0).tobytes() for s in (states[6], states[8], states[14],
-                                                           more[3], more[8], more[9])}
+    stages = (states[6], states[8], states[14], more[3], more[8], more[9])
+    observations = {world.observe(s, 0).tobytes() for s in stages}
     assert len(observations) == 6
     assert world.step(more[-1], int(Action.ADD_AND_MIX))[2] is False  # no second pour
