@@ -1,8 +1,9 @@
 """The difficulty table of the kitchen tasks, and a picture of the house.
 
 For every task: the length of a shortest plan from the layout's start, how many of its
-actions are not moves, and the share of episodes (1000 steps each) in which a uniform random
-policy completes it. Run ``kitchen_difficulty`` or ``python -m kitchen_sim.difficulty``.
+actions are not moves, the share of episodes (1000 steps each) in which a uniform random
+policy completes it, and the hidden facts its success depends on (none: fully observable).
+Run ``kitchen_difficulty`` or ``python -m kitchen_sim.difficulty``.
 """
 
 import argparse
@@ -48,7 +49,7 @@ def random_successes(world: World, task, episodes: int, seed: int,
 
 
 def difficulty_rows(world: World, episodes: int, seed: int, progress=None) -> list:
-    """One dict per task: id, task, plan_length, non_moves, successes, episodes, rate."""
+    """One dict per task: id, task, plan_length, non_moves, successes, episodes, rate, hidden."""
     planner = Planner(world)
     rows = []
     for task in world.recipes.tasks:
@@ -61,6 +62,7 @@ def difficulty_rows(world: World, episodes: int, seed: int, progress=None) -> li
             'non_moves': None if plan is None else len(plan.non_move_actions),
             'successes': wins, 'episodes': episodes,
             'rate': wins / episodes if episodes else float('nan'),
+            'hidden': world.recipes.hidden_dependencies(task),
         })
     return rows
 
@@ -68,9 +70,10 @@ def difficulty_rows(world: World, episodes: int, seed: int, progress=None) -> li
 def format_table(rows: list, markdown: bool = False) -> str:
     """The rows as an aligned text table or as a Markdown table."""
     header = ['id', 'task', 'optimal plan', 'non-move actions', 'random successes',
-              'random success rate']
+              'random success rate', 'hidden facts it depends on']
     body = [[str(r['id']), r['task'], _text(r['plan_length']), _text(r['non_moves']),
-             f"{r['successes']} / {r['episodes']}", f"{100 * r['rate']:.2f}%"] for r in rows]
+             f"{r['successes']} / {r['episodes']}", f"{100 * r['rate']:.2f}%",
+             ', '.join(r['hidden']) or 'none'] for r in rows]
     if markdown:
         lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
         lines += ['| ' + ' | '.join(cells) + ' |' for cells in body]

@@ -280,6 +280,27 @@ class Recipes:
         """Appliances that some rule needs the robot to stand next to."""
         return frozenset(v.appliance for per in self.variants for v in per)
 
+    def hidden_dependencies(self, task: Task) -> tuple:
+        """Hidden facts that can decide whether ``task`` completes, in declaration order.
+
+        The closure of the goal's facts under "a variant that may write a fact in the set adds
+        every fact it reads". A task with none is fully observable: every fact its success
+        depends on is in the observation, so one-step bootstrapped values are well posed.
+        """
+        relevant, grown = task.goal_mask, True
+        while grown:
+            grown = False
+            for per_action in self.variants:
+                for v in per_action:
+                    written = v.set_mask | sum(src | dst for src, dst in v.transfers)
+                    reads = (v.require_mask | v.any_mask | v.unless_mask
+                             | sum(src for src, _ in v.transfers))
+                    if written & relevant and reads & ~relevant:
+                        relevant |= reads
+                        grown = True
+        return tuple(f for i, f in enumerate(self.facts)
+                     if i >= len(OBSERVED_FACTS) and relevant >> i & 1)
+
     def fact_mask(self, name: str) -> int:
         """The bit of one fact."""
         return 1 << self.facts.index(name)

@@ -33,13 +33,14 @@ def test_rows_carry_the_optimal_plans(world, planner):
         plan = planner.plan(world.initial_state(), row['task'])
         assert (row['plan_length'], row['non_moves']) == (len(plan), len(plan.non_move_actions))
         assert row['rate'] == row['successes'] / 20
+        assert row['hidden'] == world.recipes.hidden_dependencies(world.recipes.task(row['task']))
 
 
 def test_command_line_prints_the_table_and_writes_the_png(tmp_path, capsys):
     png = tmp_path / 'pics' / 'house.png'
     assert difficulty.main(['--episodes', '30', '--png', str(png), '--markdown']) == 0
     out, err = capsys.readouterr()
-    assert '| 6 | make_pancakes | 16 | 12 |' in out
+    assert '| 6 | make_pancakes | 16 | 12 |' in out and '| none |' in out
     assert '30/30 episodes' in err
     image = Image.open(png)
     assert image.size == (480, 480)

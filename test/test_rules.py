@@ -144,3 +144,30 @@ def test_action_names_in_recipes_cover_every_non_move():
     recipes = Recipes.load()
     for index, name in enumerate(ACTION_NAMES):
         assert bool(recipes.variants[index]) == (index >= 4), name
+
+
+def test_hidden_dependencies_follow_the_rules_that_write_the_goal():
+    """The frying-pan line and the stove cleaning are fully observable; the saucepan is not."""
+    recipes = Recipes.load()
+    hidden = {t.name: recipes.hidden_dependencies(t) for t in recipes.tasks}
+    assert hidden['clean_stove'] == hidden['make_omelette'] == hidden['make_pancakes'] == ()
+    assert {'pot_tea', 'pot_water'} <= set(hidden['make_tea'])
+    assert {'pot_pasta', 'pot_sauce', 'pot_cooked'} <= set(hidden['make_pasta'])
+
+
+def test_a_hidden_fact_read_on_the_way_to_a_goal_is_a_dependency():
+    data = {'hidden_facts': ['lid_on'],
+            'actions': {'open_door': [{'at': 'cabinet', 'requires': {'lid_on': False},
+                                       'sets': {'cabinet_door_open': True}}],
+                        'close_door': [{'at': 'cabinet', 'sets': {'lid_on': True}}],
+                        'scrub': [{'at': 'stove', 'requires': {'cabinet_door_open': True},
+                                   'sets': {'stove_cleaned': True}}]},
+            'tasks': {'door': {'id': 1, 'goal': {'cabinet_door_open': True}},
+                      'scrubbed': {'id': 2, 'goal': {'stove_cleaned': True}},
+                      'lid': {'id': 3, 'goal': {'lid_on': True}}}}
+    recipes = Recipes.from_dict(data)
+    assert [recipes.hidden_dependencies(t) for t in recipes.tasks] == [
+        ('lid_on',), ('lid_on',), ('lid_on',)]
+    data['actions']['open_door'][0].pop('requires')
+    recipes = Recipes.from_dict(data)
+    assert [recipes.hidden_dependencies(t) for t in recipes.tasks] == [(), (), ('lid_on',)]
