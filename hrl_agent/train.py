@@ -86,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help='stop once every task succeeds in rho of the last 100 episodes')
     parser.add_argument('--eval-episodes', type=_non_negative, default=100, metavar='N',
                         help='greedy evaluation episodes per task at the end (0: none)')
+    parser.add_argument('--layout', metavar='NAME_OR_PATH',
+                        help='house layout: a name in config/layouts (compact_kitchen, '
+                             'open_house) or a YAML file; overrides env.layout of the set')
     parser.add_argument('--torch-threads', type=_non_negative, metavar='N',
                         help='torch intra-op threads (overrides torch_threads of the set; '
                              '0: the torch default); 1 is fastest on a busy 2-core machine')
@@ -97,7 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 # Flags a resumed run takes from its config.yaml when the command line leaves them out.
-RESUMED_FLAGS = ('agent', 'tasks', 'new_task', 'hparams', 'init_checkpoint', 'seed')
+RESUMED_FLAGS = ('agent', 'tasks', 'new_task', 'hparams', 'init_checkpoint', 'seed', 'layout')
 DEFAULTS = {'agent': 'hrl', 'tasks': ['make_pancakes'], 'seed': 0}
 
 
@@ -146,6 +149,13 @@ def _check_inputs(args):
         raise UsageError(f'bad hyperparameter set {args.hparams!r}: {error}') from None
     if args.torch_threads is not None:
         hparams = dataclasses.replace(hparams, torch_threads=args.torch_threads)
+    if args.layout is not None:
+        try:
+            World.load(args.layout)
+        except (OSError, ValueError) as error:
+            raise UsageError(f'bad layout {args.layout!r}: {error}') from None
+        hparams = dataclasses.replace(hparams, env=dataclasses.replace(hparams.env,
+                                                                       layout=args.layout))
     if args.init_checkpoint:
         found = args.init_checkpoint
         if os.path.isdir(found):

@@ -56,6 +56,19 @@ def test_smoke_run_writes_the_whole_run_folder(tmp_path, agent, capsys):
     assert json.loads(capsys.readouterr().out)['steps'] == steps[-1]
 
 
+@pytest.mark.timeout(120)
+def test_layout_flag_overrides_the_set_and_is_kept_on_resume(tmp_path):
+    run_dir = str(tmp_path / 'run')
+    assert _train('--agent', 'dqn', '--layout', 'open_house', '--max-steps', '100',
+                  '--eval-episodes', '0', '--out', run_dir) == 0
+    with open(os.path.join(run_dir, 'config.yaml')) as handle:
+        resolved = yaml.safe_load(handle)
+    assert resolved['hparams']['env']['layout'] == 'open_house'
+    assert train.main(['--resume', '--out', run_dir, '--max-steps', '200', '--progress', 'off',
+                       '--eval-episodes', '0']) == 0
+    assert _steps(run_dir)[-1] >= 200
+
+
 @pytest.mark.timeout(180)
 def test_resume_continues_the_run(tmp_path):
     run_dir = str(tmp_path / 'run')
@@ -116,6 +129,7 @@ BAD_INPUTS = {
     'unknown hparams key': (['--hparams', '{unknown_key}'], 'unknown key'),
     'wrong agent in hparams': (['--agent', 'hrl', '--hparams', 'thesis_dqn'],
                                'bad hyperparameter set'),
+    'unknown layout': (['--layout', 'castle'], 'bad layout'),
     'resume without out': (['--resume'], 'needs --out'),
     'resume empty folder': (['--resume', '--out', '{tmp}'], 'no run to continue'),
 }
