@@ -12,17 +12,16 @@
 # true by one and false by the other, or one requires all of the other's `unless`), so at most
 # one can apply; an action whose matching
 # variant changes nothing, or with no matching variant, is inadequate. Facts are the 22
-# observed flags (kitchen_sim/vocabulary.py) plus the hidden facts declared here (what is
-# inside which vessel).
+# observed flags (kitchen_sim/vocabulary.py) plus any hidden facts a file declares under
+# `hidden_facts`; these rules declare none, so the observation is the whole world state.
+#
+# Both vessels show their content through the flags. The saucepan, by
+# (saucepan_in_hand, saucepan_full, has_boiling_water, item_cooked, pasta_drained):
+#   not taken 0 0 0 0 0 | empty 1 0 0 0 0 | water 1 1 0 0 0 | boiling water 1 1 1 0 0
+#   tea 1 1 1 1 0 | pasta in boiling water 0 1 1 0 0 | pasta cooked 0 1 1 1 0
+#   drained pasta 1 0 0 1 1 | with sauce 0 0 0 1 1 | soup 0 1 0 0 0 | soup heated 0 1 0 1 0
+# where saucepan_in_hand false with something in it means it stands on the stove.
 version: 1
-
-hidden_facts:
-  - pot_water        # the saucepan holds water
-  - pot_tea          # tea brewed in the saucepan
-  - pot_soup         # soup poured into the saucepan
-  - pot_pasta        # pasta in the saucepan
-  - pot_sauce        # sauce added to the drained pasta
-  - pot_cooked       # the saucepan's content is cooked
 
 actions:
   open_door:
@@ -35,32 +34,34 @@ actions:
     - {at: sink, requires: {tap_open: true}, sets: {tap_open: false}}
   fill:
     - at: sink
-      requires: {tap_open: true, saucepan_in_hand: true, saucepan_full: false}
-      sets: {saucepan_full: true, pot_water: true}
+      requires: {tap_open: true, saucepan_in_hand: true, saucepan_full: false,
+                 item_cooked: false}
+      sets: {saucepan_full: true}
   add_and_mix:
     # A whisked bowl in hand is always poured first; the saucepan variants wait until it is.
     - at: stove   # the whisked bowl into the frying pan, which goes onto the stove
       requires: {frying_pan_in_hand: true, whisked: true, heated_up: false}
       sets: {frying_pan_in_hand: false}
-    - at: stove   # tea into boiling water (tea goes in first when pasta is held too)
-      requires: {has_tea: true, has_boiling_water: true, saucepan_full: true}
+    - at: stove   # tea into boiling water in hand (tea goes in first when pasta is held too)
+      requires: {has_tea: true, saucepan_in_hand: true, has_boiling_water: true,
+                 item_cooked: false}
       unless: &bowl_ready {frying_pan_in_hand: true, whisked: true, heated_up: false}
-      sets: {has_tea: false, pot_tea: true, item_cooked: true}
-    - at: stove   # pasta into boiling water
-      requires: {has_pasta: true, has_tea: false, has_boiling_water: true, saucepan_full: true,
-                 pot_pasta: false}
+      sets: {has_tea: false, item_cooked: true}
+    - at: stove   # pasta into boiling water; the saucepan goes onto the stove
+      requires: {has_pasta: true, has_tea: false, saucepan_in_hand: true,
+                 has_boiling_water: true, item_cooked: false}
       unless: *bowl_ready
-      sets: {has_pasta: false, pot_pasta: true}
-    - at: stove   # sauce onto the drained pasta
-      requires: {has_sauce: true, pasta_drained: true, has_boiling_water: false,
-                 pot_sauce: false}
+      sets: {has_pasta: false, saucepan_in_hand: false}
+    - at: stove   # sauce onto the drained pasta; the saucepan goes onto the stove
+      requires: {has_sauce: true, saucepan_in_hand: true, pasta_drained: true,
+                 has_boiling_water: false, item_cooked: true}
       unless: *bowl_ready
-      sets: {has_sauce: false, pot_sauce: true}
-    - at: stove   # soup into the empty saucepan
+      sets: {has_sauce: false, saucepan_in_hand: false}
+    - at: stove   # soup into the empty saucepan; it goes onto the stove
       requires: {has_soup_jar: true, saucepan_in_hand: true, saucepan_full: false,
-                 pasta_drained: false}
+                 has_boiling_water: false, item_cooked: false}
       unless: *bowl_ready
-      sets: {has_soup_jar: false, saucepan_full: true, pot_soup: true}
+      sets: {has_soup_jar: false, saucepan_full: true, saucepan_in_hand: false}
   turn_on_fire:
     - {at: stove, requires: {fire_on: false}, sets: {fire_on: true}}
   turn_off_fire:
@@ -71,24 +72,27 @@ actions:
     - at: stove   # heat the batter
       requires: {fire_on: true, whisked: true, frying_pan_in_hand: false, heated_up: false}
       sets: {heated_up: true}
-    - at: stove   # boil the water
-      requires: {fire_on: true, saucepan_in_hand: true, pot_water: true,
+    - at: stove   # boil the water in hand
+      requires: {fire_on: true, saucepan_in_hand: true, saucepan_full: true,
                  has_boiling_water: false}
       unless: &batter_on_stove {whisked: true, frying_pan_in_hand: false, heated_up: false}
       sets: {has_boiling_water: true}
-    - at: stove   # cook the pasta in boiling water
-      requires: {fire_on: true, pot_pasta: true, pot_water: true, has_boiling_water: true,
-                 pot_cooked: false}
+    - at: stove   # cook the pasta in the saucepan on the stove
+      requires: {fire_on: true, saucepan_in_hand: false, saucepan_full: true,
+                 has_boiling_water: true, item_cooked: false}
       unless: *batter_on_stove
-      sets: {pot_cooked: true, item_cooked: true}
-    - at: stove   # heat the soup
-      requires: {fire_on: true, pot_soup: true, pot_water: false, pot_cooked: false}
+      sets: {item_cooked: true}
+    - at: stove   # heat the soup in the saucepan on the stove
+      requires: {fire_on: true, saucepan_in_hand: false, saucepan_full: true,
+                 has_boiling_water: false, item_cooked: false}
       unless: *batter_on_stove
-      sets: {pot_cooked: true, item_cooked: true}
+      sets: {item_cooked: true}
   drain:
     - at: sink
-      requires: {pot_pasta: true, pot_cooked: true, pasta_drained: false}
-      sets: {pasta_drained: true, has_boiling_water: false, saucepan_full: false, pot_water: false}
+      # the cooked pasta from the stove, drained at the sink, back in hand
+      requires: {saucepan_in_hand: false, has_boiling_water: true, item_cooked: true}
+      sets: {pasta_drained: true, has_boiling_water: false, saucepan_full: false,
+             saucepan_in_hand: true}
   scrub:
     - at: stove
       requires: {has_cleaning_cloth: true, has_cleaning_product: true, fire_on: false,
@@ -97,7 +101,10 @@ actions:
   rinse_and_dry:
     - {at: stove, requires: {stove_cleaned: true, rinsed: false}, sets: {rinsed: true}}
   get_saucepan:
-    - {at: pan_shelf, requires: {saucepan_in_hand: false}, sets: {saucepan_in_hand: true}}
+    # not while it stands on the stove (something in it, or the sauced pasta)
+    - at: pan_shelf
+      requires: {saucepan_in_hand: false, saucepan_full: false, pasta_drained: false}
+      sets: {saucepan_in_hand: true}
   get_frying_pan:   # not while it stands on the stove with the batter (whisked, not in hand)
     - at: pan_shelf
       requires: {frying_pan_in_hand: false, whisked: false}
@@ -186,7 +193,8 @@ tasks:
       - [stove, [scrub, rinse_and_dry]]
   make_tea:
     id: 2
-    goal: {<<: *safe_kitchen, pot_tea: true}
+    goal: {<<: *safe_kitchen, saucepan_in_hand: true, has_boiling_water: true,
+           item_cooked: true}
     canonical:
       - [cabinet, [open_door, get_tea, close_door]]
       - [pan_shelf, [get_saucepan]]
@@ -194,14 +202,15 @@ tasks:
       - [stove, [turn_on_fire, heat_up, add_and_mix, turn_off_fire]]
   make_soup:
     id: 3
-    goal: {<<: *safe_kitchen, pot_soup: true, pot_cooked: true}
+    goal: {<<: *safe_kitchen, saucepan_in_hand: false, saucepan_full: true,
+           has_boiling_water: false, item_cooked: true}
     canonical:
       - [cabinet, [open_door, get_soup_jar, close_door]]
       - [pan_shelf, [get_saucepan]]
       - [stove, [turn_on_fire, add_and_mix, heat_up, turn_off_fire]]
   make_pasta:
     id: 4
-    goal: {<<: *safe_kitchen, pasta_drained: true, pot_sauce: true}
+    goal: {<<: *safe_kitchen, pasta_drained: true, saucepan_in_hand: false}
     canonical:
       - [cabinet, [open_door, get_pasta, get_sauce, close_door]]
       - [pan_shelf, [get_saucepan]]

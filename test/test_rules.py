@@ -99,7 +99,7 @@ BROKEN = {
     'empty goal': (lambda d: d['tasks']['make_tea'].update(goal={}), 'goal must be'),
     'canonical move': (lambda d: d['tasks']['make_tea']['canonical'].append(
         ['stove', ['move_up']]), "'move_up' is not a non-move"),
-    'hidden fact shadows a flag': (lambda d: d['hidden_facts'].append('fire_on'),
+    'hidden fact shadows a flag': (lambda d: d.update(hidden_facts=['fire_on']),
                                    'declared twice'),
     'no tasks': (lambda d: d.update(tasks={}), 'tasks must be'),
 }
@@ -146,13 +146,11 @@ def test_action_names_in_recipes_cover_every_non_move():
         assert bool(recipes.variants[index]) == (index >= 4), name
 
 
-def test_hidden_dependencies_follow_the_rules_that_write_the_goal():
-    """The frying-pan line and the stove cleaning are fully observable; the saucepan is not."""
-    recipes = Recipes.load()
-    hidden = {t.name: recipes.hidden_dependencies(t) for t in recipes.tasks}
-    assert hidden['clean_stove'] == hidden['make_omelette'] == hidden['make_pancakes'] == ()
-    assert {'pot_tea', 'pot_water'} <= set(hidden['make_tea'])
-    assert {'pot_pasta', 'pot_sauce', 'pot_cooked'} <= set(hidden['make_pasta'])
+def test_the_shipped_rules_are_fully_observable():
+    """No hidden facts: the 22 flags are the whole world state, so every task is observable."""
+    recipes = Recipes.load(extra_tasks=['make_boiled_water'])
+    assert recipes.facts == OBSERVED_FACTS
+    assert all(recipes.hidden_dependencies(t) == () for t in recipes.tasks)
 
 
 def test_a_hidden_fact_read_on_the_way_to_a_goal_is_a_dependency():

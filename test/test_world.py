@@ -5,9 +5,9 @@ import pytest
 import yaml
 
 from kitchen_sim import paths, Planner, World
-from kitchen_sim.rules import MOVE_ACTIONS
-from kitchen_sim.vocabulary import Action, OBS_SIZE, REWARD_ADEQUATE, REWARD_BUMP, \
-    REWARD_INADEQUATE, REWARD_MOVE
+from kitchen_sim.rules import MOVE_ACTIONS, Recipes
+from kitchen_sim.vocabulary import Action, OBS_SIZE, OBSERVED_FACTS, REWARD_ADEQUATE, \
+    REWARD_BUMP, REWARD_INADEQUATE, REWARD_MOVE
 
 
 def run(world, state, actions):
@@ -73,15 +73,28 @@ def test_step_is_memoised_and_deterministic(world):
 
 def test_observation_layout(world):
     state = world.encode((4, 3), world.recipes.fact_mask('fire_on')
-                         | world.recipes.fact_mask('pot_water'))
+                         | world.recipes.fact_mask('saucepan_full'))
     obs = world.observe(state, 6)
     assert obs.shape == (OBS_SIZE,) == (29,) and obs.dtype == np.float32
     assert obs[:2].tolist() == [4, 3]
     flags = obs[2:24]
-    assert flags.sum() == 1 and flags[14] == 1  # fire_on is flag 14; pot_water is hidden
+    assert flags.sum() == 2 and flags[14] == flags[18] == 1  # fire_on, saucepan_full
     assert obs[24:].tolist() == [0, 0, 1, 1, 0]  # task 6, most significant bit first
     obs[0] = 99  # the caller's copy; the world's cache is untouched
     assert world.observe(state, 6)[0] == 4
+
+
+def test_hidden_facts_of_a_recipe_file_stay_out_of_the_observation(world):
+    with open(paths.config_dir() / 'recipes.yaml', encoding='utf-8') as stream:
+        data = yaml.safe_load(stream)
+    data.pop('fragments')
+    data['hidden_facts'] = ['lid_on']
+    hidden = World(world.layout, Recipes.from_dict(data))
+    lid = hidden.recipes.fact_mask('lid_on')
+    assert lid == 1 << len(OBSERVED_FACTS)
+    state = hidden.encode((4, 3), lid | hidden.recipes.fact_mask('fire_on'))
+    assert hidden.observe(state, 6).tolist() == world.observe(
+        world.encode((4, 3), world.recipes.fact_mask('fire_on')), 6).tolist()
 
 
 def test_goals_met_names_the_completed_tasks(world, planner):

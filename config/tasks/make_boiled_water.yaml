@@ -5,8 +5,8 @@ tasks:
   make_boiled_water:
     id: 7
     description: a saucepan of boiling water, with the kitchen left safe
-    goal: {has_boiling_water: true, saucepan_in_hand: true, cabinet_door_open: false,
-           tap_open: false, fire_on: false}
+    goal: {has_boiling_water: true, saucepan_in_hand: true, item_cooked: false,
+           cabinet_door_open: false, tap_open: false, fire_on: false}
     canonical:
       - [pan_shelf, [get_saucepan]]
       - [sink, [open_tap, fill, close_tap]]
