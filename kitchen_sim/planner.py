@@ -89,6 +89,12 @@ class Planner:
                 needed = set(_literals(variant.require_mask, variant.require_value))
                 needed |= {(b, True) for b, _ in _literals(variant.any_mask, variant.any_mask)}
                 needed |= {(src, True) for src, dst in variant.transfers}
+                # An `unless` that can come to hold must be liftable: falsifying any one of
+                # its literals lifts it, so all their negations are useful.
+                blocking = list(_literals(variant.unless_mask, variant.unless_value))
+                if blocking and all(bool(bits & b) == v or (b, v) in written
+                                    for b, v in blocking):
+                    needed |= {(b, not v) for b, v in blocking}
                 for bit, value in needed:
                     kept = bool(bits & bit) == value and (bit, not value) not in written
                     if not kept:

@@ -193,10 +193,6 @@ class Recipes:
                     fail(f'{where}: `at` must be an appliance, one of {list(APPLIANCES)}')
                 req_mask, req_value = assignment(spec.get('requires') or {}, where)
                 unless_mask, unless_value = assignment(spec.get('unless') or {}, where)
-                if unless_mask and req_mask & unless_mask == unless_mask \
-                        and req_value & unless_mask == unless_value:
-                    fail(f'{where}: contradictory: it requires everything its `unless` names,'
-                         ' so it can never apply')
                 set_mask, set_value = assignment(spec.get('sets') or {}, where)
                 any_names = spec.get('requires_any') or []
                 if not isinstance(any_names, list):
@@ -218,9 +214,12 @@ class Recipes:
                         and not transfers:
                     fail(f'{where}: contradictory: its effects are already required to hold,'
                          ' so it can never change the world')
-                compiled.append(Variant(spec['at'], req_mask, req_value, any_mask,
-                                        tuple(transfers), set_mask, set_value,
-                                        unless_mask, unless_value))
+                variant = Variant(spec['at'], req_mask, req_value, any_mask, tuple(transfers),
+                                  set_mask, set_value, unless_mask, unless_value)
+                if variant._blocked_by(variant):
+                    fail(f'{where}: contradictory: it requires everything its `unless` names,'
+                         ' so it can never apply')
+                compiled.append(variant)
             for i, first in enumerate(compiled):
                 for j in range(i + 1, len(compiled)):
                     # Different appliances are checked against the layout by World.

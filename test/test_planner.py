@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from kitchen_sim import Planner, World
 from kitchen_sim.rules import MOVE_ACTIONS
 from kitchen_sim.vocabulary import Action, NUM_ACTIONS
 
@@ -124,3 +125,16 @@ def test_walk_is_a_shortest_move_sequence(world, planner):
                 state = world.step(state, move)[0]
             assert world.cell(state) == target
             assert len(moves) == world.layout.shortest_moves(source)[target][0]
+
+
+def test_a_blocking_unless_is_lifted_by_the_plan():
+    """Batter on the stove is heated first, so boiling the water needs two heat_up."""
+    world = World.load(extra_tasks=['make_boiled_water'])
+    planner = Planner(world)
+    facts = sum(world.recipes.fact_mask(f) for f in (
+        'whisked', 'has_eggs', 'fire_on', 'saucepan_in_hand', 'saucepan_full'))
+    state = world.encode((3, 3), facts)  # next to the stove
+    task = world.recipes.task('make_boiled_water')
+    distance, firsts = breadth_first(world, state, task, 5)
+    assert distance == 3 == planner.distance(state, task.id)
+    assert firsts == planner.optimal_actions(state, task.id) == {int(Action.HEAT_UP)}
