@@ -10,13 +10,13 @@
 #                  transfer: {src_fact: dst_fact}   for every true src: src := false, dst := true
 # The variants of one action must exclude each other (for every pair, some fact is required
 # true by one and false by the other, or one requires all of the other's `unless`), so at most
-# one can apply; an action whose matching
-# variant changes nothing, or with no matching variant, is inadequate. Facts are the 22
-# observed flags (kitchen_sim/vocabulary.py) plus any hidden facts a file declares under
-# `hidden_facts`; these rules declare none, so the observation is the whole world state.
+# one can apply; an action whose matching variant changes nothing, or with no matching variant,
+# is inadequate. Facts are the 22 observed flags (kitchen_sim/vocabulary.py) plus any hidden
+# facts a file declares under `hidden_facts`; these rules declare none, so the observation is
+# the whole world state.
 #
-# Both vessels show their content through the flags. The saucepan, by
-# (saucepan_in_hand, saucepan_full, has_boiling_water, item_cooked, pasta_drained):
+# Both vessels show their content through the flags (the frying pan: see `whisk`). The saucepan,
+# by (saucepan_in_hand, saucepan_full, has_boiling_water, item_cooked, pasta_drained):
 #   not taken 0 0 0 0 0 | empty 1 0 0 0 0 | water 1 1 0 0 0 | boiling water 1 1 1 0 0
 #   tea 1 1 1 1 0 | pasta in boiling water 0 1 1 0 0 | pasta cooked 0 1 1 1 0
 #   drained pasta 1 0 0 1 1 | with sauce 0 0 0 1 1 | soup 0 1 0 0 0 | soup heated 0 1 0 1 0
