@@ -16,6 +16,7 @@ rate. ``--quick`` runs everything smoke-sized.
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import os
 import platform
@@ -267,10 +268,12 @@ def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int 
     """
     from hrl_agent.config import load_hparams
     from hrl_agent.trainer import build_trainer
+    # the trainer applies its set's torch_threads; keep the thread count the caller chose
+    hp = dataclasses.replace(load_hparams(hparams, agent=agent),
+                             torch_threads=torch.get_num_threads())
     with counting_updates() as counter:
         # no out_dir: checkpoints (saved after every unit when there is one) are not timed
-        trainer = build_trainer(agent=agent, hparams=hparams, tasks=[BENCH_TASK], seed=seed)
-        hp = load_hparams(hparams, agent=agent)
+        trainer = build_trainer(agent=agent, hparams=hp, tasks=[BENCH_TASK], seed=seed)
         marks = []
 
         def record(metrics):

@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from hrl_agent.config import QLearnerConfig
+from hrl_agent.float_mode import set_flush_denormal
 from hrl_agent.networks import init_network, MLPBackprop, q_network
 from hrl_agent.replay import Batch, ReplayBuffer
 
@@ -394,8 +395,8 @@ class UpdateRunner:
         return losses
 
     def _set_float_mode(self):
-        # the flush-to-zero flag is a per-thread CPU setting, inherited by new threads
-        torch.set_flush_denormal(self.flush_denormal)
+        # flush-to-zero is per thread: this thread and its own OpenMP workers
+        set_flush_denormal(self.flush_denormal)
 
 
 def _run_jobs(learner, jobs, losses):

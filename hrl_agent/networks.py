@@ -99,13 +99,17 @@ class NumpyQNetwork:
 class MLPBackprop:
     """Forward and backward passes of a ``q_network`` MLP without autograd.
 
-    The passes are the operations autograd runs for ``nn.Linear`` and ``nn.ReLU``: ``addmm``
-    forward; ``mm`` for the weight and input gradients, a column sum for the bias and
-    ``threshold_backward`` for the ReLU. They write into buffers kept from one call to the
-    next: the activations of the last forward pass and every parameter's ``.grad``, which
-    ``backward`` overwrites, so that a ``torch.optim`` optimiser steps on them as after
-    ``loss.backward()``. Buffers are made for the batch size of the last call and remade when
-    it changes.
+    The passes compute what autograd computes for ``nn.Linear`` and ``nn.ReLU`` (equal up to
+    float rounding), into buffers kept from one call to the next: the activations of the last
+    forward pass and every parameter's ``.grad``, which ``backward`` overwrites, so that a
+    ``torch.optim`` optimiser steps on them as after ``loss.backward()``. Buffers are made for
+    the batch size of the last call and remade when it changes.
+
+    Activations are kept feature-major, ``(features, batch)``, so that every large product
+    has the weight matrix as its left operand (``W @ H``): for a batch of 32 rows that form
+    runs about as fast as autograd's ``H @ W.t()`` on one thread and about twice as fast on
+    two, where ``H @ W.t()`` gains nothing. The input gradient of a layer is computed
+    batch-major (``G @ W``, the fast form of that product) and transposed once.
     """
 
     def __init__(self, net: nn.Module):
@@ -122,23 +126,27 @@ class MLPBackprop:
     def _buffers(self, batch: int):
         if batch != self._batch:
             self._batch = batch
-            self._outputs = [torch.empty(batch, layer.out_features) for layer in self.layers]
-            # gradients of the hidden layers' outputs
-            self._grads = [torch.empty(batch, layer.out_features) for layer in self.layers[:-1]]
+            self._input_t = torch.empty(self.layers[0].in_features, batch)
+            self._outputs_t = [torch.empty(layer.out_features, batch) for layer in self.layers]
+            # d loss / d output of each layer: batch-major, then feature-major below the top
+            self._grads = [torch.empty(batch, layer.out_features) for layer in self.layers]
+            self._grads_t = [torch.empty(layer.out_features, batch) for layer in self.layers]
 
     @torch.no_grad()
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Outputs of a float batch ``x`` (batch, in); the result is a buffer of this object."""
+        """Outputs (batch, out) of a float batch ``x`` (batch, in), a view of a buffer."""
         self._buffers(x.shape[0])
         self._input = x
+        x_t = self._input_t
+        x_t.copy_(x.t())
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
-            out = self._outputs[i]
-            torch.addmm(layer.bias, x, layer.weight.t(), out=out)
+            out_t = self._outputs_t[i]
+            torch.addmm(layer.bias.unsqueeze(1), layer.weight, x_t, out=out_t)
             if i < last:
-                out.relu_()
-            x = out
-        return x
+                out_t.relu_()
+            x_t = out_t
+        return x_t.t()
 
     @torch.no_grad()
     def forward_one(self, x: torch.Tensor) -> torch.Tensor:
@@ -161,16 +169,23 @@ class MLPBackprop:
 
         ``grad_output`` (batch, out) belongs to the inputs of the last ``forward`` call.
         """
-        grad = grad_output
-        for i in range(len(self.layers) - 1, -1, -1):
+        top = len(self.layers) - 1
+        grad = self._grads[top]
+        grad.copy_(grad_output)
+        grad_t = self._grads_t[top]
+        grad_t.copy_(grad_output.t())
+        for i in range(top, -1, -1):
             layer = self.layers[i]
-            inputs = self._outputs[i - 1] if i > 0 else self._input
-            torch.mm(grad.t(), inputs, out=layer.weight.grad)
-            torch.sum(grad, 0, out=layer.bias.grad)
+            inputs_t = self._outputs_t[i - 1] if i > 0 else self._input_t
+            torch.mm(grad_t, inputs_t.t(), out=layer.weight.grad)
+            torch.sum(grad_t, 1, out=layer.bias.grad)
             if i > 0:
-                below = self._grads[i - 1]
+                below, below_t = self._grads[i - 1], self._grads_t[i - 1]
                 torch.mm(grad, layer.weight, out=below)
+                below_t.copy_(below.t())
                 # ReLU's backward: zero where the ReLU output is 0
-                torch.ops.aten.threshold_backward.grad_input(below, inputs, 0.0,
-                                                             grad_input=below)
-                grad = below
+                torch.ops.aten.threshold_backward.grad_input(below_t, inputs_t, 0.0,
+                                                             grad_input=below_t)
+                if i > 1:  # the batch-major copy feeds the next layer's input gradient
+                    below.copy_(below_t.t())
+                grad, grad_t = below, below_t

@@ -19,6 +19,7 @@ import yaml
 from hrl_agent import checkpoint
 from hrl_agent.config import load_hparams, to_dict
 from hrl_agent.dqn import DQNAgent, UpdateRunner, usable_cores
+from hrl_agent.float_mode import set_flush_denormal
 from hrl_agent.hrl import HierarchicalAgent
 from hrl_agent.metrics import evaluate_policy, retention, SuccessTracker
 from hrl_agent.policy import task_id_of
@@ -127,9 +128,9 @@ class Trainer:
                 yaml.safe_dump(to_dict(self.config), sort_keys=False), encoding='utf-8')
 
     def _set_float_mode(self):
-        # flush-to-zero is a per-thread CPU flag (inherited by new threads): set it either
-        # way in whichever thread trains
-        torch.set_flush_denormal(self.config.flush_denormal)
+        # flush-to-zero is a per-thread CPU flag: set it either way in whichever thread
+        # trains, and in that thread's OpenMP workers
+        set_flush_denormal(self.config.flush_denormal)
 
     # --- tasks ------------------------------------------------------------------------
     @property
