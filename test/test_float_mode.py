@@ -7,7 +7,7 @@ import sys
 # denormals-are-zero in force in both, 1e-39 * 1.0 is 0 everywhere. The worker pool is made
 # by the first multiplication, before any flag is set, as in a process that computed
 # something before the trainer started.
-SCRIPT = '''
+SCRIPT = """
 import numpy as np, torch
 from hrl_agent.float_mode import set_flush_denormal
 torch.set_num_threads(2)
@@ -20,7 +20,7 @@ reached = set_flush_denormal(True)
 everywhere = nonzero()
 set_flush_denormal(False)
 print(before, main_only, reached, everywhere, nonzero())
-'''
+"""
 
 
 def test_flush_denormal_reaches_the_openmp_workers():
