@@ -152,7 +152,6 @@ def learner_breakdown(learner, buffer, batch_size: int, repeats: int = 300,
         target = learner.td_target(batch)
         marks.append(clock())
         q, actions, loss = learner.forward(batch, target)
-        loss.item()
         marks.append(clock())
         learner.backward(q, actions, target)
         marks.append(clock())

@@ -26,9 +26,6 @@ from hrl_agent.networks import init_network, MLPBackprop, q_network
 from hrl_agent.replay import Batch, ReplayBuffer
 
 
-MEAN = 1  # aten's code for reduction='mean'
-
-
 class TargetMaxCache:
     """``max_a Q_target(s', a)`` per distinct next observation, valid until the next sync.
 
@@ -218,36 +215,39 @@ class QLearner:
 
     def td_target(self, batch: Batch) -> torch.Tensor:
         """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of every row."""
-        next_q = self.target_cache.lookup(self.target, batch.next_obs)
-        rewards = torch.from_numpy(batch.reward)
-        not_done = torch.from_numpy(~batch.terminated).float()
-        return rewards + self.config.gamma * not_done * next_q
+        next_q = self.target_cache.lookup(self.target, batch.next_obs).numpy()
+        target = batch.reward + np.float32(self.config.gamma) * ~batch.terminated * next_q
+        return torch.from_numpy(target)
 
+    # The loss and its gradient with respect to Q are 32 numbers: numpy computes them in a
+    # fraction of the time a torch operation takes to dispatch on a small tensor.
     def forward(self, batch: Batch, target: torch.Tensor):
-        """Q of the taken actions and the TD loss (a float tensor), no autograd graph."""
-        obs = torch.from_numpy(batch.obs).float()
-        actions = torch.from_numpy(batch.action).long().unsqueeze(1)
-        q = self.backprop.forward(obs).gather(1, actions).squeeze(1)
+        """Q of the taken actions, the actions (int64) and the TD loss (a float); no graph."""
+        q_all = self.backprop.forward(torch.from_numpy(batch.obs)).numpy()
+        actions = batch.action.astype(np.int64)
+        q = q_all[np.arange(len(actions)), actions]
+        diff = q - target.numpy()
         if self.config.loss == 'mse':
-            loss = nn.functional.mse_loss(q, target)
-        else:
-            loss = nn.functional.smooth_l1_loss(q, target)
+            loss = float(np.dot(diff, diff)) / len(diff)
+        else:  # smooth L1 (Huber) with beta 1
+            size = np.abs(diff)
+            loss = float(np.where(size < 1.0, 0.5 * diff * diff, size - 0.5).mean())
         return q, actions, loss
 
-    def backward(self, q: torch.Tensor, actions: torch.Tensor, target: torch.Tensor):
+    def backward(self, q: np.ndarray, actions: np.ndarray, target: torch.Tensor):
         """The loss gradient of every online parameter, written into its ``.grad``.
 
-        The loss's own backward function gives d loss / dq, which flows only into the
-        outputs of the taken actions; the rest is ``MLPBackprop.backward``.
+        d loss / dq (the derivative of the mean squared or smooth L1 loss) flows only into
+        the outputs of the taken actions; the rest is ``MLPBackprop.backward``.
         """
-        one = torch.ones(())
+        diff = q - target.numpy()
         if self.config.loss == 'mse':
-            grad_q = torch.ops.aten.mse_loss_backward(one, q, target, MEAN)
+            grad_q = diff * np.float32(2.0 / len(diff))
         else:
-            grad_q = torch.ops.aten.smooth_l1_loss_backward(one, q, target, MEAN, 1.0)
-        grad_out = torch.zeros(q.shape[0], self.num_actions)
-        grad_out.scatter_add_(1, actions, grad_q.unsqueeze(1))
-        self.backprop.backward(grad_out)
+            grad_q = np.clip(diff, -1.0, 1.0) * np.float32(1.0 / len(diff))
+        grad_out = np.zeros((len(diff), self.num_actions), np.float32)
+        grad_out[np.arange(len(diff)), actions] = grad_q
+        self.backprop.backward(torch.from_numpy(grad_out))
 
     def update(self, batch: Batch) -> float:
         """One minibatch Q-learning step; returns the TD loss."""
@@ -256,7 +256,7 @@ class QLearner:
         self.backward(q, actions, target)
         self.adam_step.step(self.optimizer)
         self.count_update()
-        return loss.item()
+        return loss
 
     def count_update(self):
         """Count one update; every ``target_update``-th syncs the target network."""

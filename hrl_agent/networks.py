@@ -116,33 +116,38 @@ class MLPBackprop:
         self.net = net
         self.layers = linear_layers(net)
         self._batch = None
-        self._input = None
         with torch.no_grad():
             for layer in self.layers:
                 for param in (layer.weight, layer.bias):
                     if param.grad is None or param.grad.shape != param.shape:
                         param.grad = torch.zeros_like(param)
+        # column views of the biases (optimisers and load_state_dict write them in place)
+        self._bias_columns = [layer.bias.detach().unsqueeze(1) for layer in self.layers]
 
     def _buffers(self, batch: int):
         if batch != self._batch:
             self._batch = batch
+            self._ones = torch.ones(batch)
             self._input_t = torch.empty(self.layers[0].in_features, batch)
             self._outputs_t = [torch.empty(layer.out_features, batch) for layer in self.layers]
-            # d loss / d output of each layer: batch-major, then feature-major below the top
-            self._grads = [torch.empty(batch, layer.out_features) for layer in self.layers]
+            # d loss / d output of the hidden layers: batch-major and feature-major
+            self._grads = [torch.empty(batch, layer.out_features) for layer in self.layers[:-1]]
             self._grads_t = [torch.empty(layer.out_features, batch) for layer in self.layers]
 
     @torch.no_grad()
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Outputs (batch, out) of a float batch ``x`` (batch, in), a view of a buffer."""
+        """Outputs (batch, out) of a batch ``x`` (batch, in), a view of a buffer.
+
+        ``x`` may be of any real dtype (a uint8 batch of observations is converted as it is
+        copied in).
+        """
         self._buffers(x.shape[0])
-        self._input = x
         x_t = self._input_t
         x_t.copy_(x.t())
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
             out_t = self._outputs_t[i]
-            torch.addmm(layer.bias.unsqueeze(1), layer.weight, x_t, out=out_t)
+            torch.addmm(self._bias_columns[i], layer.weight, x_t, out=out_t)
             if i < last:
                 out_t.relu_()
             x_t = out_t
@@ -170,15 +175,14 @@ class MLPBackprop:
         ``grad_output`` (batch, out) belongs to the inputs of the last ``forward`` call.
         """
         top = len(self.layers) - 1
-        grad = self._grads[top]
-        grad.copy_(grad_output)
+        grad = grad_output  # only read
         grad_t = self._grads_t[top]
         grad_t.copy_(grad_output.t())
         for i in range(top, -1, -1):
             layer = self.layers[i]
             inputs_t = self._outputs_t[i - 1] if i > 0 else self._input_t
             torch.mm(grad_t, inputs_t.t(), out=layer.weight.grad)
-            torch.sum(grad_t, 1, out=layer.bias.grad)
+            torch.mv(grad_t, self._ones, out=layer.bias.grad)  # the sum over the batch
             if i > 0:
                 below, below_t = self._grads[i - 1], self._grads_t[i - 1]
                 torch.mm(grad, layer.weight, out=below)
