@@ -1,5 +1,6 @@
 """Trainers: smoke runs, determinism, resume after a kill, lifelong stages, refusals."""
 
+import dataclasses
 import os
 import pathlib
 import signal
@@ -74,6 +75,25 @@ def test_same_seed_same_weights_and_actions(world, agent):
     other = build_trainer(agent, smoke(agent), ['make_tea'], world=world, seed=12)
     other.run()
     assert not same(all_weights(runs[0]), all_weights(other))
+
+
+@pytest.mark.timeout(120)
+def test_two_torch_threads_are_deterministic(world):
+    """Thesis-sized DQN on two torch threads (the products split over both): same weights."""
+    hp = load_hparams('thesis_dqn', 'dqn')
+    hp = dataclasses.replace(hp, torch_threads=2, q=dataclasses.replace(
+        hp.q, learning_starts=100, buffer_size=5000))
+    threads = torch.get_num_threads()
+    try:
+        runs = []
+        for _ in range(2):
+            trainer = build_trainer('dqn', hp, ['make_pancakes'], world=world, seed=3)
+            trainer.run(max_steps=400)
+            runs.append(trainer)
+    finally:
+        torch.set_num_threads(threads)
+    assert runs[0].agent.q.updates >= 300
+    assert same(all_weights(runs[0]), all_weights(runs[1]))
 
 
 @pytest.mark.timeout(180)
