@@ -39,8 +39,8 @@ def _find_gomp_parallel():
 def set_flush_denormal(enabled: bool) -> bool:
     """Flush denormals to zero (or stop) in this thread and in torch's OpenMP workers.
 
-    Returns whether the workers were reached (False: only this thread was set, as when
-    torch is not built with GNU OpenMP).
+    Returns False when only this thread could be set (torch runs several threads but not on
+    GNU OpenMP); True otherwise, also when torch runs one thread and has no workers.
     """
     global _gomp_parallel
     torch.set_flush_denormal(enabled)

@@ -130,7 +130,7 @@ class MLPBackprop:
             self._ones = torch.ones(batch)
             self._input_t = torch.empty(self.layers[0].in_features, batch)
             self._outputs_t = [torch.empty(layer.out_features, batch) for layer in self.layers]
-            # d loss / d output of the hidden layers: batch-major and feature-major
+            # d loss / d output: batch-major for the hidden layers, feature-major for all
             self._grads = [torch.empty(batch, layer.out_features) for layer in self.layers[:-1]]
             self._grads_t = [torch.empty(layer.out_features, batch) for layer in self.layers]
 
