@@ -122,6 +122,7 @@ class Profile:
     usage_episodes: int = 100
     usage_random_start: bool = True
     retrain_master_cycles: int = 1  # figure 4.8b: cycles of re-training the master
+    layout: str | None = None      # house layout for every stage; None: each set's env.layout
     description: str = ''
 
     @classmethod
@@ -140,7 +141,6 @@ class Profile:
     @classmethod
     def from_dict(cls, data: dict, source='<profile>') -> 'Profile':
         """Validate and cast a profile mapping (hyperparameter sets are loaded to check them)."""
-        from hrl_agent.config import load_hparams
         unknown = set(data) - {field.name for field in dataclasses.fields(cls)}
         if unknown:
             raise ValueError(f'{source}: unknown profile fields {sorted(unknown)}')
@@ -165,18 +165,34 @@ class Profile:
             if name in values and not isinstance(values[name], bool):
                 raise ValueError(f'{source}: {name} must be true or false, got '
                                  f'{values[name]!r}')
+        if values.get('layout') is not None:
+            from kitchen_sim.world import World
+            values['layout'] = str(values['layout'])
+            try:
+                World.load(values['layout'])
+            except (OSError, ValueError) as error:
+                raise ValueError(f'{source}: bad layout {values["layout"]!r}: {error}') from None
         profile = cls(**values)
         if not 0 < profile.threshold <= 100:
             raise ValueError(f'{source}: threshold must be in 1..100, got {profile.threshold}')
         for agent in agents:
             if agent not in profile.hparams:
                 raise ValueError(f'{source}: no hparams for agent {agent!r}')
-            config = load_hparams(profile.hparams[agent], agent)
+            config = profile.agent_hparams(agent)
             if round(100 * config.success_threshold) != profile.threshold:
                 raise ValueError(f'{source}: threshold {profile.threshold} disagrees with the '
                                  f"{agent} hyperparameters' success_threshold "
                                  f'{config.success_threshold}')
         return profile
+
+    def agent_hparams(self, agent: str):
+        """The agent's hyperparameter set, on the profile's layout when it names one."""
+        from hrl_agent.config import load_hparams
+        config = load_hparams(self.hparams[agent], agent)
+        if self.layout is None:
+            return config
+        return dataclasses.replace(config, env=dataclasses.replace(config.env,
+                                                                   layout=self.layout))
 
 
 def _integer(source, name, value) -> int:
@@ -357,7 +373,7 @@ class StageRunner:
         tasks = list(old_tasks(stage) if stage.lifelong else stage.tasks)
         try:
             trainer = build_trainer(
-                agent=self.agent, hparams=self.profile.hparams[self.agent], tasks=tasks,
+                agent=self.agent, hparams=self.profile.agent_hparams(self.agent), tasks=tasks,
                 new_task=stage.new_task, out_dir=str(train_dir), seed=self.seed,
                 init_checkpoint=None if init is None else str(init), resume=self.resume)
         except ValueError as error:
@@ -540,6 +556,8 @@ def parse_args(argv=None):
     parser.add_argument('--agents', help='comma-separated agents among hrl,dqn')
     parser.add_argument('--stages', help='comma-separated stages, e.g. 4.1.2,4.1.4 '
                         '(the stages they start from are added)')
+    parser.add_argument('--layout', help='house layout for every stage: a name in '
+                        "config/layouts or a YAML file (default: the profile's)")
     parser.add_argument('--out', help='run folder (default runs/experiments/<profile>)')
     parser.add_argument('--workers', type=int, help='parallel (agent, seed) chains '
                         '(default: the number of cores)')
@@ -560,9 +578,11 @@ def main(argv=None) -> int:
         profile = Profile.load(args.profile)
         if args.seeds:
             profile.seeds = _csv(args.seeds, int)
-        if args.agents:
-            profile = Profile.from_dict(dict(dataclasses.asdict(profile),
-                                             agents=_csv(args.agents)))
+        if args.agents or args.layout:
+            profile = Profile.from_dict(dict(
+                dataclasses.asdict(profile),
+                agents=_csv(args.agents) if args.agents else profile.agents,
+                layout=args.layout or profile.layout))
         if args.stages:
             profile.stages = with_parents(_csv(args.stages))
         if args.workers is not None and args.workers < 1:

@@ -62,6 +62,21 @@ def test_profiles_as_files():
         tiny_profile(threshold=80)
     with pytest.raises(ValueError, match='no hparams for agent'):
         tiny_profile(hparams={'hrl': 'smoke'})
+    with pytest.raises(ValueError, match="bad layout 'no_such_layout'"):
+        tiny_profile(layout='no_such_layout')
+
+
+@pytest.mark.timeout(120)
+def test_profile_layout_reaches_every_stage(tmp_path):
+    profile = tiny_profile(agents=['dqn'], stages=['4.1.1'], layout='open_house')
+    assert load_hparams(profile.hparams['dqn'], 'dqn').env.layout == 'compact_kitchen'
+    assert profile.agent_hparams('dqn').env.layout == 'open_house'
+    result = StageRunner(profile, 'dqn', 0, STAGES['4.1.1'], tmp_path).run()
+    train_dir = tmp_path / 'dqn' / 'seed0' / '4.1.1' / 'train'
+    saved = load_hparams(str(train_dir / 'hparams.yaml'), 'dqn')
+    assert saved.env.layout == 'open_house'
+    # the open house's plan is longer than the compact kitchen's 16 steps
+    assert result['evaluation']['make_pancakes']['optimal_length'] == 29
 
 
 @pytest.mark.timeout(400)
@@ -173,3 +188,5 @@ def test_cli_rejects_bad_input(capsys):
     assert 'nope' in capsys.readouterr().err
     assert experiments.main(['--stages', '4.2']) == 2
     assert experiments.main(['--agents', 'ppo']) == 2
+    assert experiments.main(['--layout', 'no_such_layout']) == 2
+    assert 'no_such_layout' in capsys.readouterr().err
