@@ -372,7 +372,8 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
                   f'{", ".join(map(str, profile["seeds"]))}; stages '
                   f'{", ".join(profile["stages"])}; threshold {profile["threshold"]} of the '
                   f'last 100 episodes; stop at threshold: {profile["stop_at_threshold"]}; '
-                  f'evaluation {profile["eval_episodes"]} greedy episodes per task.', '']
+                  f'evaluation {profile["eval_episodes"]} greedy episodes per task; layout '
+                  f'{profile.get("layout") or "of each hyperparameter set"}.', '']
     lines += ['## What ran', '']
     grouped = {}
     for (agent, seed, stage), text in sorted(state.items()):

@@ -43,9 +43,13 @@ def test_profiles_as_files():
     thesis = Profile.load('thesis')
     assert thesis.seeds == [0, 1, 2] and thesis.threshold == 75
     assert thesis.hparams == {'hrl': 'thesis_hrl', 'dqn': 'thesis_dqn'}
+    assert thesis.layout == 'open_house'
+    assert thesis.agent_hparams('dqn').env.layout == 'open_house'
     assert load_hparams(thesis.hparams['hrl'], 'hrl').cycles == 10000
     assert load_hparams(thesis.hparams['dqn'], 'dqn').episodes == 10000
     quick = Profile.load('quick')
+    assert quick.layout is None
+    assert quick.agent_hparams('hrl').env.layout == 'compact_kitchen'
     assert quick.stages == with_parents(['4.1.6', '4.1.3', '4.1.1'])
     assert load_hparams(quick.hparams['hrl'], 'hrl').cycles < 100
     with pytest.raises(ValueError, match='unknown profile fields'):

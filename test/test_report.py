@@ -99,3 +99,15 @@ def test_report_of_finished_partial_and_missing_stages(tmp_path):
     rows = (path.parent / 'tables.csv').read_text(encoding='utf-8').splitlines()
     assert rows[0].startswith('stage,agent,time,steps')
     assert len(rows) == 1 + 2 * len(STAGES)
+
+
+@pytest.mark.parametrize('layout, shown', [('open_house', 'layout open_house.'),
+                                           (None, 'layout of each hyperparameter set.')])
+def test_report_names_the_profile_layout(tmp_path, layout, shown):
+    import dataclasses
+    from hrl_agent.experiments import Profile, to_plain
+    profile = dataclasses.replace(Profile.load('thesis'), layout=layout)
+    (tmp_path / 'profile.json').write_text(json.dumps(to_plain(dataclasses.asdict(profile))))
+    text = report.write_report(tmp_path).read_text(encoding='utf-8')
+    header = next(part for part in text.split('\n\n') if part.startswith('Profile `thesis`'))
+    assert header.endswith(shown)

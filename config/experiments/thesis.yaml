@@ -1,11 +1,15 @@
 # The thesis's experiments (chapter 4) with its hyperparameters (appendix B, tables B.1 and
 # B.2) unchanged: budget C = 1e4 cycles (HRL) / episodes (DQN) per stage, threshold 75 of the
-# last 100 episodes, three runs per experiment.
+# last 100 episodes, three runs per experiment. On the open house: the layout on which the
+# thesis DQN meets the make_pancakes threshold at the thesis's step count (4.2e5 +- 2.0e5 over
+# three seeds against 5.0e5 +- 0.6e5; results/calibration/README.md). The compact kitchen
+# of the other sets is about five times easier.
 name: thesis
 description: 'Chapter 4 as published: thesis_hrl / thesis_dqn, C = 1e4, rho = 75, 3 seeds.'
 seeds: [0, 1, 2]
 agents: [hrl, dqn]
 stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
+layout: open_house
 hparams:
   hrl: thesis_hrl
   dqn: thesis_dqn
