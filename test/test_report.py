@@ -1,11 +1,13 @@
 """The experiment report: thesis reference data, table cells, continual-learning metrics, files."""
 
+import dataclasses
 import json
 
 import pytest
 
 from hrl_agent import report
-from hrl_agent.experiments import proposed_tasks, RESULT_FILE, seen_tasks, stage_dir, STAGES
+from hrl_agent.experiments import Profile, proposed_tasks, RESULT_FILE, seen_tasks, \
+    stage_dir, STAGES, to_plain
 
 
 def fake_result(stage, agent, seed, accuracy, steps=None, seconds=None, old_accuracy=100.0):
@@ -104,8 +106,6 @@ def test_report_of_finished_partial_and_missing_stages(tmp_path):
 @pytest.mark.parametrize('layout, shown', [('open_house', 'layout open_house.'),
                                            (None, 'layout of each hyperparameter set.')])
 def test_report_names_the_profile_layout(tmp_path, layout, shown):
-    import dataclasses
-    from hrl_agent.experiments import Profile, to_plain
     profile = dataclasses.replace(Profile.load('thesis'), layout=layout)
     (tmp_path / 'profile.json').write_text(json.dumps(to_plain(dataclasses.asdict(profile))))
     text = report.write_report(tmp_path).read_text(encoding='utf-8')

@@ -5,7 +5,7 @@
 # three seeds against 5.0e5 +- 0.6e5; results/calibration/README.md). The compact kitchen
 # of the other sets is about five times easier.
 name: thesis
-description: 'Chapter 4 as published: thesis_hrl / thesis_dqn, C = 1e4, rho = 75, 3 seeds.'
+description: 'Chapter 4 as published: thesis_hrl / thesis_dqn, C = 1e4, rho = 75, 3 seeds, open house.'
 seeds: [0, 1, 2]
 agents: [hrl, dqn]
 stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
