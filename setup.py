@@ -20,7 +20,8 @@ def config_files():
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=['kitchen_sim', 'hrl_agent'],
+    packages=['kitchen_sim', 'kitchen_sim.ros', 'hrl_agent', 'hrl_agent.learn',
+              'hrl_agent.ros', 'hrl_agent.lab'],
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
@@ -35,16 +36,16 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'sim_node = kitchen_sim.sim_node:main',
-            'master_node = hrl_agent.master_node:main',
-            'subpolicy_node = hrl_agent.subpolicy_node:main',
-            'trainer_node = hrl_agent.trainer_node:main',
-            'rollout = hrl_agent.rollout_graph:main',
+            'sim_node = kitchen_sim.ros.sim_node:main',
+            'master_node = hrl_agent.ros.master_node:main',
+            'subpolicy_node = hrl_agent.ros.subpolicy_node:main',
+            'trainer_node = hrl_agent.ros.trainer_node:main',
+            'rollout = hrl_agent.ros.rollout_graph:main',
             'kitchen_difficulty = kitchen_sim.difficulty:main',
             'kitchen_bench = kitchen_sim.bench:main',
-            'hrl_train = hrl_agent.train:main',
-            'hrl_bench = hrl_agent.bench:main',
-            'hrl_experiments = hrl_agent.experiments:main',
+            'hrl_train = hrl_agent.lab.train:main',
+            'hrl_bench = hrl_agent.lab.bench:main',
+            'hrl_experiments = hrl_agent.lab.experiments:main',
         ],
     },
 )

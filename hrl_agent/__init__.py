@@ -1,5 +1,6 @@
 """hrl_agent: the lifelong hierarchical agent of the thesis and its flat Q-learning baseline.
 
-ROS-free: networks, replay, agents, trainers, metrics and checkpoints. The ROS nodes and the
-command line build on ``hrl_agent.trainer.build_trainer`` and ``hrl_agent.policy.load_policy``.
+Rooms by role: ``learn`` (ROS-free learners and trainers), ``ros`` (the agent's nodes and the
+graph bring-up; with ``kitchen_sim.ros`` the only code that imports rclpy) and ``lab``
+(training command, experiments, report, benchmarks).
 """

@@ -12,7 +12,7 @@ from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, OBS_TASK_START
 
 
 class TinyPolicy:
-    """A hierarchical policy of tiny random torch nets, with ``hrl_agent.policy``'s interface.
+    """A hierarchical policy of tiny random torch nets, like ``hrl_agent.learn.policy``'s.
 
     One master per task id in ``task_ids``; ``master_action`` raises ValueError for others.
     """
@@ -181,6 +181,6 @@ _SMOKE = {}
 def smoke_checkpoint(tmp_path_factory, task='make_tea'):
     """A real checkpoint from a short ``smoke`` training, made once per test process."""
     if task not in _SMOKE:
-        from hrl_agent.rollout_graph import smoke_checkpoint as train
+        from hrl_agent.ros.rollout_graph import smoke_checkpoint as train
         _SMOKE[task] = train(task, str(tmp_path_factory.mktemp(f'smoke_{task}')))
     return _SMOKE[task]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from hrl_agent import bench
+from hrl_agent.lab import bench
 
 
 def test_thesis_rates_follow_table_4_1():
@@ -56,8 +56,8 @@ def test_window_rate_reports_cpu_share_and_target_cache():
 
 
 def test_learner_breakdown_times_the_agents_own_update():
-    from hrl_agent.config import QLearnerConfig
-    from hrl_agent.dqn import DQNAgent
+    from hrl_agent.learn.config import QLearnerConfig
+    from hrl_agent.learn.dqn import DQNAgent
     config = QLearnerConfig(hidden_sizes=(16,), batch_size=8, buffer_size=64, target_update=7)
     agent = DQNAgent(config, 5, 3, torch.Generator().manual_seed(0))
     rng = np.random.default_rng(0)

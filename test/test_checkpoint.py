@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from hrl_agent import checkpoint
-from hrl_agent.config import load_hparams, to_dict
-from hrl_agent.trainer import build_trainer
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import load_hparams, to_dict
+from hrl_agent.learn.trainers import build_trainer
 
 
 def payload():

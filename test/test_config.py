@@ -4,7 +4,7 @@ import dataclasses
 
 import pytest
 
-from hrl_agent.config import DQNConfig, field_docs, from_dict, HRLConfig, load_hparams, \
+from hrl_agent.learn.config import DQNConfig, field_docs, from_dict, HRLConfig, load_hparams, \
     QLearnerConfig, to_dict
 
 

@@ -3,9 +3,9 @@
 import numpy as np
 import torch
 
-from hrl_agent.config import QLearnerConfig
-from hrl_agent.dqn import DQNAgent, QLearner
-from hrl_agent.replay import Batch
+from hrl_agent.learn.config import QLearnerConfig
+from hrl_agent.learn.dqn import DQNAgent, QLearner
+from hrl_agent.learn.replay import Batch
 
 torch.set_num_threads(1)  # tiny networks: threads only add synchronisation
 

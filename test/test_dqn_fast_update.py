@@ -7,11 +7,11 @@ import pytest
 import torch
 from torch import nn
 
-from hrl_agent import checkpoint
-from hrl_agent.config import QLearnerConfig
-from hrl_agent.dqn import FusedAdamStep, QLearner, TargetMaxCache
-from hrl_agent.networks import init_network, MLPBackprop, q_network
-from hrl_agent.replay import Batch, ReplayBuffer
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import QLearnerConfig
+from hrl_agent.learn.dqn import FusedAdamStep, QLearner, TargetMaxCache
+from hrl_agent.learn.networks import init_network, MLPBackprop, q_network
+from hrl_agent.learn.replay import Batch, ReplayBuffer
 
 torch.set_num_threads(1)
 

@@ -5,10 +5,11 @@ import json
 
 import pytest
 
-from hrl_agent import experiments
-from hrl_agent.config import load_hparams
-from hrl_agent.experiments import Profile, run_chain, StageError, StageRunner, STAGES, \
+from hrl_agent.lab import experiments
+from hrl_agent.lab import stages as curriculum
+from hrl_agent.lab.experiments import Profile, run_chain, StageError, StageRunner, STAGES, \
     with_parents
+from hrl_agent.learn.config import load_hparams
 
 
 # Six cycles: with four, seed 0 never samples make_tea in 4.1.2, and 4.1.4 cannot remind it.
@@ -26,14 +27,14 @@ def tiny_profile(agents=('hrl', 'dqn'), stages=('4.1.1',), **extra) -> Profile:
 
 
 def test_curriculum_is_chapter_4():
-    assert [s.name for s in experiments.CURRICULUM] == [
+    assert [s.name for s in curriculum.CURRICULUM] == [
         '4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
     assert STAGES['4.1.1'].tasks == ('make_pancakes',)
     assert STAGES['4.1.3'].tasks == ('make_tea', 'make_pasta', 'make_omelette')
-    assert experiments.seen_tasks(STAGES['4.1.6']) == (
+    assert curriculum.seen_tasks(STAGES['4.1.6']) == (
         'make_tea', 'make_pasta', 'make_soup', 'clean_stove', 'make_pancakes')
-    assert experiments.old_tasks(STAGES['4.1.5']) == ('make_tea', 'make_pasta', 'make_soup')
-    assert experiments.proposed_tasks(STAGES['4.1.4']) == ('make_soup',)
+    assert curriculum.old_tasks(STAGES['4.1.5']) == ('make_tea', 'make_pasta', 'make_soup')
+    assert curriculum.proposed_tasks(STAGES['4.1.4']) == ('make_soup',)
     assert with_parents(['4.1.6', '4.1.1']) == ['4.1.1', '4.1.2', '4.1.4', '4.1.5', '4.1.6']
     with pytest.raises(ValueError, match='unknown stage'):
         with_parents(['4.1.7'])
@@ -88,7 +89,7 @@ def test_profile_layout_reaches_every_stage(tmp_path):
     pytest.param('tiny', id='smoke-4.1.2-4.1.4'),
     pytest.param('quick', id='quick-profile-curriculum', marks=pytest.mark.slow)])
 def test_run_and_report(tmp_path, which):
-    from hrl_agent.report import write_report
+    from hrl_agent.lab.report import write_report
     if which == 'tiny':
         profile = tiny_profile(stages=('4.1.2', '4.1.4'))
     else:
@@ -99,9 +100,9 @@ def test_run_and_report(tmp_path, which):
     results = {}
     for agent in profile.agents:
         for stage in profile.stages:
-            result = experiments.read_result(tmp_path / agent / 'seed0' / stage)
+            result = curriculum.read_result(tmp_path / agent / 'seed0' / stage)
             assert result is not None, (agent, stage)
-            assert set(result['evaluation']) == set(experiments.seen_tasks(STAGES[stage]))
+            assert set(result['evaluation']) == set(curriculum.seen_tasks(STAGES[stage]))
             assert result['total_steps'] > 0
             results[agent, stage] = result
     assert results['hrl', '4.1.4']['retention'][1] == 2
@@ -109,7 +110,7 @@ def test_run_and_report(tmp_path, which):
     report = write_report(tmp_path)
     text = report.read_text(encoding='utf-8')
     folder = report.parent
-    for stage in experiments.CURRICULUM:
+    for stage in curriculum.CURRICULUM:
         table = '4.' + stage.name[-1]
         assert f'## Table {table}' in text
         png = folder / f'fig{table}_{stage.name}_curves.png'
@@ -119,7 +120,7 @@ def test_run_and_report(tmp_path, which):
     assert (folder / 'fig4.7b_usage.png').stat().st_size > 1000
     for (agent, stage), result in results.items():
         # the measured accuracy of every (agent, stage) appears in its table row
-        label = experiments.AGENT_LABELS[agent]
+        label = curriculum.AGENT_LABELS[agent]
         section = text.split(f'## Table 4.{stage[-1]}')[1].split('## ')[0]
         row = next(line for line in section.splitlines() if line.startswith(f'| {label} |'))
         assert f'{result["accuracy"]:.0f}%' in row
@@ -136,7 +137,7 @@ def test_run_and_report(tmp_path, which):
 def test_resume_after_interruption(tmp_path, monkeypatch):
     profile = tiny_profile(agents=['hrl'], stages=['4.1.2', '4.1.4'])
     finished = StageRunner(profile, 'hrl', 0, STAGES['4.1.2'], tmp_path).run()
-    marker = tmp_path / 'hrl' / 'seed0' / '4.1.2' / experiments.RESULT_FILE
+    marker = tmp_path / 'hrl' / 'seed0' / '4.1.2' / curriculum.RESULT_FILE
     mtime = marker.stat().st_mtime_ns
     # interrupt 4.1.4 after its second cycle, as a kill signal would
     import threading
@@ -151,8 +152,8 @@ def test_resume_after_interruption(tmp_path, monkeypatch):
     monkeypatch.setattr(experiments, 'PROGRESS_LINE_S', 0.0)
     run_chain(profile, 'hrl', 0, tmp_path, stop_event=stop, log=log)
     folder = tmp_path / 'hrl' / 'seed0' / '4.1.4'
-    assert experiments.read_result(folder) is None
-    interrupted = experiments.read_progress(folder)
+    assert curriculum.read_result(folder) is None
+    interrupted = curriculum.read_progress(folder)
     assert 0 < len(interrupted) < HRL_CYCLES
     with pytest.raises(StageError, match='--resume'):
         run_chain(profile, 'hrl', 0, tmp_path, log=lambda line: None)
@@ -163,7 +164,7 @@ def test_resume_after_interruption(tmp_path, monkeypatch):
     assert any('4.1.2] already finished' in line for line in lines)
     assert any(f'resumed at step {interrupted[-1]["steps"]}' in line for line in lines)
     assert results['4.1.4']['cycles'] == HRL_CYCLES
-    progress = experiments.read_progress(folder)
+    progress = curriculum.read_progress(folder)
     assert [r['cycles'] for r in progress] == list(range(1, HRL_CYCLES + 1))
 
 
@@ -174,7 +175,7 @@ def test_missing_or_corrupt_stage_checkpoint_is_a_clear_error(tmp_path):
         StageRunner(profile, 'dqn', 0, STAGES['4.1.4'], tmp_path).run()
     StageRunner(profile, 'dqn', 0, STAGES['4.1.2'], tmp_path).run()
     parent = tmp_path / 'dqn' / 'seed0' / '4.1.2'
-    checkpoint = parent / experiments.read_result(parent)['checkpoint']
+    checkpoint = parent / curriculum.read_result(parent)['checkpoint']
     data = checkpoint.read_bytes()
     checkpoint.write_bytes(data[:len(data) // 2])
     with pytest.raises(StageError, match=r'stage 4\.1\.2: checkpoint .*checkpoint\.pt is corrupt'):

@@ -9,7 +9,7 @@ import sys
 # something before the trainer started.
 SCRIPT = """
 import numpy as np, torch
-from hrl_agent.float_mode import set_flush_denormal
+from hrl_agent.learn.float_mode import set_flush_denormal
 torch.set_num_threads(2)
 x = torch.from_numpy(np.full(4_000_000, 1e-39, np.float32))
 nonzero = lambda: int(torch.mul(x, 1.0).count_nonzero())

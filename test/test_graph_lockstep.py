@@ -8,13 +8,13 @@ from ros_helpers import domain_id, plain_rollout, RosFixture, smoke_checkpoint, 
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.graph_core import reference_rollout
-from hrl_agent.master_node import MasterNode
-from hrl_agent.policy import load_policy
-from hrl_agent.rollout_graph import graph_nodes, rollout_in_process, RolloutDriver
-from hrl_agent.subpolicy_node import SubpolicyNode
+from hrl_agent.learn.policy import load_policy
+from hrl_agent.ros.master_node import MasterNode
+from hrl_agent.ros.rollout_graph import graph_nodes, rollout_in_process, RolloutDriver
+from hrl_agent.ros.subpolicy_node import SubpolicyNode
 from kitchen_sim.env import KitchenEnv
+from kitchen_sim.ros import protocol as ri
+from kitchen_sim.ros.lockstep import reference_rollout
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -38,7 +38,7 @@ def test_trained_checkpoint_rollout_equals_in_process(tmp_path_factory, executor
     ends = rollout_in_process(checkpoint, 'make_tea', 2, seed=0, max_episode_steps=150,
                               executor=executor, domain_id=domain_id(51))
     same(ends, reference)
-    # the bench's reference (graph_core.reference_rollout) is the same rollout
+    # the bench's reference (lockstep.reference_rollout) is the same rollout
     same(reference_rollout(policy, 'make_tea', 2, 0,
                            env=KitchenEnv(task='make_tea', max_episode_steps=150)), reference)
 

@@ -23,9 +23,9 @@ from ros_helpers import domain_id, Inbox, plain_rollout, smoke_checkpoint
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.policy import load_policy
-from hrl_agent.rollout_graph import RolloutDriver, ros_args
+from hrl_agent.learn.policy import load_policy
+from hrl_agent.ros.rollout_graph import RolloutDriver, ros_args
+from kitchen_sim.ros import protocol as ri
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from hrl_agent.config import load_hparams, to_dict
-from hrl_agent.hrl import HierarchicalAgent, master_init_seed
-from hrl_agent.networks import init_network, q_network
-from hrl_agent.schedules import epsilon
-from hrl_agent.trainer import build_trainer
+from hrl_agent.learn.config import load_hparams, to_dict
+from hrl_agent.learn.hrl import HierarchicalAgent, master_init_seed
+from hrl_agent.learn.networks import init_network, q_network
+from hrl_agent.learn.schedules import epsilon
+from hrl_agent.learn.trainers import build_trainer
 
 
 def smoke(**changes):

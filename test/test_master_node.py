@@ -7,9 +7,9 @@ from ros_helpers import domain_id, Inbox, RosFixture, TinyPolicy
 from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.master_node import MasterNode
+from hrl_agent.ros.master_node import MasterNode
 from kitchen_sim.env import KitchenEnv
+from kitchen_sim.ros import protocol as ri
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hrl_agent.metrics import evaluate_policy, retention, successes_needed, SuccessTracker
+from hrl_agent.learn.metrics import evaluate_policy, retention, successes_needed, SuccessTracker
 
 
 def test_threshold_needs_75_of_the_last_100():

@@ -2,7 +2,7 @@
 
 import torch
 
-from hrl_agent.networks import grow_output, init_network, NumpyQNetwork, q_network
+from hrl_agent.learn.networks import grow_output, init_network, NumpyQNetwork, q_network
 
 
 def test_shape_and_layers():

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from hrl_agent.config import load_hparams
-from hrl_agent.dqn import QLearner, UpdateRunner
-from hrl_agent.replay import ReplayBuffer
-from hrl_agent.trainer import build_trainer
+from hrl_agent.learn.config import load_hparams
+from hrl_agent.learn.dqn import QLearner, UpdateRunner
+from hrl_agent.learn.replay import ReplayBuffer
+from hrl_agent.learn.trainers import build_trainer
 
 pytestmark = pytest.mark.timeout(240)
 

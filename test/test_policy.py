@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from hrl_agent.config import load_hparams, to_dict
-from hrl_agent.policy import load_policy, task_id_of
-from hrl_agent.trainer import build_trainer
+from hrl_agent.learn.config import load_hparams, to_dict
+from hrl_agent.learn.policy import load_policy, task_id_of
+from hrl_agent.learn.trainers import build_trainer
 
 
 def trained(world, agent, tasks, **changes):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hrl_agent.replay import Batch, ReplayBuffer, TaskReplay
+from hrl_agent.learn.replay import Batch, ReplayBuffer, TaskReplay
 
 
 def fill(buffer, count, start=0):

@@ -5,9 +5,10 @@ import json
 
 import pytest
 
-from hrl_agent import report
-from hrl_agent.experiments import Profile, proposed_tasks, RESULT_FILE, seen_tasks, \
-    stage_dir, STAGES, to_plain
+from hrl_agent.lab import report
+from hrl_agent.lab.experiments import Profile
+from hrl_agent.lab.stages import proposed_tasks, RESULT_FILE, seen_tasks, stage_dir, STAGES, \
+    to_plain
 
 
 def fake_result(stage, agent, seed, accuracy, steps=None, seconds=None, old_accuracy=100.0):

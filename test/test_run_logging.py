@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from hrl_agent.run_logging import CSV_NAME, EPISODE_CSV_NAME, flatten, RunLogger, \
+from hrl_agent.lab.run_logging import CSV_NAME, EPISODE_CSV_NAME, flatten, RunLogger, \
     TENSORBOARD_DIR
 
 
@@ -62,7 +62,7 @@ def test_logger_resumes_counters_from_its_files(tmp_path):
 
 
 def test_summarize_reads_the_run_folder(tmp_path, capsys):
-    from hrl_agent import run_logging
+    from hrl_agent.lab import run_logging
     with pytest.raises(ValueError, match='no progress.csv'):
         run_logging.summarize(str(tmp_path))
     logger = RunLogger(str(tmp_path), tensorboard=False)

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from hrl_agent.schedules import epsilon
+from hrl_agent.learn.schedules import epsilon
 
 
 def test_values():

@@ -11,9 +11,9 @@ from ros_helpers import domain_id, Inbox, RosFixture
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, String
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
 from kitchen_sim.env import KitchenEnv
-from kitchen_sim.sim_node import SimNode
+from kitchen_sim.ros import protocol as ri
+from kitchen_sim.ros.sim_node import SimNode
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -198,9 +198,9 @@ def test_params_files_load_into_every_node(tmp_path):
     import rclpy
     import yaml
 
-    from hrl_agent.master_node import MasterNode
-    from hrl_agent.subpolicy_node import SubpolicyNode
-    from hrl_agent.trainer_node import TrainerNode
+    from hrl_agent.ros.master_node import MasterNode
+    from hrl_agent.ros.subpolicy_node import SubpolicyNode
+    from hrl_agent.ros.trainer_node import TrainerNode
     config = pathlib.Path(__file__).resolve().parents[1] / 'config' / 'ros'
     for cls in (SimNode, MasterNode, SubpolicyNode, TrainerNode):
         path = config / f'{cls.__module__.rsplit(".", 1)[1]}.yaml'

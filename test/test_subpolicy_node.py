@@ -7,10 +7,10 @@ from ros_helpers import domain_id, Inbox, RosFixture, TinyPolicy
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.graph_core import ExecutorCore
-from hrl_agent.subpolicy_node import SubpolicyNode
+from hrl_agent.ros.graph_core import ExecutorCore
+from hrl_agent.ros.subpolicy_node import SubpolicyNode
 from kitchen_sim.env import KitchenEnv
+from kitchen_sim.ros import protocol as ri
 
 pytestmark = pytest.mark.timeout(60)
 

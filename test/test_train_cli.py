@@ -11,8 +11,8 @@ import time
 import pytest
 import yaml
 
-from hrl_agent import train
-from hrl_agent.run_logging import CSV_NAME, EPISODE_CSV_NAME, TENSORBOARD_DIR
+from hrl_agent.lab import train
+from hrl_agent.lab.run_logging import CSV_NAME, EPISODE_CSV_NAME, TENSORBOARD_DIR
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -89,7 +89,7 @@ def test_sigint_saves_a_checkpoint_and_exits_cleanly(tmp_path):
     long_run = tmp_path / 'long.yaml'
     long_run.write_text('agent: dqn\nepisodes: 1e5\nq: {hidden_sizes: [16], batch_size: 8, '
                         'buffer_size: 1000, learning_starts: 8}\nenv: {max_episode_steps: 60}\n')
-    command = [sys.executable, '-m', 'hrl_agent.train', '--agent', 'dqn', '--hparams',
+    command = [sys.executable, '-m', 'hrl_agent.lab.train', '--agent', 'dqn', '--hparams',
                str(long_run), '--tasks', 'make_tea', '--out', run_dir, '--progress', 'off',
                '--torch-threads', '1']
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE,
@@ -173,7 +173,7 @@ def test_existing_run_is_not_overwritten(tmp_path, capsys):
 
 def test_console_entry_point_reports_errors_on_stderr(tmp_path):
     result = subprocess.run(
-        [sys.executable, '-m', 'hrl_agent.train', '--tasks', 'make_coffee', '--hparams',
+        [sys.executable, '-m', 'hrl_agent.lab.train', '--tasks', 'make_coffee', '--hparams',
          'smoke', '--out', str(tmp_path / 'run')],
         cwd=REPO, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import torch
 
-from hrl_agent import checkpoint
-from hrl_agent.config import load_hparams, to_dict
-from hrl_agent.trainer import build_trainer
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import load_hparams, to_dict
+from hrl_agent.learn.trainers import build_trainer
 
 
 def smoke(agent, **changes):
@@ -258,9 +258,9 @@ def test_wrong_kind_and_k_mismatch_refused(world, tmp_path):
 
 KILL_SCRIPT = """
 import sys
-from hrl_agent import checkpoint
-from hrl_agent.config import load_hparams, to_dict
-from hrl_agent.trainer import build_trainer
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import load_hparams, to_dict
+from hrl_agent.learn.trainers import build_trainer
 config = to_dict(load_hparams('smoke', sys.argv[1]))
 config[sys.argv[3]] = 40
 build_trainer(sys.argv[1], config, ['make_tea'], out_dir=sys.argv[2], seed=9,

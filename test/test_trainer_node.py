@@ -10,9 +10,9 @@ from ros_helpers import domain_id, Inbox, RosFixture
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.master_node import MasterNode
-from hrl_agent.trainer_node import TrainerNode
+from hrl_agent.ros.master_node import MasterNode
+from hrl_agent.ros.trainer_node import TrainerNode
+from kitchen_sim.ros import protocol as ri
 
 pytestmark = pytest.mark.timeout(90)
 

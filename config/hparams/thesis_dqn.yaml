@@ -1,5 +1,5 @@
 # Table B.2 of the thesis: the adapted Q-learning baseline (algorithm 4).
-# Keys are the fields of hrl_agent.config.DQNConfig; settings the thesis does not give are
+# Keys are the fields of hrl_agent.learn.config.DQNConfig; settings the thesis does not give are
 # marked "not in B.2" with the choice made.
 agent: dqn
 episodes: 1e4                      # C

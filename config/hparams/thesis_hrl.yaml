@@ -1,5 +1,5 @@
 # Table B.1 of the thesis: the hierarchical agent (algorithms 2 and 3).
-# Keys are the fields of hrl_agent.config.HRLConfig; settings the thesis does not give are
+# Keys are the fields of hrl_agent.learn.config.HRLConfig; settings the thesis does not give are
 # marked "not in B.1" with the choice made.
 agent: hrl
 cycles: 1e4                        # C

@@ -148,3 +148,28 @@ def retention(accuracy: dict, old_tasks, rho: float = 0.75) -> tuple:
     old = list(old_tasks)
     kept = sum(1 for name in old if accuracy.get(name, 0.0) >= rho - 1e-9)
     return kept, len(old)
+
+
+def subpolicy_usage(world, act, num_subpolicies, task, episodes, retrained=False,
+                    random_start=True, seed=0, max_steps=1000) -> dict:
+    """Share of greedy episodes choosing each sub-policy k at each timestep (figs 4.7, 4.8).
+
+    :param world: the world the policy acts in.
+    :param act: the greedy policy, ``act(obs) -> (k, action)``.
+    :param num_subpolicies: K.
+    :param task: the task name the episodes run.
+    :param episodes: number of greedy (epsilon 0) episodes.
+    :param retrained: whether the master was re-trained from scratch (figure 4.8b); recorded.
+    :param random_start: start each episode on a random kitchen cell (from the fixed start
+        every greedy episode is the same one).
+    :param seed: seed of the start cells.
+    :param max_steps: episode length cap.
+    """
+    result = evaluate_policy(world, act, [world.recipes.task(task)], episodes,
+                             max_steps=max_steps, random_start=random_start,
+                             rng=np.random.default_rng(seed),
+                             num_subpolicies=num_subpolicies)
+    return {'task': task, 'episodes': episodes, 'retrained_master': retrained,
+            'random_start': random_start,
+            'solved': int(round(result['accuracy'][task] * episodes)),
+            'fraction': result['usage_by_step'][task]}

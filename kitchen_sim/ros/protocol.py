@@ -1,4 +1,4 @@
-"""Names, QoS profiles and message packing shared by every node of the kitchen graph.
+"""The kitchen graph's protocol: names, QoS profiles and message packing every node shares.
 
 Every lockstep message is a standard ``std_msgs`` multi-array whose first two numbers are
 the episode and the step it belongs to (``layout.data_offset == 2``, the multi-array's own
@@ -9,16 +9,11 @@ is malformed, stale or a duplicate by looking at those two numbers.
 import json
 
 from geometry_msgs.msg import Pose2D
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
-    SetParametersResult
-from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, \
     MultiArrayDimension, MultiArrayLayout, String
-from std_srvs.srv import Trigger
 
-from hrl_agent.graph_core import load_checked
 from kitchen_sim.vocabulary import OBS_SIZE
 
 NAMESPACE = '/kitchen'
@@ -163,77 +158,3 @@ def descriptor(description, integer_range=None, float_range=None, read_only=Fals
                                                         to_value=float(float_range[1]),
                                                         step=0.0)]
     return desc
-
-
-class CheckpointedNode(Node):
-    """A node that acts with a policy checkpoint and reloads it without a restart.
-
-    It declares the ``checkpoint`` parameter (setting it loads the file; a file that is
-    missing or unreadable is rejected with the reason), serves ``~/reload`` (std_srvs/Trigger:
-    read the file again) and follows ``checkpoint_updated`` (a new path from the trainer).
-
-    :param name: node name
-    :param policy_loader: ``path -> policy``; default ``hrl_agent.policy.load_policy``
-    """
-
-    def __init__(self, name, policy_loader=None, **kwargs):
-        kwargs.setdefault('namespace', NAMESPACE)
-        super().__init__(name, **kwargs)
-        self._loader = policy_loader
-        self.policy = None
-        self._candidate = None
-        self.declare_parameter('checkpoint', '', descriptor(
-            'Policy checkpoint file; setting it loads the file (rejected if it cannot).'))
-        path = self.get_parameter('checkpoint').value
-        if path:
-            try:
-                self.policy = load_checked(path, self._loader)
-                self.get_logger().info(f'loaded checkpoint {path}')
-            except ValueError as error:
-                self.get_logger().error(f'{error}; waiting for a valid checkpoint')
-        self.add_on_set_parameters_callback(self._checkpoint_validate_callback)
-        self.add_post_set_parameters_callback(self._checkpoint_apply_callback)
-        self.create_service(Trigger, '~/reload', self.reload_callback)
-        self.create_subscription(String, CHECKPOINT_TOPIC, self.checkpoint_updated_callback,
-                                 CHECKPOINT_QOS)
-
-    def _checkpoint_validate_callback(self, params):
-        for p in params:
-            if p.name == 'checkpoint':
-                try:
-                    self._candidate = load_checked(p.value, self._loader) if p.value else None
-                except ValueError as error:
-                    return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
-
-    def _checkpoint_apply_callback(self, params):
-        for p in params:
-            if p.name == 'checkpoint':
-                self.policy, self._candidate = self._candidate, None
-                self.on_policy_changed()
-                self.get_logger().info(f'now acting with checkpoint {p.value!r}')
-
-    def on_policy_changed(self):
-        """Hook for subclasses: ``self.policy`` was replaced."""
-
-    def reload_callback(self, request, response):
-        """Read the checkpoint file again; on failure keep the weights in use."""
-        path = self.get_parameter('checkpoint').value
-        try:
-            self.policy = load_checked(path, self._loader)
-        except ValueError as error:
-            response.success = False
-            response.message = f'{error}; still acting with the previous weights'
-            return response
-        self.on_policy_changed()
-        response.success = True
-        response.message = to_json({'checkpoint': path,
-                                    'num_subpolicies': self.policy.num_subpolicies})
-        return response
-
-    def checkpoint_updated_callback(self, msg):
-        """Switch to the checkpoint the trainer just saved."""
-        result = self.set_parameters([Parameter('checkpoint', Parameter.Type.STRING,
-                                                msg.data)])[0]
-        if not result.successful:
-            self.get_logger().error(f'checkpoint_updated {msg.data!r} refused: {result.reason}')

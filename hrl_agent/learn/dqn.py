@@ -20,10 +20,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from hrl_agent.config import QLearnerConfig
-from hrl_agent.float_mode import set_flush_denormal
-from hrl_agent.networks import init_network, MLPBackprop, q_network
-from hrl_agent.replay import Batch, ReplayBuffer
+from hrl_agent.learn.config import QLearnerConfig
+from hrl_agent.learn.float_mode import set_flush_denormal
+from hrl_agent.learn.networks import init_network, MLPBackprop, q_network
+from hrl_agent.learn.replay import Batch, ReplayBuffer
 
 
 class TargetMaxCache:

@@ -4,11 +4,12 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.graph_core import observation_array
+from hrl_agent.ros.checkpointed_node import CheckpointedNode
+from kitchen_sim.ros import protocol as ri
+from kitchen_sim.ros.lockstep import observation_array
 
 
-class MasterNode(ri.CheckpointedNode):
+class MasterNode(CheckpointedNode):
     """Answers each observation ``[episode, step, obs]`` with ``[episode, step, k]``.
 
     The checkpoint holds one master per task; the task bits of the observation choose it,

@@ -23,18 +23,20 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.graph_core import load_checked, reference_rollout
+from hrl_agent.ros.graph_core import load_checked
 from kitchen_sim.env import KitchenEnv
+from kitchen_sim.ros import protocol as ri
+from kitchen_sim.ros.lockstep import reference_rollout
 
 PACKAGE = 'kitchen_sim'
 # One-process executors: rclpy's C++ EventsExecutor (experimental in Jazzy, several times
 # faster for a chain of small callbacks), or the classic Python executors.
 EXECUTORS = {'events': EventsExecutor, 'single': SingleThreadedExecutor,
              'multi': MultiThreadedExecutor}
-EXECUTABLES = {'sim_node': 'kitchen_sim.sim_node', 'master_node': 'hrl_agent.master_node',
-               'subpolicy_node': 'hrl_agent.subpolicy_node',
-               'trainer_node': 'hrl_agent.trainer_node'}
+EXECUTABLES = {'sim_node': 'kitchen_sim.ros.sim_node',
+               'master_node': 'hrl_agent.ros.master_node',
+               'subpolicy_node': 'hrl_agent.ros.subpolicy_node',
+               'trainer_node': 'hrl_agent.ros.trainer_node'}
 
 
 class RolloutDriver(Node):
@@ -105,9 +107,9 @@ def run_episodes(executor, driver, episodes, timeout, executors=1, on_episode=No
 def graph_nodes(context, checkpoint, task, seed=0, step_rate_hz=0.0, per_index=False,
                 max_episode_steps=1000, random_start=False, policy_loader=None):
     """The simulator, master and executor node(s) of a rollout, on ``context``."""
-    from hrl_agent.master_node import MasterNode
-    from hrl_agent.subpolicy_node import SubpolicyNode
-    from kitchen_sim.sim_node import SimNode
+    from hrl_agent.ros.master_node import MasterNode
+    from hrl_agent.ros.subpolicy_node import SubpolicyNode
+    from kitchen_sim.ros.sim_node import SimNode
     from rclpy.parameter import Parameter
     sim = SimNode(context=context, parameter_overrides=[
         Parameter('task', value=task), Parameter('seed', value=seed),
@@ -247,7 +249,7 @@ def summary(ends, seconds):
 
 def smoke_checkpoint(task, directory):
     """Train the ``smoke`` hyperparameter set briefly and save: a checkpoint to run."""
-    from hrl_agent.trainer import build_trainer
+    from hrl_agent.learn.trainers import build_trainer
     trainer = build_trainer(agent='hrl', hparams='smoke', tasks=[task], out_dir=directory)
     trainer.run(max_steps=300)
     return str(trainer.save())

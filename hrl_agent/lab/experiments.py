@@ -31,79 +31,12 @@ import time
 import numpy as np
 import yaml
 
+from hrl_agent.lab.stages import AGENTS, old_tasks, PROGRESS_FILE, proposed_tasks, \
+    read_progress, read_result, RESULT_FILE, seen_tasks, Stage, stage_dir, StageError, STAGES, \
+    to_plain, USAGE_FIGURES, with_parents
 from kitchen_sim.paths import resolve_config_file
 
-AGENTS = ('hrl', 'dqn')
-AGENT_LABELS = {'hrl': 'HRL', 'dqn': 'Q-learning'}
-RESULT_FILE = 'result.json'
-PROGRESS_FILE = 'progress.jsonl'
 PROGRESS_LINE_S = 10.0  # at most one progress line per chain this often
-
-
-@dataclasses.dataclass(frozen=True)
-class Stage:
-    """One experiment of section 4.1."""
-
-    name: str
-    title: str
-    tasks: tuple            # tasks trained from scratch (4.1.1-4.1.3)
-    new_task: str = None    # the new task (4.1.4-4.1.6)
-    parent: str = None      # the stage whose model this one starts from
-
-    @property
-    def lifelong(self) -> bool:
-        """Whether the stage learns a new task on top of a previous stage."""
-        return self.new_task is not None
-
-
-CURRICULUM = (
-    Stage('4.1.1', 'Learning one task', ('make_pancakes',)),
-    Stage('4.1.2', 'Learning two tasks simultaneously', ('make_tea', 'make_pasta')),
-    Stage('4.1.3', 'Learning three tasks simultaneously',
-          ('make_tea', 'make_pasta', 'make_omelette')),
-    Stage('4.1.4', 'Learning a new task (similar task)', (), 'make_soup', '4.1.2'),
-    Stage('4.1.5', 'Learning a new task (dissimilar task)', (), 'clean_stove', '4.1.4'),
-    Stage('4.1.6', 'Learning additional new task (similar task)', (), 'make_pancakes',
-          '4.1.5'),
-)
-STAGES = {stage.name: stage for stage in CURRICULUM}
-
-# Figures 4.7 and 4.8: (figure, stage whose model is tested, task, master re-trained).
-USAGE_FIGURES = (
-    ('4.7a', '4.1.2', 'make_tea', False),
-    ('4.7b', '4.1.4', 'make_soup', False),
-    ('4.8a', '4.1.5', 'clean_stove', False),
-    ('4.8b', '4.1.5', 'clean_stove', True),
-)
-
-
-def old_tasks(stage: Stage) -> tuple:
-    """Tasks the stage's starting model already knows."""
-    if stage.parent is None:
-        return ()
-    return seen_tasks(STAGES[stage.parent])
-
-
-def seen_tasks(stage: Stage) -> tuple:
-    """Every task the model knows at the end of the stage."""
-    return old_tasks(stage) + (stage.tasks if not stage.lifelong else (stage.new_task,))
-
-
-def proposed_tasks(stage: Stage) -> tuple:
-    """The tasks whose 75-of-100 threshold defines the stage's Time and Steps."""
-    return (stage.new_task,) if stage.lifelong else stage.tasks
-
-
-def with_parents(names) -> list:
-    """The named stages plus the stages they start from, in curriculum order."""
-    wanted = set()
-    for name in names:
-        if name not in STAGES:
-            raise ValueError(f'unknown stage {name!r}; stages are {", ".join(STAGES)}')
-        while name is not None:
-            wanted.add(name)
-            name = STAGES[name].parent
-    return [stage.name for stage in CURRICULUM if stage.name in wanted]
 
 
 @dataclasses.dataclass
@@ -187,7 +120,7 @@ class Profile:
 
     def agent_hparams(self, agent: str):
         """The agent's hyperparameter set, on the profile's layout when it names one."""
-        from hrl_agent.config import load_hparams
+        from hrl_agent.learn.config import load_hparams
         config = load_hparams(self.hparams[agent], agent)
         if self.layout is None:
             return config
@@ -206,69 +139,11 @@ def _integer(source, name, value) -> int:
     return int(number)
 
 
-class StageError(RuntimeError):
-    """A stage cannot run: its starting checkpoint is missing or corrupt."""
-
-
-def stage_dir(out, agent: str, seed: int, stage: str) -> pathlib.Path:
-    """The folder of one stage of one (agent, seed) chain."""
-    return pathlib.Path(out) / agent / f'seed{seed}' / stage
-
-
-def read_result(folder) -> dict | None:
-    """The stage-done marker's result, or None while the stage is unfinished."""
-    path = pathlib.Path(folder) / RESULT_FILE
-    if not path.is_file():
-        return None
-    try:
-        with open(path, encoding='utf-8') as stream:
-            return json.load(stream)
-    except (OSError, json.JSONDecodeError) as error:
-        raise StageError(f'{path}: unreadable stage result ({error}); delete it to rerun '
-                         f'the stage') from error
-
-
-def read_progress(folder) -> list:
-    """The progress records of a stage (one per cycle or episode)."""
-    path = pathlib.Path(folder) / PROGRESS_FILE
-    if not path.is_file():
-        return []
-    records = []
-    with open(path, encoding='utf-8') as stream:
-        for line in stream:
-            line = line.strip()
-            if line:
-                try:
-                    records.append(json.loads(line))
-                except json.JSONDecodeError:
-                    break  # a line cut by a kill: what follows it was never written whole
-    return records
-
-
 def _write_json(path: pathlib.Path, data):
     tmp = path.with_suffix(path.suffix + '.tmp')
     with open(tmp, 'w', encoding='utf-8') as stream:
         json.dump(to_plain(data), stream, indent=1, sort_keys=True)
     os.replace(tmp, path)
-
-
-def to_plain(value):
-    """A JSON-ready copy of ``value`` (numpy scalars and arrays, tuples, paths)."""
-    if isinstance(value, dict):
-        return {str(key): to_plain(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_plain(item) for item in value]
-    if isinstance(value, np.ndarray):
-        return to_plain(value.tolist())
-    if isinstance(value, np.generic):
-        return to_plain(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, pathlib.PurePath):
-        return str(value)
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    return str(value)
 
 
 def success_percent(record: dict, task: str):
@@ -309,7 +184,7 @@ def threshold_reached(record: dict, tasks, threshold: int) -> bool:
 
 def checkpoint_error(stage: str, path) -> str | None:
     """Why the checkpoint of ``stage`` at ``path`` cannot be used, or None when it can."""
-    from hrl_agent import checkpoint
+    from hrl_agent.learn import checkpoint
     path = pathlib.Path(path)
     if not path.is_file():
         return f'stage {stage}: checkpoint {path} is missing'
@@ -357,7 +232,8 @@ class StageRunner:
         if done is not None:
             self.log(f'{self.tag} already finished, kept')
             return done
-        from hrl_agent.trainer import build_trainer, CHECKPOINT_NAME
+        from hrl_agent.learn.trainer import CHECKPOINT_NAME
+        from hrl_agent.learn.trainers import build_trainer
         init = self.parent_checkpoint()
         train_dir = self.folder / 'train'
         own = train_dir / CHECKPOINT_NAME
@@ -458,7 +334,7 @@ class StageRunner:
         Runs after the stage's checkpoint and evaluation: re-training a master (figure 4.8b)
         replaces the trainer's stored master, which is not saved again.
         """
-        from hrl_agent.report import subpolicy_usage
+        from hrl_agent.learn.metrics import subpolicy_usage
         usage = {}
         for figure, stage, task, retrained in USAGE_FIGURES:
             if stage != self.stage.name:
@@ -603,7 +479,7 @@ def main(argv=None) -> int:
     errors = run_profile(profile, out, args.workers, args.resume, stop,
                          log=lambda line: print(line, flush=True))
     if not args.no_report:
-        from hrl_agent.report import write_report
+        from hrl_agent.lab.report import write_report
         report = write_report(out)
         print(f'hrl_experiments: report {report.resolve()}', flush=True)
     if errors:

@@ -19,40 +19,13 @@ import sys
 import numpy as np
 import yaml
 
-from hrl_agent.experiments import AGENT_LABELS, AGENTS, CURRICULUM, proposed_tasks, \
+from hrl_agent.lab.stages import AGENT_LABELS, AGENTS, CURRICULUM, proposed_tasks, \
     read_progress, read_result, seen_tasks, STAGES, to_plain, USAGE_FIGURES
 from kitchen_sim.paths import config_dir
 
 TABLE_OF_STAGE = {'4.1.1': '4.1', '4.1.2': '4.2', '4.1.3': '4.3', '4.1.4': '4.4',
                   '4.1.5': '4.5', '4.1.6': '4.6'}
 LIFELONG_CHAIN = ('4.1.2', '4.1.4', '4.1.5', '4.1.6')
-
-
-# --- sub-policy usage (figures 4.7 and 4.8) -------------------------------------------------
-def subpolicy_usage(world, act, num_subpolicies, task, episodes, retrained=False,
-                    random_start=True, seed=0, max_steps=1000) -> dict:
-    """Share of greedy episodes choosing each sub-policy k at each timestep (figs 4.7, 4.8).
-
-    :param world: the world the policy acts in.
-    :param act: the greedy policy, ``act(obs) -> (k, action)``.
-    :param num_subpolicies: K.
-    :param task: the task name the episodes run.
-    :param episodes: number of greedy (epsilon 0) episodes.
-    :param retrained: whether the master was re-trained from scratch (figure 4.8b); recorded.
-    :param random_start: start each episode on a random kitchen cell (from the fixed start
-        every greedy episode is the same one).
-    :param seed: seed of the start cells.
-    :param max_steps: episode length cap.
-    """
-    from hrl_agent.metrics import evaluate_policy
-    result = evaluate_policy(world, act, [world.recipes.task(task)], episodes,
-                             max_steps=max_steps, random_start=random_start,
-                             rng=np.random.default_rng(seed),
-                             num_subpolicies=num_subpolicies)
-    return {'task': task, 'episodes': episodes, 'retrained_master': retrained,
-            'random_start': random_start,
-            'solved': int(round(result['accuracy'][task] * episodes)),
-            'fraction': result['usage_by_step'][task]}
 
 
 # --- reading a run ---------------------------------------------------------------------------
@@ -521,7 +494,7 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
 
 
 def main(argv=None) -> int:
-    """``python -m hrl_agent.report RUN_DIR``: (re)write the report of a run folder."""
+    """``python -m hrl_agent.lab.report RUN_DIR``: (re)write the report of a run folder."""
     parser = argparse.ArgumentParser(description='Write the report of an experiment run.')
     parser.add_argument('run_dir', help='the run folder given to hrl_experiments --out')
     parser.add_argument('--note', help="a paragraph added under the report's title")

@@ -2,17 +2,17 @@
 
 Every network sees the full observation and is trained by Q-learning on the environment
 reward. A master picks k in 0..K-1 every step; sub-policy k picks the primitive action. The
-loops (cycles, remind blocks) live in ``hrl_agent.trainer``; this module holds the networks,
+loops (cycles, remind blocks) live in ``hrl_agent.learn.trainer``; this module holds the networks,
 their buffers and the small verbs.
 """
 
 import numpy as np
 import torch
 
-from hrl_agent.config import HRLConfig
-from hrl_agent.dqn import QLearner
-from hrl_agent.networks import grow_output
-from hrl_agent.replay import TaskReplay
+from hrl_agent.learn.config import HRLConfig
+from hrl_agent.learn.dqn import QLearner
+from hrl_agent.learn.networks import grow_output
+from hrl_agent.learn.replay import TaskReplay
 
 
 def derived_seed(*words: int) -> int:

@@ -2,7 +2,7 @@ r"""Command-line training of the HRL agent or the DQN baseline (``hrl_train``).
 
 One run folder holds everything of a run: ``config.yaml`` (the resolved configuration: the
 command's arguments and every hyperparameter), ``progress.csv`` and ``episodes.csv`` (see
-:mod:`hrl_agent.run_logging`), ``tensorboard/`` (event file), the trainer's checkpoint, and
+:mod:`hrl_agent.lab.run_logging`), ``tensorboard/`` (event file), the trainer's checkpoint, and
 ``summary.json`` (steps and time to threshold, evaluation accuracy per task, optimality
 ratio) once the run ends. ``--resume`` continues a run folder from its checkpoint; Ctrl-C
 (SIGINT) or SIGTERM saves a checkpoint and exits with status 130.
@@ -126,7 +126,7 @@ def _fill_from_run(args):
 
 def _check_inputs(args):
     """Refuse bad tasks, files and flag combinations before any training starts."""
-    from hrl_agent import config
+    from hrl_agent.learn import config
     from kitchen_sim.world import World
     if args.resume:
         _fill_from_run(args)
@@ -176,7 +176,7 @@ def _default_out(args) -> str:
 
 
 def _resolved_config(args, hparams) -> dict:
-    from hrl_agent import config
+    from hrl_agent.learn import config
     return {'command': ['hrl_train'] + sys.argv[1:],
             'args': {k: v for k, v in vars(args).items() if k != 'progress'},
             'hparams': config.to_dict(hparams)}
@@ -208,8 +208,8 @@ class _Progress:
 def run(args) -> int:
     """Train as ``args`` say; return the exit status."""
     hparams = _check_inputs(args)
-    from hrl_agent.run_logging import RunLogger
-    from hrl_agent.trainer import build_trainer
+    from hrl_agent.lab.run_logging import RunLogger
+    from hrl_agent.learn.trainers import build_trainer
     args.out = args.out or _default_out(args)
     os.makedirs(args.out, exist_ok=True)
     try:

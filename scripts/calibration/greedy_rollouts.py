@@ -1,6 +1,6 @@
 """Greedy rollout of a DQN checkpoint, with its top Q-values, then success at several epsilons.
 
-Usage, from the repository root: PYTHONPATH=. python results/calibration/greedy_rollouts.py
+Usage, from the repository root: PYTHONPATH=. python scripts/calibration/greedy_rollouts.py
 RUN_DIR_OR_CHECKPOINT [TASK]   (default make_pancakes)
 
 Prints the greedy episode from the layout's start step by step (cell, true facts, chosen
@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from hrl_agent.policy import load_policy
+from hrl_agent.learn.policy import load_policy
 from kitchen_sim import World
 from kitchen_sim.vocabulary import ACTION_NAMES, NUM_ACTIONS
 

@@ -5,11 +5,13 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.graph_core import ExecutorCore, observation_array
+from hrl_agent.ros.checkpointed_node import CheckpointedNode
+from hrl_agent.ros.graph_core import ExecutorCore
+from kitchen_sim.ros import protocol as ri
+from kitchen_sim.ros.lockstep import observation_array
 
 
-class SubpolicyNode(ri.CheckpointedNode):
+class SubpolicyNode(CheckpointedNode):
     """Publishes ``[episode, step, a]`` once the observation and the choice ``k`` both arrived.
 
     With ``index`` -1 (the default) one node hosts all K sub-policies, so a sub-policy added

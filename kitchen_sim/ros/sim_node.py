@@ -10,9 +10,9 @@ from rclpy.node import Node
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, String
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
-from hrl_agent.graph_core import LockstepSim
 from kitchen_sim.env import KitchenEnv
+from kitchen_sim.ros import protocol as ri
+from kitchen_sim.ros.lockstep import LockstepSim
 
 
 class SimNode(Node):

@@ -10,14 +10,14 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from hrl_agent import ros_interface as ri
+from kitchen_sim.ros import protocol as ri
 
 # Parameters that define the trainer: changing one builds a new trainer at the next verb.
 _BUILD_PARAMS = ('agent', 'hparams', 'tasks', 'new_task', 'out_dir', 'seed', 'checkpoint')
 
 
 class TrainerNode(Node):
-    """The trainer's verbs as ``std_srvs/Trigger`` services over a ``hrl_agent.trainer`` Trainer.
+    """The trainer's verbs as ``std_srvs/Trigger`` services over a ``hrl_agent.learn`` trainer.
 
     Services: ``~/train``, ``~/remind``, ``~/stop``, ``~/save``, ``~/add_subpolicy``,
     ``~/status``.
@@ -93,7 +93,7 @@ class TrainerNode(Node):
         if self.trainer is None:
             factory = self._factory
             if factory is None:
-                from hrl_agent.trainer import build_trainer as factory
+                from hrl_agent.learn.trainers import build_trainer as factory
             value = self.get_parameter
             self.trainer = factory(
                 agent=value('agent').value, hparams=value('hparams').value,

@@ -4,7 +4,7 @@ MSE loss and no gradient clipping (as table B.2 and ``thesis_dqn``), epsilon by 
 one update per step, target sync every 1000 steps, a 1000/500 MLP. Prints the success rate
 over the last 100 training episodes every 10,000 steps. Needs ``requirements-bench.txt``.
 
-Usage, from the repository root: PYTHONPATH=. python results/calibration/sb3_dqn.py [TOTAL_STEPS]
+Usage, from the repository root: PYTHONPATH=. python scripts/calibration/sb3_dqn.py [TOTAL_STEPS]
 (default 2e6)
 """
 

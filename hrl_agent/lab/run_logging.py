@@ -237,11 +237,11 @@ def summarize(run_dir: str, points: int = 20) -> dict:
 
 
 def main(argv=None) -> int:
-    """``python -m hrl_agent.run_logging RUN_DIR``: print :func:`summarize` as JSON."""
+    """``python -m hrl_agent.lab.run_logging RUN_DIR``: print :func:`summarize` as JSON."""
     import argparse
     import json
     import sys
-    parser = argparse.ArgumentParser(prog='python -m hrl_agent.run_logging',
+    parser = argparse.ArgumentParser(prog='python -m hrl_agent.lab.run_logging',
                                      description='Summarise a run folder from its CSV log.')
     parser.add_argument('run_dir')
     parser.add_argument('--points', type=int, default=20, help='points of the success curve')

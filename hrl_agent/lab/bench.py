@@ -191,7 +191,7 @@ def machine_limits(size_mb: int = 64, repeats: int = 20) -> dict:
 @contextlib.contextmanager
 def counting_updates():
     """Count every ``QLearner.update`` call (both agents' only update) and time it."""
-    from hrl_agent import dqn
+    from hrl_agent.learn import dqn
     original = dqn.QLearner.update
     counter = {'updates': 0, 'seconds': 0.0}
 
@@ -265,8 +265,8 @@ def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int 
     :param breakdown_repeats: with the DQN, then time this many more updates piece by piece
         (``learner_breakdown``) on its buffer; 0 for none.
     """
-    from hrl_agent.config import load_hparams
-    from hrl_agent.trainer import build_trainer
+    from hrl_agent.learn.config import load_hparams
+    from hrl_agent.learn.trainers import build_trainer
     # the trainer applies its set's torch_threads; keep the thread count the caller chose
     hp = dataclasses.replace(load_hparams(hparams, agent=agent),
                              torch_threads=torch.get_num_threads())
@@ -430,7 +430,7 @@ def main(argv=None) -> int:
     if args.torch_threads:
         torch.set_num_threads(args.torch_threads)
 
-    from hrl_agent.config import load_hparams
+    from hrl_agent.learn.config import load_hparams
     sets = {'dqn': 'smoke' if args.quick else 'thesis_dqn',
             'hrl': 'smoke' if args.quick else 'thesis_hrl'}
     window = min(args.dqn_window, 300) if args.quick else args.dqn_window

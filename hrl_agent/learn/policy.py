@@ -9,8 +9,8 @@ import pathlib
 
 import numpy as np
 
-from hrl_agent import checkpoint
-from hrl_agent.networks import NumpyQNetwork
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.networks import NumpyQNetwork
 from kitchen_sim.vocabulary import OBS_SIZE, OBS_TASK_START, TASK_BITS
 
 _BIT_WEIGHTS = 2 ** np.arange(TASK_BITS - 1, -1, -1)

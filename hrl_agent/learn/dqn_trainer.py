@@ -1,0 +1,144 @@
+"""Training loop of the flat multi-task DQN baseline: thesis algorithm 4."""
+
+import pathlib
+
+import numpy as np
+import torch
+
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.dqn import DQNAgent
+from hrl_agent.learn.schedules import epsilon
+from hrl_agent.learn.trainer import mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
+from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
+
+
+class DQNTrainer(Trainer):
+    """Algorithm 4: one Q-network, one buffer, one sampled task per episode.
+
+    Checkpoints in ``out_dir`` keep the large replay buffer out of the main file: it lives in
+    ``replay/`` as one full snapshot plus append-only chunks holding the transitions added
+    since, one chunk per save. Every ``checkpoint.full_replay_every`` saves (or when the
+    pending transitions exceed the capacity) a new snapshot replaces the snapshot and
+    chunks. ``save(path)`` to an explicit path writes one self-contained file instead.
+    """
+
+    kind = 'dqn'
+
+    def _build_agent(self):
+        generator = torch.Generator().manual_seed(
+            int(np.random.SeedSequence([self.seed, 3]).generate_state(1)[0]))
+        self.agent = DQNAgent(self.config.q, OBS_SIZE, NUM_ACTIONS, generator)
+        self._replay_files = {'snapshot': None, 'chunks': [], 'saved_added': 0, 'saves': 0}
+
+    def _units_done(self):
+        return self.episodes
+
+    def _units_total(self):
+        return self.config.episodes
+
+    def _num_subpolicies(self):
+        return 1
+
+    def _run_unit(self) -> dict:
+        """One episode of a uniformly sampled task, one update per step."""
+        cfg = self.config
+        q_cfg = cfg.q
+        rng = self.rng
+        agent = self.agent
+        tasks = self.train_tasks
+        task = tasks[int(rng.integers(len(tasks)))]
+        state = self._start_state()
+        _, obs, obs_t = self._observe(state, task.id)
+        losses = []
+        total = 0.0
+        terminated = False
+        length = 0
+        while True:
+            eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
+            action = agent.act(obs_t, eps, rng)
+            next_state, reward, terminated = self._env_step(state, action, task)
+            _, next_obs, next_obs_t = self._observe(next_state, task.id)
+            agent.store(obs, action, reward, next_obs, terminated)
+            self.steps += 1
+            length += 1
+            total += reward
+            for _ in range(cfg.updates_per_step):
+                loss = agent.update(rng)
+                if loss is not None:
+                    losses.append(loss)
+            if terminated or length >= cfg.env.max_episode_steps:
+                break
+            state, obs, obs_t = next_state, next_obs, next_obs_t
+        self._finish_episode(task, terminated)
+        return {'episodes': self.episodes, 'steps': self.steps, 'task': task.name,
+                'episode_rewards': [total], 'episode_lengths': [length],
+                'losses': {'q': mean_or_none(losses)}, 'epsilons': {'q': eps},
+                'subpolicy_usage': [length],
+                'success_rate': {t.name: self.tracker.success_rate(t.id) for t in tasks},
+                'threshold_reached': self.tracker.reached}
+
+    def status(self) -> dict:
+        """``Trainer.status`` plus K = 1."""
+        status = super().status()
+        status.update(num_subpolicies=1, buffer_size=len(self.agent.buffer))
+        return status
+
+    def _can_act(self, task_id):
+        return True
+
+    def greedy_act(self):
+        """The current greedy policy as ``act(obs) -> (0, a)``."""
+        learner = self.agent.q
+        return lambda obs: (0, learner.greedy(torch.from_numpy(obs).unsqueeze(0)))
+
+    def _payload(self, inline_replay=True) -> dict:
+        state = self._common_state()
+        state['q'] = self.agent.q.state_dict()
+        if inline_replay:
+            state['replay'] = self.agent.buffer.state_dict()
+        return state
+
+    def _save_to_out_dir(self):
+        buffer = self.agent.buffer
+        files = self._replay_files
+        folder = self.out_dir / REPLAY_DIR
+        pending = buffer.added - files['saved_added']
+        every = self.config.checkpoint.full_replay_every
+        if files['snapshot'] is None or files['saves'] >= every or pending > len(buffer):
+            name = f'snapshot-{buffer.added:012d}.pt'
+            checkpoint.save(folder / name, 'replay', {'replay': buffer.state_dict()})
+            files.update(snapshot=name, chunks=[], saves=0)
+        elif pending > 0:
+            name = f'chunk-{files["saved_added"]:012d}-{buffer.added:012d}.pt'
+            checkpoint.save(folder / name, 'replay', {'chunk': buffer.recent(pending)})
+            files['chunks'].append(name)
+        files['saved_added'] = buffer.added
+        files['saves'] += 1
+        state = self._payload(inline_replay=False)
+        state['replay_files'] = {'snapshot': files['snapshot'], 'chunks': list(files['chunks']),
+                                 'added': buffer.added, 'saves': files['saves']}
+        path = checkpoint.save(self.checkpoint_path, self.kind, state)
+        remove_unlisted(folder, {files['snapshot'], *files['chunks']})
+        return path
+
+    def _restore_agent(self, state, path, resume):
+        where = f'checkpoint {path}'
+        checkpoint.require(state, 'q', where=where)
+        self.agent.q.load_state_dict(state['q'])
+        buffer = self.agent.buffer
+        if 'replay' in state:
+            buffer.load_state_dict(state['replay'])
+            return
+        checkpoint.require(state, 'replay_files', where=where)
+        refs = state['replay_files']
+        folder = pathlib.Path(path).parent / REPLAY_DIR
+        snapshot = checkpoint.load(folder / refs['snapshot'], 'replay')
+        buffer.load_state_dict(snapshot['replay'])
+        for name in refs['chunks']:
+            buffer.extend(checkpoint.load(folder / name, 'replay')['chunk'])
+        if buffer.added != refs['added']:
+            raise ValueError(f'{where}: replay files hold {buffer.added} transitions, the '
+                             f'checkpoint expects {refs["added"]}')
+        if resume and pathlib.Path(path).parent == self.out_dir:
+            self._replay_files = {'snapshot': refs['snapshot'], 'chunks': list(refs['chunks']),
+                                  'saved_added': refs['added'], 'saves': refs['saves']}

@@ -1,0 +1,295 @@
+"""Training loop of the hierarchical agent: thesis algorithm 2 (cycles) and 3 (remind block)."""
+
+import pathlib
+
+import numpy as np
+import torch
+
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.dqn import UpdateRunner, usable_cores
+from hrl_agent.learn.hrl import HierarchicalAgent
+from hrl_agent.learn.metrics import SuccessTracker
+from hrl_agent.learn.policy import task_id_of
+from hrl_agent.learn.schedules import epsilon
+from hrl_agent.learn.trainer import locked, mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
+from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
+
+
+class HRLTrainer(Trainer):
+    """Algorithm 2 (tasks only) or algorithm 3 (``new_task`` after ``init_checkpoint``)."""
+
+    kind = 'hrl'
+
+    def _build_agent(self):
+        self.agent = HierarchicalAgent(self.config, OBS_SIZE, NUM_ACTIONS, self.seed)
+        self._updates = UpdateRunner(usable_cores() if self.config.parallel_updates else 1,
+                                     self.config.flush_denormal)
+        self.cycle = 0
+        self.added_subpolicies = 0
+        self.master_reset_step = {}  # task id -> env step of its master's last reset
+        self._buffer_files = {}  # (kind, task id) -> file in out_dir/replay holding it
+
+    @property
+    def algorithm(self) -> int:
+        """2 (joint training) or 3 (a new task)."""
+        return 3 if self.new_task is not None else 2
+
+    def _units_done(self):
+        return self.cycle
+
+    def _units_total(self):
+        return self.config.cycles
+
+    def _num_subpolicies(self):
+        return self.agent.num_subpolicies
+
+    def _subpolicy_eps_decay(self):
+        if self.algorithm == 3:
+            return self.config.new_task_subpolicy_eps_decay
+        return self.config.subpolicy.eps_decay
+
+    def _run_unit(self) -> dict:
+        """One cycle: task, master reset, I_theta + I_phi updates, N steps, remind."""
+        cfg = self.config
+        rng = self.rng
+        cycle = self.cycle
+        task = self.new_task if self.algorithm == 3 else \
+            self.old_tasks[int(rng.integers(len(self.old_tasks)))]
+        if cfg.reset_master_each_cycle or task.id not in self.agent.masters:
+            self.agent.reset_master(task.id, cycle)
+            self.master_reset_step[task.id] = self.steps
+        # every index is drawn here, in the order of the serial algorithm; the runner may
+        # then run the master and each sub-policy on its own thread
+        master_jobs = self.agent.master_jobs(task.id, cfg.master_updates, rng)
+        sub_jobs = [self.agent.subpolicy_job(task.id, rng) for _ in range(cfg.subpolicy_updates)]
+        sub_jobs = [job for job in sub_jobs if job is not None]
+        losses = self._updates.run(master_jobs + [job for _, job in sub_jobs])
+        collected = self._collect(task)
+        progress = {
+            'cycles': cycle + 1,
+            'algorithm': self.algorithm,
+            'task': task.name,
+            'losses': {'master': mean_or_none(losses[:len(master_jobs)]),
+                       'subpolicy': mean_or_none(losses[len(master_jobs):])},
+            'subpolicy_updates': np.bincount([k for k, _ in sub_jobs],
+                                             minlength=self.agent.num_subpolicies).tolist(),
+        }
+        progress.update(collected)
+        self.cycle += 1
+        if self.algorithm == 3 and self.old_tasks and cycle % cfg.remind_every == 0:
+            progress['remind'] = self.remind()
+        progress.update(self._progress_common())
+        return progress
+
+    def _collect(self, task) -> dict:
+        """N eps-greedy steps; all transitions to ER_theta, non-exploratory ones to ER_phi."""
+        cfg = self.config
+        rng = self.rng
+        master = self.agent.masters[task.id]
+        subpolicies = self.agent.subpolicies
+        master_buffer = self.agent.master_replay[task.id]
+        sub_buffer = self.agent.subpolicy_replay[task.id]
+        num_k = self.agent.num_subpolicies
+        m_cfg, s_cfg = cfg.master, cfg.subpolicy
+        s_decay = self._subpolicy_eps_decay()
+        master_base = self.master_reset_step[task.id] if cfg.master_eps_since_reset else 0
+        max_len = cfg.env.max_episode_steps
+        usage = [0] * num_k
+        rewards, lengths = [], []
+        # no update happens while collecting, so each network's greedy answer per
+        # observation is fixed for the whole collection: memoise it
+        master_greedy = {}
+        sub_greedy = [{} for _ in range(num_k)]
+        state = self._start_state()
+        key, obs, obs_t = self._observe(state, task.id)
+        length, total = 0, 0.0
+        collected = 0
+        while collected < cfg.collect_steps or (cfg.finish_episode and length > 0):
+            eps_master = epsilon(self.steps - master_base, m_cfg.eps_start, m_cfg.eps_end,
+                                 m_cfg.eps_decay)
+            eps_sub = epsilon(self.steps, s_cfg.eps_start, s_cfg.eps_end, s_decay)
+            explored = rng.random() < eps_master
+            if explored:
+                k = int(rng.integers(num_k))
+            else:
+                k = master_greedy.get(key)
+                if k is None:
+                    k = master_greedy[key] = master.greedy(obs_t)
+            if rng.random() < eps_sub:
+                action = int(rng.integers(NUM_ACTIONS))
+            else:
+                action = sub_greedy[k].get(key)
+                if action is None:
+                    action = sub_greedy[k][key] = subpolicies[k].greedy(obs_t)
+            next_state, reward, terminated = self._env_step(state, action, task)
+            next_key, next_obs, next_obs_t = self._observe(next_state, task.id)
+            master_buffer.add(obs, k, reward, next_obs, terminated, option=k)
+            if not explored:
+                sub_buffer.add(obs, action, reward, next_obs, terminated, option=k)
+            usage[k] += 1
+            self.steps += 1
+            collected += 1
+            length += 1
+            total += reward
+            if terminated or length >= max_len:
+                self._finish_episode(task, terminated)
+                rewards.append(total)
+                lengths.append(length)
+                state = self._start_state()
+                key, obs, obs_t = self._observe(state, task.id)
+                length, total = 0, 0.0
+            else:
+                state, key, obs, obs_t = next_state, next_key, next_obs, next_obs_t
+        return {'episode_rewards': rewards, 'episode_lengths': lengths,
+                'subpolicy_usage': usage,
+                'epsilons': {'master': eps_master, 'subpolicy': eps_sub}}
+
+    @locked
+    def remind(self) -> dict:
+        """The remind block: for every old task, I_phi iterations updating all sub-policies."""
+        for task in self.old_tasks:
+            if task.id not in self.agent.subpolicy_replay:
+                raise ValueError(f'no sub-policy buffer for old task {task.name!r} to remind')
+        jobs = {task.name: [job for _ in range(self.config.subpolicy_updates)
+                            for job in self.agent.remind_jobs(task.id, self.rng) or ()]
+                for task in self.old_tasks}
+        # one block over all old tasks: each sub-policy's updates stay in task order
+        losses = iter(self._updates.run([job for block in jobs.values() for job in block]))
+        return {'losses': {name: mean_or_none([next(losses) for _ in block])
+                           for name, block in jobs.items()}}
+
+    @locked
+    def add_subpolicy(self) -> int:
+        """Add a sub-policy (existing weights untouched, masters grown); returns the new K."""
+        self.added_subpolicies += 1
+        return self.agent.add_subpolicy()
+
+    @locked
+    def retrain_master(self, task, cycles: int = 1) -> dict:
+        """Re-train ``task``'s master from scratch with the sub-policies frozen (fig. 4.8).
+
+        Each cycle resets the master, runs I_theta updates from the task's master buffer
+        and collects N steps into that buffer only; the sub-policies and their buffers are
+        not touched. The resulting master replaces the stored one.
+        """
+        task = self.world.recipes.task(task)
+        if task.id not in self.agent.master_replay:
+            raise ValueError(f'no master buffer for {task.name!r}: it was never trained')
+        cfg = self.config
+        saved_sub = self.agent.subpolicy_replay.buffers.pop(task.id, None)
+        steps, episodes, tracker = self.steps, self.episodes, self.tracker
+        self.tracker = SuccessTracker([task.id], cfg.success_threshold)
+        try:
+            for i in range(cycles):
+                self.agent.reset_master(task.id, i, retrain=True)
+                self.master_reset_step[task.id] = self.steps
+                self._updates.run(self.agent.master_jobs(task.id, cfg.master_updates, self.rng))
+                self._collect(task)
+            return {'success_rate': self.tracker.success_rate(task.id)}
+        finally:
+            self.agent.subpolicy_replay.buffers.pop(task.id, None)
+            if saved_sub is not None:
+                self.agent.subpolicy_replay.buffers[task.id] = saved_sub
+            self.steps, self.episodes, self.tracker = steps, episodes, tracker
+
+    def _progress_common(self) -> dict:
+        return {'steps': self.steps, 'episodes': self.episodes,
+                'success_rate': {t.name: self.tracker.success_rate(t.id)
+                                 for t in self.train_tasks},
+                'threshold_reached': self.tracker.reached}
+
+    def status(self) -> dict:
+        """``Trainer.status`` plus cycle, algorithm and K."""
+        status = super().status()
+        status.update(cycles=self.cycle, algorithm=self.algorithm,
+                      num_subpolicies=self.agent.num_subpolicies,
+                      masters=sorted(self.world.recipes.task(t).name
+                                     for t in self.agent.masters))
+        return status
+
+    def _can_act(self, task_id):
+        return task_id in self.agent.masters
+
+    def greedy_act(self):
+        """The current greedy policy as ``act(obs) -> (k, a)`` (ValueError for untrained tasks)."""
+        masters = self.agent.masters
+        subpolicies = self.agent.subpolicies
+
+        def act(obs):
+            task_id = task_id_of(obs)
+            master = masters.get(task_id)
+            if master is None:
+                raise ValueError(f'no master trained for task id {task_id}')
+            obs_t = torch.from_numpy(obs).unsqueeze(0)
+            k = master.greedy(obs_t)
+            return k, subpolicies[k].greedy(obs_t)
+        return act
+
+    def _payload(self, inline_replay=True) -> dict:
+        state = self._common_state()
+        state.update(self.agent.state_dict(full_masters=not self.config.reset_master_each_cycle))
+        state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
+                     added_subpolicies=self.added_subpolicies,
+                     master_reset_step={str(t): s for t, s in self.master_reset_step.items()})
+        if inline_replay:
+            buffers = {}
+            for (kind, task_id), buffer in self.agent.buffers().items():
+                buffers.setdefault(kind, {})[str(task_id)] = buffer.state_dict()
+            state['buffers'] = buffers
+        return state
+
+    def _save_to_out_dir(self):
+        """Main file plus one file per buffer, rewritten only when that buffer changed.
+
+        A cycle adds to one task's two buffers, so a save writes those two and leaves the
+        other tasks' buffer files as they are.
+        """
+        folder = self.out_dir / REPLAY_DIR
+        refs = {}
+        for (kind, task_id), buffer in self.agent.buffers().items():
+            name = f'{kind}-{task_id:02d}-{buffer.added:012d}.pt'
+            if self._buffer_files.get((kind, task_id)) != name:
+                checkpoint.save(folder / name, 'replay', {'replay': buffer.state_dict()})
+                self._buffer_files[kind, task_id] = name
+            refs.setdefault(kind, {})[str(task_id)] = name
+        state = self._payload(inline_replay=False)
+        state['buffer_files'] = refs
+        path = checkpoint.save(self.checkpoint_path, self.kind, state)
+        remove_unlisted(folder, set(self._buffer_files.values()))
+        return path
+
+    def _restore_agent(self, state, path, resume):
+        where = f'checkpoint {path}'
+        checkpoint.require(state, 'subpolicies', 'masters', 'num_subpolicies',
+                           'added_subpolicies', where=where)
+        stored_k = int(state['num_subpolicies'])
+        added = int(state['added_subpolicies'])
+        if stored_k != self.config.num_subpolicies + added:
+            raise ValueError(f'{where}: has K={stored_k} sub-policies ({added} added), the '
+                             f'config asks for K={self.config.num_subpolicies}')
+        if len(state['subpolicies']) != stored_k:
+            raise ValueError(f'{where}: lists {len(state["subpolicies"])} sub-policies, '
+                             f'expected {stored_k}')
+        self.agent.load_state_dict(state)
+        if 'buffers' in state:
+            for kind, per_task in state['buffers'].items():
+                for task, buffer_state in per_task.items():
+                    self.agent.load_buffer(kind, int(task), buffer_state)
+        else:
+            checkpoint.require(state, 'buffer_files', where=where)
+            folder = pathlib.Path(path).parent / REPLAY_DIR
+            own = resume and pathlib.Path(path).parent == self.out_dir
+            for kind, per_task in state['buffer_files'].items():
+                for task, name in per_task.items():
+                    stored = checkpoint.load(folder / name, 'replay')
+                    self.agent.load_buffer(kind, int(task), stored['replay'])
+                    if own:
+                        self._buffer_files[kind, int(task)] = name
+        self.added_subpolicies = added
+        if resume:
+            self.cycle = int(state['cycle'])
+            self.master_reset_step = {int(t): s for t, s in state['master_reset_step'].items()}
+        else:
+            missing = [t.name for t in self.old_tasks if t.id not in self.agent.subpolicy_replay]
+            if missing:
+                raise ValueError(f'{where}: no sub-policy buffer for old task(s) {missing}')

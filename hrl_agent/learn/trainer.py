@@ -1,0 +1,331 @@
+"""The training loop both agents share: tasks, RNG, success tracking, checkpoints, resume.
+
+A trainer (``hrl_trainer.HRLTrainer``, ``dqn_trainer.DQNTrainer``; built by
+``trainers.build_trainer``) runs cycles (HRL) or episodes (DQN), reports progress after
+each, saves checkpoints into its output folder, and resumes from them bit for bit: the
+weights, optimisers, buffers, counters and RNG states are all in the checkpoint.
+"""
+
+import functools
+import json
+import pathlib
+import threading
+import time
+
+import numpy as np
+import torch
+import yaml
+
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import to_dict
+from hrl_agent.learn.float_mode import set_flush_denormal
+from hrl_agent.learn.metrics import evaluate_policy, retention, SuccessTracker
+from kitchen_sim.planner import Planner
+from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, REWARD_TASK_DONE
+from kitchen_sim.world import World
+
+CHECKPOINT_NAME = 'checkpoint.pt'
+REPLAY_DIR = 'replay'
+# config fields a resumed run may change: budgets, bookkeeping and numerics switches that
+# leave the learning rule as it is (flush_denormal only rounds values below 1.2e-38 to 0;
+# a run resumed with it changed is a valid continuation, not a bit-identical one)
+RESUMABLE_CHANGES = {'cycles', 'episodes', 'checkpoint', 'torch_threads', 'parallel_updates',
+                     'flush_denormal'}
+
+
+def locked(method):
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self.lock:
+            self._set_float_mode()
+            return method(self, *args, **kwargs)
+    return wrapper
+
+
+class Trainer:
+    """What both agents share: tasks, RNG, observation cache, success tracking, checkpoints."""
+
+    kind = ''
+
+    def __init__(self, config, tasks, new_task=None, out_dir=None, seed=0,
+                 init_checkpoint=None, world=None, resume=False):
+        self.config = config
+        self.seed = int(seed)
+        self.world = world or World.load(config.env.layout)
+        recipes = self.world.recipes
+        if isinstance(tasks, (str, int)):
+            tasks = [tasks]
+        self.old_tasks = [recipes.task(t) for t in (tasks or ())]
+        self.new_task = recipes.task(new_task) if new_task is not None else None
+        if any(t.id == 0 for t in self.old_tasks) or (self.new_task and self.new_task.id == 0):
+            raise ValueError('do_nothing has no goal and cannot be trained on')
+        if not self.old_tasks and self.new_task is None:
+            raise ValueError('no tasks to train on')
+        ids = [t.id for t in self.old_tasks] + ([self.new_task.id] if self.new_task else [])
+        if len(set(ids)) != len(ids):
+            raise ValueError(f'tasks repeat: {[recipes.task(i).name for i in ids]}')
+        self.out_dir = pathlib.Path(out_dir) if out_dir is not None else None
+        self.rng = np.random.default_rng(self.seed)
+        self.tracker = SuccessTracker([t.id for t in self.target_tasks],
+                                      config.success_threshold)
+        self.steps = 0
+        self.episodes = 0
+        self.elapsed_s = 0.0
+        self.resumed = False
+        self._obs_cache = {}
+        self._planner = None
+        self._kitchen_cells = self.world.layout.kitchen_cells()
+        self._fact_mask = self.world.fact_mask
+        self._unit_started = time.perf_counter()
+        # run() holds it per cycle/episode; save, evaluate and the HRL verbs take it, so a
+        # node may call them from another thread while training runs
+        self.lock = threading.RLock()
+        if config.torch_threads:
+            torch.set_num_threads(config.torch_threads)
+        self._build_agent()
+        latest = self.checkpoint_path
+        if resume and latest is not None and latest.is_file():
+            self._restore(checkpoint.load(latest, self.kind), latest, resume=True)
+            self.resumed = True
+        elif init_checkpoint is not None:
+            path = checkpoint_file(init_checkpoint)
+            self._restore(checkpoint.load(path, self.kind), path, resume=False)
+        elif self.new_task is not None:
+            raise ValueError('a new task (lifelong stage) needs init_checkpoint, the model of '
+                             'the previous stage')
+        if self.out_dir is not None:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            (self.out_dir / 'hparams.yaml').write_text(
+                yaml.safe_dump(to_dict(self.config), sort_keys=False), encoding='utf-8')
+
+    def _set_float_mode(self):
+        # flush-to-zero is a per-thread CPU flag: set it either way in whichever thread
+        # trains, and in that thread's OpenMP workers
+        set_flush_denormal(self.config.flush_denormal)
+
+    # --- tasks ------------------------------------------------------------------------
+    @property
+    def train_tasks(self) -> list:
+        """Every task this run touches: old tasks, then the new one."""
+        return self.old_tasks + ([self.new_task] if self.new_task else [])
+
+    @property
+    def target_tasks(self) -> list:
+        """The tasks the threshold (Time, Steps) is measured on: the new one, else all."""
+        return [self.new_task] if self.new_task else list(self.old_tasks)
+
+    @property
+    def checkpoint_path(self):
+        """``out_dir/checkpoint.pt`` or None without an output folder."""
+        return self.out_dir / CHECKPOINT_NAME if self.out_dir is not None else None
+
+    def task_registry(self) -> dict:
+        """Task name -> id of the world."""
+        return {t.name: t.id for t in self.world.recipes.tasks}
+
+    # --- environment helpers ----------------------------------------------------------
+    def _observe(self, state: int, task_id: int):
+        """(key, uint8 observation, float32 tensor of shape (1, obs)) for a state, cached."""
+        key = (state << 5) | task_id
+        hit = self._obs_cache.get(key)
+        if hit is None:
+            obs = self.world.observe(state, task_id)
+            hit = self._obs_cache[key] = (key, obs.astype(np.uint8),
+                                          torch.from_numpy(obs).unsqueeze(0))
+        return hit
+
+    def _start_state(self) -> int:
+        if self.config.env.random_start:
+            cells = self._kitchen_cells
+            return self.world.initial_state(cells[self.rng.integers(len(cells))])
+        return self.world.initial_state()
+
+    def _env_step(self, state, action, task):
+        """(next state, reward, terminated) with the intended task's +100."""
+        next_state, reward, _ = self.world.step(state, action)
+        if task.holds(next_state & self._fact_mask):
+            return next_state, reward + REWARD_TASK_DONE, True
+        return next_state, reward, False
+
+    def _finish_episode(self, task, solved):
+        self.episodes += 1
+        elapsed = self.elapsed_s + time.perf_counter() - self._unit_started
+        self.tracker.record(task.id, solved, self.steps, elapsed)
+
+    # --- running ----------------------------------------------------------------------
+    def run(self, max_steps: int | None = None, stop_event=None, on_progress=None,
+            stop_at_threshold: bool = False) -> dict:
+        """Train until the budget (C), ``max_steps``, the stop event or the threshold.
+
+        Stops are checked between cycles (HRL) or episodes (DQN), so ``max_steps`` (total
+        environment steps of the run, resumes included) may be overshot by one of them.
+        ``on_progress`` gets a metrics dict after every cycle or episode. Saves a
+        checkpoint every ``checkpoint.save_every`` units and at the end (with ``out_dir``).
+        Returns ``status()``.
+        """
+        unsaved = False
+        while self._units_done() < self._units_total():
+            if max_steps is not None and self.steps >= max_steps:
+                break
+            if stop_event is not None and stop_event.is_set():
+                break
+            if stop_at_threshold and self.tracker.reached:
+                break
+            with self.lock:
+                self._set_float_mode()
+                self._unit_started = time.perf_counter()
+                progress = self._run_unit()
+                self.elapsed_s += time.perf_counter() - self._unit_started
+                progress['elapsed_s'] = self.elapsed_s
+                unsaved = True
+                if self.out_dir is not None and \
+                        self._units_done() % self.config.checkpoint.save_every == 0:
+                    self.save()
+                    unsaved = False
+            if on_progress is not None:
+                on_progress(progress)
+        if unsaved and self.out_dir is not None:
+            self.save()
+        return self.status()
+
+    def status(self) -> dict:
+        """Counters, threshold results and per-task success rates."""
+        tracker = self.tracker
+        return {
+            'agent': self.kind,
+            'steps': self.steps,
+            'episodes': self.episodes,
+            'elapsed_s': self.elapsed_s,
+            'tasks': [t.name for t in self.train_tasks],
+            'new_task': self.new_task.name if self.new_task else None,
+            'success_rate': {t.name: tracker.success_rate(t.id) for t in self.train_tasks},
+            'threshold_reached': tracker.reached,
+            'threshold_steps': tracker.threshold_steps,
+            'threshold_time_s': tracker.threshold_time_s,
+            'task_threshold_steps': {self.world.recipes.task(t).name: s
+                                     for t, s in tracker.task_threshold_steps.items()},
+            'resumed': self.resumed,
+        }
+
+    @locked
+    def evaluate(self, tasks=None, episodes: int = 100) -> dict:
+        """Greedy (epsilon 0) episodes per task: accuracy, lengths, optimality, usage.
+
+        Uses its own RNG (for random starts), so evaluating never changes training. With old
+        tasks, ``retention`` is (k, n) over them. HRL tasks without a master (never sampled
+        for a cycle) score accuracy 0 and are listed under ``no_master``.
+        """
+        if tasks is None:
+            tasks = self.train_tasks
+        else:
+            tasks = [self.world.recipes.task(t) for t in tasks]
+        if self._planner is None:
+            self._planner = Planner(self.world)
+        untrained = [t for t in tasks if not self._can_act(t.id)]
+        result = evaluate_policy(
+            self.world, self.greedy_act(), [t for t in tasks if t not in untrained],
+            episodes, self.config.env.max_episode_steps, self.config.env.random_start,
+            np.random.default_rng([self.seed, 7]), self._num_subpolicies(), self._planner)
+        # a task whose master was never trained cannot be solved
+        result['no_master'] = [t.name for t in untrained]
+        for task in untrained:
+            result['accuracy'][task.name] = 0.0
+        if self.new_task is not None:
+            old = [t.name for t in self.old_tasks]
+            if all(name in result['accuracy'] for name in old):
+                result['retention'] = retention(result['accuracy'], old,
+                                                self.config.success_threshold)
+        return result
+
+    # --- checkpoints ------------------------------------------------------------------
+    @locked
+    def save(self, path=None) -> pathlib.Path:
+        """Write a checkpoint (default ``out_dir/checkpoint.pt``); returns its path."""
+        if path is None:
+            if self.out_dir is None:
+                raise ValueError('save() needs a path when the trainer has no out_dir')
+            return self._save_to_out_dir()
+        return checkpoint.save(path, self.kind, self._payload(inline_replay=True))
+
+    def _save_to_out_dir(self):
+        return checkpoint.save(self.checkpoint_path, self.kind, self._payload(True))
+
+    def _common_state(self) -> dict:
+        return {
+            'agent': self.kind,
+            'config': to_dict(self.config),
+            'obs_size': OBS_SIZE,
+            'num_actions': NUM_ACTIONS,
+            'task_registry': self.task_registry(),
+            'old_tasks': [t.name for t in self.old_tasks],
+            'new_task': self.new_task.name if self.new_task else None,
+            'seed': self.seed,
+            'steps': self.steps,
+            'episodes': self.episodes,
+            'elapsed_s': self.elapsed_s,
+            'tracker': self.tracker.state_dict(),
+            'numpy_rng': json.dumps(self.rng.bit_generator.state),
+            'torch_rng': torch.get_rng_state(),
+        }
+
+    def _check_compatible(self, state: dict, where, resume: bool):
+        checkpoint.require(state, 'agent', 'config', 'obs_size', 'num_actions',
+                           'task_registry', where=where)
+        if state['agent'] != self.kind:
+            raise ValueError(f'{where}: holds a {state["agent"]!r} agent, not {self.kind!r}')
+        if state['obs_size'] != OBS_SIZE or state['num_actions'] != NUM_ACTIONS:
+            raise ValueError(f'{where}: observation/action sizes {state["obs_size"]}/'
+                             f'{state["num_actions"]}, this world has {OBS_SIZE}/{NUM_ACTIONS}')
+        registry = self.task_registry()
+        for name, task_id in state['task_registry'].items():
+            if registry.get(name, task_id) != task_id:
+                raise ValueError(f'{where}: task {name!r} had id {task_id}, this world gives '
+                                 f'it {registry[name]}')
+        if resume:
+            mine = to_dict(self.config)
+            # a field added since the checkpoint was written counts with its default
+            stored = {**to_dict(type(self.config)()), **state['config']}
+            changed = sorted(k for k in mine if k not in RESUMABLE_CHANGES
+                             and mine[k] != stored.get(k))
+            if changed:
+                raise ValueError(f'{where}: resumed with different hyperparameters {changed}')
+            if state['old_tasks'] != [t.name for t in self.old_tasks] or state['new_task'] != (
+                    self.new_task.name if self.new_task else None) or state['seed'] != self.seed:
+                raise ValueError(f'{where}: resumed with different tasks or seed (stored: '
+                                 f'{state["old_tasks"]}, new {state["new_task"]}, seed '
+                                 f'{state["seed"]})')
+
+    def _restore_common(self, state: dict):
+        self.steps = int(state['steps'])
+        self.episodes = int(state['episodes'])
+        self.elapsed_s = float(state['elapsed_s'])
+        self.tracker.load_state_dict(state['tracker'])
+        self.rng.bit_generator.state = json.loads(state['numpy_rng'])
+        torch.set_rng_state(state['torch_rng'])
+
+    def _restore(self, state, path, resume):
+        where = f'checkpoint {path}'
+        self._check_compatible(state, where, resume)
+        try:
+            self._restore_agent(state, path, resume)
+            if resume:
+                self._restore_common(state)
+        except KeyError as error:
+            raise ValueError(f'{where}: missing key {error}') from None
+
+
+def remove_unlisted(folder, keep):
+    """Delete the replay files the latest checkpoint no longer names."""
+    for stale in folder.glob('*.pt'):
+        if stale.name not in keep:
+            stale.unlink()
+
+
+def checkpoint_file(path) -> pathlib.Path:
+    path = pathlib.Path(path)
+    return path / CHECKPOINT_NAME if path.is_dir() else path
+
+
+def mean_or_none(values):
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None

@@ -1,0 +1,34 @@
+"""``build_trainer``: a trainer for an agent.
+
+The one entry point the command line, the ROS trainer node and the experiment runner use.
+"""
+
+from hrl_agent.learn.config import load_hparams
+from hrl_agent.learn.dqn_trainer import DQNTrainer
+from hrl_agent.learn.hrl_trainer import HRLTrainer
+from kitchen_sim.world import World
+
+
+def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_dir=None,
+                  seed: int = 0, init_checkpoint=None, world: World | None = None,
+                  resume: bool = False):
+    """Build a trainer.
+
+    :param agent: 'hrl' (algorithms 2/3) or 'dqn' (algorithm 4).
+    :param hparams: a config name (``thesis_hrl``), YAML path, mapping or config object.
+    :param tasks: task names or ids trained on; with ``new_task``, the old tasks.
+    :param new_task: the new task of a lifelong stage (HRL: algorithm 3; DQN: trains on
+        ``tasks + [new_task]`` from the loaded model). Needs ``init_checkpoint``.
+    :param out_dir: folder for checkpoints and the resolved config; None keeps nothing.
+    :param seed: seeds every RNG of the run.
+    :param init_checkpoint: checkpoint of the previous stage (sub-policies, masters and
+        buffers for HRL; model and buffer for DQN).
+    :param world: the world to train in (default: loaded from the config's layout).
+    :param resume: continue from ``out_dir``'s checkpoint if there is one.
+    """
+    if agent not in ('hrl', 'dqn'):
+        raise ValueError(f"agent must be 'hrl' or 'dqn', got {agent!r}")
+    config = load_hparams(hparams, agent)
+    cls = HRLTrainer if agent == 'hrl' else DQNTrainer
+    return cls(config, tasks, new_task=new_task, out_dir=out_dir, seed=seed,
+               init_checkpoint=init_checkpoint, world=world, resume=resume)

@@ -1,0 +1,69 @@
+"""The agent's side of the graph, ROS-free.
+
+Pairs observations with the master's choices, and loads policy checkpoints with errors a
+node can report instead of crashing.
+"""
+
+import os
+
+
+class ExecutorCore:
+    """Pairs an observation with the master's choice for the same step.
+
+    :param index: the one sub-policy this executor runs, or -1 for all of them
+    """
+
+    def __init__(self, index: int = -1):
+        self.index = index
+        self._obs = None     # (episode, step, obs)
+        self._choice = None  # (episode, step, k)
+
+    def hosts(self, k: int) -> bool:
+        """Whether this executor runs sub-policy ``k``."""
+        return self.index < 0 or k == self.index
+
+    def on_observation(self, episode, step, obs):
+        """Store an observation; ``(episode, step, k, obs)`` if its choice is already here."""
+        self._obs = (episode, step, obs)
+        return self._match()
+
+    def on_choice(self, episode, step, k):
+        """Store the master's choice; ``(episode, step, k, obs)`` if its observation is here."""
+        if not self.hosts(k):
+            return None
+        self._choice = (episode, step, k)
+        return self._match()
+
+    def _match(self):
+        if self._obs is None or self._choice is None \
+                or self._obs[:2] != self._choice[:2]:
+            return None
+        episode, step, k = self._choice
+        self._choice = None  # one action per choice; a re-sent choice is answered again
+        return episode, step, k, self._obs[2]
+
+
+def checked_checkpoint(path: str) -> str:
+    """The checkpoint path if the file exists; ValueError naming it otherwise."""
+    if not path:
+        raise ValueError('no checkpoint set (parameter checkpoint is empty)')
+    if not os.path.isfile(path):
+        raise ValueError(f'checkpoint {path!r} not found')
+    return path
+
+
+def load_checked(path: str, loader=None):
+    """Load a policy checkpoint with ``loader`` (default ``hrl_agent.learn.policy.load_policy``).
+
+    :raises ValueError: missing file, or a file the loader cannot read (reason included)
+    """
+    if loader is None:
+        from hrl_agent.learn.policy import load_policy as loader
+    checked_checkpoint(path)
+    try:
+        return loader(path)
+    except ValueError:
+        raise
+    except Exception as error:  # a corrupt or foreign file: report, do not crash the node
+        raise ValueError(f'cannot load checkpoint {path!r}: {type(error).__name__}: '
+                         f'{error}') from None
