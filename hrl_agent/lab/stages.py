@@ -11,8 +11,9 @@ import pathlib
 
 import numpy as np
 
-AGENTS = ('hrl', 'dqn')
-AGENT_LABELS = {'hrl': 'HRL', 'dqn': 'Q-learning'}
+AGENTS = ('hrl', 'dqn', 'hrl_table', 'dqn_table')
+AGENT_LABELS = {'hrl': 'HRL', 'dqn': 'Q-learning', 'hrl_table': 'HRL (tables)',
+                'dqn_table': 'Q-learning (tables)'}
 RESULT_FILE = 'result.json'
 PROGRESS_FILE = 'progress.jsonl'
 

@@ -1,4 +1,4 @@
-r"""Command-line training of the HRL agent or the DQN baseline (``hrl_train``).
+r"""Command-line training of the HRL agent, the DQN baseline or their tabular references.
 
 One run folder holds everything of a run: ``config.yaml`` (the resolved configuration: the
 command's arguments and every hyperparameter), ``progress.csv`` and ``episodes.csv`` (see
@@ -12,6 +12,7 @@ Examples::
     hrl_train --agent dqn --tasks make_pancakes --hparams thesis_dqn --out runs/dqn_pancakes \
         --stop-at-threshold --max-steps 2e6
     hrl_train --agent hrl --tasks make_pasta make_tea --out runs/hrl_two
+    hrl_train --agent hrl_table --tasks make_pasta make_tea --stop-at-threshold
     hrl_train --agent hrl --tasks make_pasta make_tea --new-task make_soup \
         --init-checkpoint runs/hrl_two/checkpoint.pt --out runs/hrl_soup
 """
@@ -26,6 +27,8 @@ import sys
 import threading
 
 import yaml
+
+from hrl_agent.learn.config import CONFIG_CLASSES
 
 INTERRUPTED_EXIT = 130
 SUMMARY_NAME = 'summary.json'
@@ -62,8 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='hrl_train', description=__doc__.split('\n\n')[0],
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--agent', choices=('hrl', 'dqn'),
-                        help='hierarchical agent (default) or the flat DQN baseline')
+    parser.add_argument('--agent', choices=tuple(CONFIG_CLASSES),
+                        help='hierarchical agent (default), the flat DQN baseline, or their '
+                             'tabular references hrl_table and dqn_table')
     parser.add_argument('--tasks', nargs='+', metavar='TASK',
                         help='tasks trained together (names or ids; default make_pancakes)')
     parser.add_argument('--new-task', metavar='TASK',
@@ -71,7 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
                              'algorithm 3 for the HRL; lifelong DQN), keeping --tasks')
     parser.add_argument('--hparams', metavar='NAME_OR_PATH',
                         help='hyperparameter set: a name in config/hparams (thesis_hrl, '
-                             'thesis_dqn, smoke) or a YAML file; default thesis_<agent>')
+                             'thesis_dqn, smoke) or a YAML file; default thesis_<agent> '
+                             '(hrl, dqn) or <agent> (hrl_table, dqn_table)')
     parser.add_argument('--init-checkpoint', metavar='PATH',
                         help='checkpoint whose networks the run starts from')
     parser.add_argument('--out', '--out-dir', dest='out', metavar='DIR',
@@ -142,12 +147,12 @@ def _check_inputs(args):
     if args.new_task and args.new_task in args.tasks:
         raise UsageError(f'--new-task {args.new_task} is already in --tasks')
     if args.hparams is None:
-        args.hparams = f'thesis_{args.agent}'
+        args.hparams = f'thesis_{args.agent}' if args.agent in ('hrl', 'dqn') else args.agent
     try:
         hparams = config.load_hparams(args.hparams, agent=args.agent)
     except (OSError, ValueError, TypeError, KeyError, yaml.YAMLError) as error:
         raise UsageError(f'bad hyperparameter set {args.hparams!r}: {error}') from None
-    if args.torch_threads is not None:
+    if args.torch_threads is not None and hasattr(hparams, 'torch_threads'):
         hparams = dataclasses.replace(hparams, torch_threads=args.torch_threads)
     if args.layout is not None:
         try:

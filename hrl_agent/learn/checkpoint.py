@@ -21,7 +21,7 @@ import torch
 
 FORMAT = 'hrl_agent-checkpoint'
 VERSION = 1
-KINDS = ('hrl', 'dqn', 'replay')
+KINDS = ('hrl', 'dqn', 'hrl_table', 'dqn_table', 'replay')
 _TENSOR = '__tensor__'
 _NDARRAY = '__ndarray__'
 

@@ -195,18 +195,113 @@ class DQNConfig:
         _require(self.updates_per_step >= 0, 'updates_per_step', self.updates_per_step, '>= 0')
 
 
-CONFIG_CLASSES = {'hrl': HRLConfig, 'dqn': DQNConfig}
+@dataclasses.dataclass(frozen=True)
+class TableConfig:
+    """One action-value table over the observation, learnt by tabular Q-learning."""
+
+    initial_value: float = 10.0
+    """Q0 of every unseen (observation, action): above every value a loop of adequate actions
+    or moves can have (0 and below), so untried actions look best and get tried."""
+    learning_rate: float = 1.0
+    """Step size of each update (1 is exact here: the world is deterministic)."""
+    gamma: float = 0.95
+    """Discount rate of the target."""
+    backward_sweep: bool = True
+    """After each episode, update its transitions again from the last to the first, so the
+    goal's reward reaches the start in one pass."""
+    eps: float = 0.0
+    """Chance of a uniformly random choice (optimism does the exploring; 0 by default)."""
+
+    def __post_init__(self):
+        _require(0 < self.learning_rate <= 1, 'learning_rate', self.learning_rate, 'in (0, 1]')
+        _require(0 <= self.gamma <= 1, 'gamma', self.gamma, 'in [0, 1]')
+        _require(math.isfinite(self.initial_value), 'initial_value', self.initial_value,
+                 'finite')
+        _require(0 <= self.eps <= 1, 'eps', self.eps, 'in [0, 1]')
+
+
+@dataclasses.dataclass(frozen=True)
+class TableDQNConfig:
+    """The flat baseline of algorithm 4 with a table instead of a Q-network (a reference)."""
+
+    agent: str = 'dqn_table'
+    """Agent kind; must be 'dqn_table'."""
+    episodes: int = 100000
+    """Number of training episodes (one uniformly sampled task each)."""
+    success_threshold: float = 0.75
+    """rho: fraction of the last 100 training episodes a task must solve."""
+    relabel: bool = True
+    """Every transition also trains every other task of the run, with that task's reward and
+    end computed by the rules (the state holds every fact, so no other input is needed)."""
+    q: TableConfig = TableConfig()
+    """The table."""
+    env: EnvConfig = EnvConfig()
+    """The world."""
+    checkpoint: CheckpointConfig = CheckpointConfig(save_every=100)
+    """Checkpoint schedule (in episodes)."""
+
+    def __post_init__(self):
+        _require(self.agent == 'dqn_table', 'agent', self.agent, "'dqn_table'")
+        _check_common(self, 'episodes')
+
+
+@dataclasses.dataclass(frozen=True)
+class TableHRLConfig:
+    """The hierarchy of algorithms 2 and 3 with tables: per-task masters over K sub-policies."""
+
+    agent: str = 'hrl_table'
+    """Agent kind; must be 'hrl_table'."""
+    cycles: int = 10000
+    """C: number of training cycles."""
+    collect_steps: int = 2000
+    """N: environment steps per cycle (episodes are cut at the cycle's end, as in HRLConfig)."""
+    remind_every: int = 10
+    """R: algorithm 3 replays the old tasks' buffers in cycles c with c mod R == 0."""
+    success_threshold: float = 0.75
+    """rho: fraction of the last 100 training episodes a task must solve."""
+    num_subpolicies: int = 3
+    """K: number of sub-policies."""
+    reset_master_each_cycle: bool = True
+    """Re-initialise the cycle's master (to Q0) at the start of every cycle."""
+    subpolicy_batch_by_k: bool = True
+    """Sub-policy k learns only from the steps it took (else every sub-policy learns from
+    every step, and the K tables become one)."""
+    relabel: bool = True
+    """Every sub-policy transition also trains the other tasks of the run (rewards by rules)."""
+    replay_size: int = 100000
+    """Transitions kept per task for the remind block (the task-specific buffer)."""
+    master: TableConfig = TableConfig()
+    """Every task's master: observation -> value of each sub-policy."""
+    subpolicy: TableConfig = TableConfig()
+    """Every sub-policy: observation -> value of each primitive action."""
+    env: EnvConfig = EnvConfig()
+    """The world."""
+    checkpoint: CheckpointConfig = CheckpointConfig(save_every=10)
+    """Checkpoint schedule (in cycles)."""
+
+    def __post_init__(self):
+        _require(self.agent == 'hrl_table', 'agent', self.agent, "'hrl_table'")
+        _check_common(self, 'cycles')
+        _require(self.collect_steps >= 1, 'collect_steps', self.collect_steps, '>= 1')
+        _require(self.remind_every >= 1, 'remind_every', self.remind_every, '>= 1')
+        _require(self.num_subpolicies >= 1, 'num_subpolicies', self.num_subpolicies, '>= 1')
+        _require(self.replay_size >= 1, 'replay_size', self.replay_size, '>= 1')
+
+
+CONFIG_CLASSES = {'hrl': HRLConfig, 'dqn': DQNConfig, 'hrl_table': TableHRLConfig,
+                  'dqn_table': TableDQNConfig}
 
 
 def load_hparams(source, agent: str | None = None):
-    """Load an ``HRLConfig`` or ``DQNConfig`` from a YAML path, a set name or a mapping.
+    """Load an agent's config (``CONFIG_CLASSES``) from a YAML path, a set name or a mapping.
 
     :param source: a path, a bare name in ``config/hparams`` (``thesis_hrl``), a mapping, or
         an already built config. A mapping without ``agent`` whose keys are agent kinds
         holds one section per kind (``smoke.yaml``).
-    :param agent: expected kind ('hrl' or 'dqn'); the mapping's ``agent`` key must agree.
+    :param agent: expected kind (a key of ``CONFIG_CLASSES``); the mapping's ``agent`` key
+        must agree.
     """
-    if isinstance(source, (HRLConfig, DQNConfig)):
+    if isinstance(source, tuple(CONFIG_CLASSES.values())):
         data, where = dataclasses.asdict(source), '<config>'
     elif isinstance(source, dict):
         data, where = source, '<mapping>'
@@ -326,4 +421,5 @@ def _check_common(config, count_field):
              '>= 1')
     _require(0 < config.success_threshold <= 1, 'success_threshold', config.success_threshold,
              'in (0, 1]')
-    _require(config.torch_threads >= 0, 'torch_threads', config.torch_threads, '>= 0')
+    if hasattr(config, 'torch_threads'):
+        _require(config.torch_threads >= 0, 'torch_threads', config.torch_threads, '>= 0')

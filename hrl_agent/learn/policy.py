@@ -1,8 +1,8 @@
 """Greedy inference from a checkpoint, for the ROS nodes: numpy forward passes, no torch state.
 
-``load_policy(path)`` reads a hierarchical or a DQN checkpoint. A DQN checkpoint is viewed
-as a hierarchy with one sub-policy and a master that always answers 0, so ``act`` returns
-``(0, a)`` and ``num_subpolicies`` is 1.
+``load_policy(path)`` reads a hierarchical or a DQN checkpoint, neural or tabular. A flat
+(DQN) checkpoint is viewed as a hierarchy with one sub-policy and a master that always
+answers 0, so ``act`` returns ``(0, a)`` and ``num_subpolicies`` is 1.
 """
 
 import pathlib
@@ -11,6 +11,7 @@ import numpy as np
 
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.networks import NumpyQNetwork
+from hrl_agent.learn.tabular import TableFunction
 from kitchen_sim.vocabulary import OBS_SIZE, OBS_TASK_START, TASK_BITS
 
 _BIT_WEIGHTS = 2 ** np.arange(TASK_BITS - 1, -1, -1)
@@ -84,15 +85,21 @@ def load_policy(path) -> HierarchicalPolicy:
         raise ValueError(f'checkpoint {path}: observation size {state["obs_size"]}, '
                          f'expected {OBS_SIZE}')
     try:
-        if state['agent'] == 'hrl':
-            subpolicies = [NumpyQNetwork(s['online']) for s in state['subpolicies']]
-            masters = {int(t): NumpyQNetwork(m['online']) for t, m in state['masters'].items()}
+        if state['agent'] in ('hrl', 'hrl_table'):
+            if state['agent'] == 'hrl':
+                subpolicies = [NumpyQNetwork(s['online']) for s in state['subpolicies']]
+                masters = {int(t): NumpyQNetwork(m['online'])
+                           for t, m in state['masters'].items()}
+            else:
+                subpolicies = [TableFunction(s) for s in state['subpolicies']]
+                masters = {int(t): TableFunction(m) for t, m in state['masters'].items()}
             for task_id, master in masters.items():
                 if master.out_size != len(subpolicies):
                     raise ValueError(f'master of task {task_id} has {master.out_size} outputs '
                                      f'for {len(subpolicies)} sub-policies')
-        elif state['agent'] == 'dqn':
-            subpolicies = [NumpyQNetwork(state['q']['online'])]
+        elif state['agent'] in ('dqn', 'dqn_table'):
+            subpolicies = [NumpyQNetwork(state['q']['online']) if state['agent'] == 'dqn'
+                           else TableFunction(state['q'])]
             registry = state['task_registry']
             names = state['old_tasks'] + ([state['new_task']] if state['new_task'] else [])
             masters = {registry[name]: _DQN_MASTER for name in names}

@@ -80,7 +80,7 @@ class Trainer:
         # run() holds it per cycle/episode; save, evaluate and the HRL verbs take it, so a
         # node may call them from another thread while training runs
         self.lock = threading.RLock()
-        if config.torch_threads:
+        if getattr(config, 'torch_threads', 0):  # the tabular agents have none
             torch.set_num_threads(config.torch_threads)
         self._build_agent()
         latest = self.checkpoint_path

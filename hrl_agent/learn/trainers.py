@@ -6,7 +6,11 @@ The one entry point the command line, the ROS trainer node and the experiment ru
 from hrl_agent.learn.config import load_hparams
 from hrl_agent.learn.dqn_trainer import DQNTrainer
 from hrl_agent.learn.hrl_trainer import HRLTrainer
+from hrl_agent.learn.table_trainers import TableDQNTrainer, TableHRLTrainer
 from kitchen_sim.world import World
+
+TRAINERS = {'hrl': HRLTrainer, 'dqn': DQNTrainer, 'hrl_table': TableHRLTrainer,
+            'dqn_table': TableDQNTrainer}
 
 
 def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_dir=None,
@@ -14,7 +18,8 @@ def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_d
                   resume: bool = False):
     """Build a trainer.
 
-    :param agent: 'hrl' (algorithms 2/3) or 'dqn' (algorithm 4).
+    :param agent: 'hrl' (algorithms 2/3), 'dqn' (algorithm 4), or their tabular references
+        'hrl_table' and 'dqn_table'.
     :param hparams: a config name (``thesis_hrl``), YAML path, mapping or config object.
     :param tasks: task names or ids trained on; with ``new_task``, the old tasks.
     :param new_task: the new task of a lifelong stage (HRL: algorithm 3; DQN: trains on
@@ -26,9 +31,8 @@ def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_d
     :param world: the world to train in (default: loaded from the config's layout).
     :param resume: continue from ``out_dir``'s checkpoint if there is one.
     """
-    if agent not in ('hrl', 'dqn'):
-        raise ValueError(f"agent must be 'hrl' or 'dqn', got {agent!r}")
+    if agent not in TRAINERS:
+        raise ValueError(f'agent must be one of {sorted(TRAINERS)}, got {agent!r}')
     config = load_hparams(hparams, agent)
-    cls = HRLTrainer if agent == 'hrl' else DQNTrainer
-    return cls(config, tasks, new_task=new_task, out_dir=out_dir, seed=seed,
+    return TRAINERS[agent](config, tasks, new_task=new_task, out_dir=out_dir, seed=seed,
                init_checkpoint=init_checkpoint, world=world, resume=resume)

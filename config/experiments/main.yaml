@@ -1,0 +1,21 @@
+# The main job (scripts/main): the whole chapter-4 curriculum on the compact kitchen, one
+# seed, for the tabular references of both agents (which learn every stage in minutes) and,
+# beside them, the neural agents on the smoke-sized `quick` sets (which do not learn at this
+# budget: the contrast is the point until efficient neural sets land, issue 13).
+name: main
+description: 'Whole curriculum, tabular references and quick neural sets, one seed.'
+seeds: [0]
+agents: [hrl_table, dqn_table, hrl, dqn]
+stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
+hparams:
+  hrl_table: hrl_table
+  dqn_table: dqn_table
+  hrl: quick
+  dqn: quick
+max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: null, dqn: 2000}
+stop_at_threshold: true
+threshold: 75
+eval_episodes: 20
+usage_episodes: 5
+usage_random_start: true
+retrain_master_cycles: 1

@@ -1,0 +1,352 @@
+"""Tabular reference learners in the shape of algorithms 2-4: the flat agent and the hierarchy.
+
+Same trainer protocol, checkpoints, thresholds and evaluation as the neural agents; what
+differs is the learner: optimistic tables (``tabular.QTable``), greedy with random
+tie-breaks, a Q-learning update per step and a backward sweep over each finished episode,
+and cross-task relabelling (every transition also trains the run's other tasks, with their
+reward and end computed by the rules).
+"""
+
+import time
+
+import numpy as np
+
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.tabular import observation_key, QTable, TransitionRing
+from hrl_agent.learn.trainer import Trainer
+from kitchen_sim.vocabulary import NUM_ACTIONS, REWARD_TASK_DONE
+
+
+class TableTrainer(Trainer):
+    """What both tabular agents share: observation keys, relabelled targets, sweeps."""
+
+    def _set_float_mode(self):
+        pass  # no torch arithmetic
+
+    def _build_agent(self):
+        self._keys = {}
+        self._build_tables()
+
+    def _key(self, state: int, task_id: int) -> bytes:
+        cache_key = (state << 5) | task_id
+        key = self._keys.get(cache_key)
+        if key is None:
+            key = self._keys[cache_key] = observation_key(self.world.observe(state, task_id))
+        return key
+
+    def _learning_tasks(self, task) -> list:
+        """The tasks a transition of ``task`` trains: it alone, or every task of the run."""
+        return self.train_tasks if self.config.relabel else [task]
+
+    def _relabelled(self, tasks, state, base_reward, next_state):
+        """(task, key, reward, next key, terminal) for each task still unsolved at ``state``."""
+        facts, next_facts = state & self._fact_mask, next_state & self._fact_mask
+        out = []
+        for task in tasks:
+            if task.holds(facts):
+                continue  # that task's episode would have ended before this step
+            done = task.holds(next_facts)
+            out.append((task, self._key(state, task.id),
+                         base_reward + REWARD_TASK_DONE if done else base_reward,
+                         self._key(next_state, task.id), done))
+        return out
+
+    @staticmethod
+    def _learn(table: QTable, cfg, key, choice, reward, next_key, terminal):
+        target = reward if terminal else reward + cfg.gamma * table.max_value(next_key)
+        table.update(key, choice, target, cfg.learning_rate)
+
+    def _run_episode(self, task, step_budget, choose, on_step, learn):
+        """Act from the start until the goal, the length cap or ``step_budget`` steps.
+
+        :param choose: ``(state) -> (k, action)``
+        :param on_step: ``(state, action, k, base reward, next state)``, after each step
+        :param learn: the same signature, called over the whole episode from the last step
+            back when the episode ends (the backward sweep; a cut episode is swept too)
+        :returns: (solved, length, total reward, finished: False if cut by the budget)
+        """
+        state = self._start_state()
+        episode = []
+        total = 0.0
+        solved = False
+        while len(episode) < self.config.env.max_episode_steps and len(episode) < step_budget:
+            k, action = choose(state)
+            next_state, base_reward, _ = self.world.step(state, action)
+            step = (state, action, k, base_reward, next_state)
+            episode.append(step)
+            on_step(*step)
+            self.steps += 1
+            solved = task.holds(next_state & self._fact_mask)
+            total += base_reward + (REWARD_TASK_DONE if solved else 0.0)
+            if solved:
+                break
+            state = next_state
+        if self._sweeps():
+            for step in reversed(episode):
+                learn(*step)
+        finished = solved or len(episode) >= self.config.env.max_episode_steps
+        return solved, len(episode), total, finished
+
+    def _progress_common(self) -> dict:
+        return {'success_rate': {t.name: self.tracker.success_rate(t.id)
+                                 for t in self.train_tasks},
+                'threshold_reached': self.tracker.reached}
+
+
+class TableDQNTrainer(TableTrainer):
+    """The flat agent (algorithm 4's loop) with one optimistic table over (observation)."""
+
+    kind = 'dqn_table'
+
+    def _build_tables(self):
+        self.table = QTable(NUM_ACTIONS, self.config.q.initial_value)
+
+    def _sweeps(self):
+        return self.config.q.backward_sweep
+
+    def _units_done(self):
+        return self.episodes
+
+    def _units_total(self):
+        return self.config.episodes
+
+    def _num_subpolicies(self):
+        return 1
+
+    def _can_act(self, task_id):
+        return True
+
+    def _run_unit(self) -> dict:
+        """One episode of a uniformly sampled task."""
+        cfg = self.config.q
+        rng = self.rng
+        tasks = self.train_tasks
+        task = tasks[int(rng.integers(len(tasks)))]
+        table = self.table
+        learning = self._learning_tasks(task)
+
+        def choose(state):
+            if cfg.eps and rng.random() < cfg.eps:
+                return 0, int(rng.integers(NUM_ACTIONS))
+            return 0, table.choose(self._key(state, task.id), rng)
+
+        def learn(state, action, k, base_reward, next_state):
+            for _, key, reward, next_key, done in self._relabelled(learning, state, base_reward,
+                                                                   next_state):
+                self._learn(table, cfg, key, action, reward, next_key, done)
+
+        solved, length, total, _ = self._run_episode(task, float('inf'), choose, learn,
+                                                      learn)
+        self._finish_episode(task, solved)
+        return {'episodes': self.episodes, 'steps': self.steps, 'task': task.name,
+                'episode_rewards': [total], 'episode_lengths': [length],
+                'subpolicy_usage': [length], 'table_size': len(table),
+                **self._progress_common()}
+
+    def status(self) -> dict:
+        """``Trainer.status`` plus K = 1 and the table's size."""
+        status = super().status()
+        status.update(num_subpolicies=1, table_size=len(self.table))
+        return status
+
+    def greedy_act(self):
+        """The greedy policy as ``act(obs) -> (0, a)``."""
+        table = self.table
+        return lambda obs: (0, table.greedy(observation_key(obs)))
+
+    def _payload(self, inline_replay=True) -> dict:
+        state = self._common_state()
+        state['q'] = self.table.state_dict()
+        return state
+
+    def _restore_agent(self, state, path, resume):
+        checkpoint.require(state, 'q', where=f'checkpoint {path}')
+        self.table = QTable.from_state_dict(state['q'])
+
+
+class TableHRLTrainer(TableTrainer):
+    """Algorithms 2 and 3 with tables: per-task masters (reset each cycle) over K sub-policies.
+
+    A cycle samples a task (algorithm 3: the new task), resets its master, and collects N
+    steps: the master picks k, sub-policy k picks the action. The master learns from its own
+    task's steps; sub-policy k from the steps it took (``subpolicy_batch_by_k``), relabelled
+    for every task of the run. Every step also goes to its task's buffer; in algorithm 3 the
+    remind block (every R cycles) replays each old task's buffer, newest first, into the
+    sub-policies, relabelled for every task, the new one included.
+    """
+
+    kind = 'hrl_table'
+
+    def _build_tables(self):
+        cfg = self.config
+        self.subpolicies = [QTable(NUM_ACTIONS, cfg.subpolicy.initial_value)
+                            for _ in range(cfg.num_subpolicies)]
+        self.masters = {}
+        self.replay = {}
+        self.cycle = 0
+
+    @property
+    def algorithm(self) -> int:
+        """2 (joint training) or 3 (a new task)."""
+        return 3 if self.new_task is not None else 2
+
+    @property
+    def num_subpolicies(self) -> int:
+        """K."""
+        return len(self.subpolicies)
+
+    def _sweeps(self):
+        return self.config.subpolicy.backward_sweep
+
+    def _units_done(self):
+        return self.cycle
+
+    def _units_total(self):
+        return self.config.cycles
+
+    def _num_subpolicies(self):
+        return self.num_subpolicies
+
+    def _can_act(self, task_id):
+        return task_id in self.masters
+
+    def _ring(self, task_id) -> TransitionRing:
+        if task_id not in self.replay:
+            self.replay[task_id] = TransitionRing(self.config.replay_size)
+        return self.replay[task_id]
+
+    def continuation_value(self, key: bytes) -> float:
+        """What the hierarchy expects from ``key`` on: the best value of the sub-policies
+        that have acted there (Q0 if none has).
+
+        A sub-policy bootstraps from this, not from its own table: after its step the master
+        may hand over to another sub-policy, and its own entries there may never be visited
+        (their Q0 would then make it expect forever a value nothing delivers)."""
+        best = None
+        for table in self.subpolicies:
+            row = table.index.get(key)
+            if row is not None:
+                value = table.values[row].max()
+                best = value if best is None or value > best else best
+        return self.config.subpolicy.initial_value if best is None else float(best)
+
+    def _learn_subpolicies(self, tasks, state, action, k, base_reward, next_state):
+        cfg = self.config.subpolicy
+        tables = [self.subpolicies[k]] if self.config.subpolicy_batch_by_k else self.subpolicies
+        for _, key, reward, next_key, done in self._relabelled(tasks, state, base_reward,
+                                                               next_state):
+            target = reward if done else reward + cfg.gamma * self.continuation_value(next_key)
+            for table in tables:
+                table.update(key, action, target, cfg.learning_rate)
+
+    def _run_unit(self) -> dict:
+        """One cycle: task, master reset, N steps with updates, remind (algorithm 3)."""
+        cfg = self.config
+        rng = self.rng
+        task = self.new_task if self.algorithm == 3 else \
+            self.old_tasks[int(rng.integers(len(self.old_tasks)))]
+        if cfg.reset_master_each_cycle or task.id not in self.masters:
+            self.masters[task.id] = QTable(self.num_subpolicies, cfg.master.initial_value)
+        master = self.masters[task.id]
+        ring = self._ring(task.id)
+        learning = self._learning_tasks(task)
+        usage = [0] * self.num_subpolicies
+        remind = None
+        if self.algorithm == 3 and self.old_tasks and self.cycle % cfg.remind_every == 0:
+            remind = self.remind()  # first, so that cycle 0 starts from the old experience
+
+        def choose(state):
+            key = self._key(state, task.id)
+            if cfg.master.eps and rng.random() < cfg.master.eps:
+                k = int(rng.integers(self.num_subpolicies))
+            else:
+                k = master.choose(key, rng)
+            if cfg.subpolicy.eps and rng.random() < cfg.subpolicy.eps:
+                return k, int(rng.integers(NUM_ACTIONS))
+            return k, self.subpolicies[k].choose(key, rng)
+
+        def learn(state, action, k, base_reward, next_state):
+            done = task.holds(next_state & self._fact_mask)
+            reward = base_reward + REWARD_TASK_DONE if done else base_reward
+            self._learn(master, cfg.master, self._key(state, task.id), k, reward,
+                        self._key(next_state, task.id), done)
+            self._learn_subpolicies(learning, state, action, k, base_reward, next_state)
+
+        def learn_and_store(state, action, k, base_reward, next_state):
+            learn(state, action, k, base_reward, next_state)
+            ring.add(state, action, k, base_reward, next_state)
+            usage[k] += 1
+
+        rewards, lengths = [], []
+        collected = 0
+        while collected < cfg.collect_steps:
+            solved, length, total, finished = self._run_episode(
+                task, cfg.collect_steps - collected, choose, learn_and_store, learn)
+            collected += length
+            if finished:
+                self._finish_episode(task, solved)
+                rewards.append(total)
+                lengths.append(length)
+        self.cycle += 1
+        progress = {'cycles': self.cycle, 'algorithm': self.algorithm, 'task': task.name,
+                    'episode_rewards': rewards, 'episode_lengths': lengths,
+                    'subpolicy_usage': usage, 'steps': self.steps, 'episodes': self.episodes,
+                    'table_size': [len(t) for t in self.subpolicies]}
+        if remind is not None:
+            progress['remind'] = remind
+        progress.update(self._progress_common())
+        return progress
+
+    def remind(self) -> dict:
+        """Replay each old task's buffer (newest first) into the sub-policies."""
+        started = time.perf_counter()
+        replayed = {}
+        for task in self.old_tasks:
+            ring = self.replay.get(task.id)
+            if ring is None:
+                continue
+            learning = self._learning_tasks(task)
+            count = 0
+            for state, action, k, base_reward, next_state in ring.newest_first(len(ring)):
+                self._learn_subpolicies(learning, state, action, k, base_reward, next_state)
+                count += 1
+            replayed[task.name] = count
+        return {'replayed': replayed, 'seconds': time.perf_counter() - started}
+
+    def status(self) -> dict:
+        """``Trainer.status`` plus K, the cycle and the table sizes."""
+        status = super().status()
+        status.update(num_subpolicies=self.num_subpolicies, cycle=self.cycle,
+                      table_size=[len(t) for t in self.subpolicies])
+        return status
+
+    def greedy_act(self):
+        """The greedy policy as ``act(obs) -> (k, a)`` (the task is read from the bits)."""
+        from hrl_agent.learn.policy import task_id_of
+        masters, subpolicies = self.masters, self.subpolicies
+
+        def act(obs):
+            key = observation_key(obs)
+            k = masters[task_id_of(obs)].greedy(key)
+            return k, subpolicies[k].greedy(key)
+        return act
+
+    def _payload(self, inline_replay=True) -> dict:
+        state = self._common_state()
+        state['cycle'] = self.cycle
+        state['subpolicies'] = [t.state_dict() for t in self.subpolicies]
+        state['masters'] = {str(t): m.state_dict() for t, m in self.masters.items()}
+        state['replay'] = {str(t): r.state_dict() for t, r in self.replay.items()}
+        return state
+
+    def _restore_agent(self, state, path, resume):
+        checkpoint.require(state, 'subpolicies', 'masters', 'replay', where=f'checkpoint {path}')
+        if len(state['subpolicies']) != self.config.num_subpolicies:
+            raise ValueError(f'checkpoint {path}: {len(state["subpolicies"])} sub-policies, the '
+                             f'config asks for {self.config.num_subpolicies}')
+        self.subpolicies = [QTable.from_state_dict(s) for s in state['subpolicies']]
+        self.masters = {int(t): QTable.from_state_dict(m) for t, m in state['masters'].items()}
+        self.replay = {int(t): TransitionRing.from_state_dict(r, self.config.replay_size)
+                       for t, r in state['replay'].items()}
+        if resume:
+            self.cycle = int(state['cycle'])

@@ -1,0 +1,175 @@
+"""Action-value tables over the discrete observation, and the task-specific transition ring.
+
+The observation is 29 small integers that determine the world state, so a table indexed by
+the observation's bytes is exact: no generalisation, no interference between tasks (the task
+bits are part of the key). With optimistic initial values an untried action looks better
+than any tried one, so a greedy learner tries everything it has not tried where it stands;
+that is what makes it the sample-efficiency reference of the project.
+"""
+
+import numpy as np
+import torch
+
+from kitchen_sim.vocabulary import OBS_SIZE
+
+
+class QTable:
+    """Observation bytes -> one value per choice, every unseen entry at ``initial_value``.
+
+    :param num_choices: actions (a sub-policy, the flat agent) or K (a master)
+    :param initial_value: Q0 of unseen entries
+    """
+
+    def __init__(self, num_choices: int, initial_value: float):
+        self.num_choices = int(num_choices)
+        self.initial_value = float(initial_value)
+        self.index = {}
+        self._keys = []
+        self.values = np.full((256, self.num_choices), self.initial_value, np.float64)
+
+    def __len__(self):
+        return len(self._keys)
+
+    def row(self, key: bytes) -> int:
+        """The row of ``key``, added (at ``initial_value``) if new."""
+        row = self.index.get(key)
+        if row is None:
+            row = self.index[key] = len(self._keys)
+            self._keys.append(key)
+            if row == len(self.values):
+                grown = np.full((2 * row, self.num_choices), self.initial_value, np.float64)
+                grown[:row] = self.values
+                self.values = grown
+        return row
+
+    def max_value(self, key: bytes) -> float:
+        """max over choices of the entry of ``key`` (``initial_value`` if unseen)."""
+        row = self.index.get(key)
+        return self.initial_value if row is None else float(self.values[row].max())
+
+    def choose(self, key: bytes, rng) -> int:
+        """A greedy choice, ties broken uniformly at random."""
+        row = self.index.get(key)
+        if row is None:
+            return int(rng.integers(self.num_choices))
+        values = self.values[row]
+        best = np.flatnonzero(values == values.max())
+        return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
+
+    def greedy(self, key: bytes) -> int:
+        """The first best choice (deterministic; an unseen key gives 0)."""
+        row = self.index.get(key)
+        return 0 if row is None else int(np.argmax(self.values[row]))
+
+    def update(self, key: bytes, choice: int, target: float, learning_rate: float):
+        """Move the entry toward ``target``."""
+        row = self.row(key)
+        value = self.values[row, choice]
+        self.values[row, choice] = value + learning_rate * (target - value)
+
+    def state_dict(self) -> dict:
+        """Tensors only (checkpoint-safe): keys as uint8 rows, values as float64."""
+        keys = np.frombuffer(b''.join(self._keys), np.uint8).reshape(len(self), OBS_SIZE)
+        return {'keys': torch.from_numpy(keys.copy()),
+                'values': torch.from_numpy(self.values[:len(self)].copy()),
+                'initial_value': self.initial_value, 'num_choices': self.num_choices}
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> 'QTable':
+        """Inverse of ``state_dict``."""
+        table = cls(int(state['num_choices']), float(state['initial_value']))
+        keys = state['keys'].numpy()
+        values = state['values'].numpy()
+        if keys.shape != (len(values), OBS_SIZE) or values.shape[1:] != (table.num_choices,):
+            raise ValueError(f'table of {keys.shape} keys and {values.shape} values does not fit '
+                             f'{table.num_choices} choices over {OBS_SIZE} observation numbers')
+        table._keys = [key.tobytes() for key in keys]
+        table.index = {key: row for row, key in enumerate(table._keys)}
+        if len(table.index) != len(keys):
+            raise ValueError('table holds the same observation twice')
+        table.values = np.full((max(256, 2 * len(keys)), table.num_choices),
+                               table.initial_value, np.float64)
+        table.values[:len(keys)] = values
+        return table
+
+
+def observation_key(obs) -> bytes:
+    """The table key of an observation (its 29 numbers as bytes)."""
+    return np.asarray(obs).astype(np.uint8).tobytes()
+
+
+class TransitionRing:
+    """The last ``capacity`` transitions of one task, as world states (any task's view).
+
+    Columns: state, action, option (sub-policy k), base reward (without any task's +100),
+    next state.
+    """
+
+    FIELDS = ('state', 'action', 'option', 'reward', 'next_state')
+
+    def __init__(self, capacity: int):
+        self.capacity = int(capacity)
+        self.data = {'state': np.zeros(capacity, np.int64), 'action': np.zeros(capacity, np.int64),
+                     'option': np.zeros(capacity, np.int64),
+                     'reward': np.zeros(capacity, np.float64),
+                     'next_state': np.zeros(capacity, np.int64)}
+        self.pos = 0
+        self.added = 0
+
+    def __len__(self):
+        return min(self.added, self.capacity)
+
+    def add(self, state, action, option, reward, next_state):
+        """Append one transition (the oldest is dropped when full)."""
+        i = self.pos
+        data = self.data
+        data['state'][i], data['action'][i], data['option'][i] = state, action, option
+        data['reward'][i], data['next_state'][i] = reward, next_state
+        self.pos = (i + 1) % self.capacity
+        self.added += 1
+
+    def newest_first(self, limit: int):
+        """Up to ``limit`` transitions as tuples, the newest first."""
+        count = min(limit, len(self))
+        order = (self.pos - 1 - np.arange(count)) % self.capacity
+        columns = [self.data[name][order].tolist() for name in self.FIELDS]
+        return zip(*columns)
+
+    def state_dict(self) -> dict:
+        """Tensors and counters, oldest first."""
+        order = (self.pos - len(self) + np.arange(len(self))) % self.capacity
+        return {'capacity': self.capacity, 'added': self.added,
+                **{name: torch.from_numpy(self.data[name][order].copy())
+                   for name in self.FIELDS}}
+
+    @classmethod
+    def from_state_dict(cls, state: dict, capacity: int | None = None) -> 'TransitionRing':
+        """Inverse of ``state_dict`` (into a ring of ``capacity``, default the stored one)."""
+        ring = cls(capacity or int(state['capacity']))
+        columns = [state[name].numpy() for name in cls.FIELDS]
+        for row in zip(*(column[-ring.capacity:] for column in columns)):
+            ring.add(*row)
+        ring.added = int(state['added'])
+        return ring
+
+
+class TableFunction:
+    """A stored table as a function ``obs -> values`` (``NumpyQNetwork``'s interface).
+
+    What the ROS nodes act with when a checkpoint holds tables; an unseen observation gets
+    ``initial_value`` for every choice (its greedy choice is then 0, as ``QTable.greedy``).
+    """
+
+    def __init__(self, state_dict: dict):
+        self.table = QTable.from_state_dict(state_dict)
+
+    @property
+    def out_size(self) -> int:
+        """Number of choices."""
+        return self.table.num_choices
+
+    def __call__(self, obs) -> np.ndarray:
+        row = self.table.index.get(observation_key(obs))
+        if row is None:
+            return np.full(self.table.num_choices, self.table.initial_value)
+        return self.table.values[row].copy()

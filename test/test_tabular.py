@@ -1,0 +1,140 @@
+"""Tabular reference learners: tables, rings, both trainers learning, checkpoints, resume."""
+
+import numpy as np
+import pytest
+
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import load_hparams, TableConfig
+from hrl_agent.learn.tabular import observation_key, QTable, TransitionRing
+from hrl_agent.learn.trainers import build_trainer
+from kitchen_sim import World
+from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
+
+
+def test_table_is_optimistic_and_grows():
+    table = QTable(3, 10.0)
+    keys = [bytes([i % 256, i // 256]) + bytes(OBS_SIZE - 2) for i in range(600)]
+    assert table.max_value(keys[0]) == 10.0 and len(table) == 0  # reading adds nothing
+    for i, key in enumerate(keys):
+        table.update(key, i % 3, -1.0, 1.0)
+    assert len(table) == 600
+    assert table.values[table.index[keys[4]]].tolist() == [10.0, -1.0, 10.0]
+    assert table.greedy(keys[4]) == 0 and table.greedy(b'unseen') == 0
+
+
+def test_table_choice_breaks_ties_at_random():
+    table = QTable(4, 10.0)
+    key = bytes(OBS_SIZE)
+    table.update(key, 1, 0.0, 1.0)
+    picks = {table.choose(key, np.random.default_rng(seed)) for seed in range(40)}
+    assert picks == {0, 2, 3}  # never the tried action, every untried one
+
+
+def test_table_state_dict_round_trip():
+    table = QTable(NUM_ACTIONS, 5.0)
+    world = World.load()
+    for state in (world.initial_state(), world.step(world.initial_state(), 3)[0]):
+        table.update(observation_key(world.observe(state, 2)), 7, 1.5, 0.5)
+    copy = QTable.from_state_dict(table.state_dict())
+    assert copy.index == table.index
+    np.testing.assert_array_equal(copy.values[:len(copy)], table.values[:len(table)])
+
+
+def test_observation_key_is_exact():
+    world = World.load()
+    obs = world.observe(world.initial_state(), 6)
+    assert np.array_equal(np.frombuffer(observation_key(obs), np.uint8), obs)
+
+
+def test_ring_keeps_the_newest_and_round_trips():
+    ring = TransitionRing(4)
+    for i in range(6):
+        ring.add(i, i + 1, i % 3, -0.1 * i, i + 10)
+    assert len(ring) == 4 and ring.added == 6
+    assert [t[0] for t in ring.newest_first(10)] == [5, 4, 3, 2]
+    copy = TransitionRing.from_state_dict(ring.state_dict())
+    assert list(copy.newest_first(10)) == list(ring.newest_first(10))
+    assert copy.added == 6
+
+
+def test_config_refuses_bad_values():
+    with pytest.raises(ValueError, match='learning_rate'):
+        TableConfig(learning_rate=0)
+    with pytest.raises(ValueError, match='unknown key'):
+        load_hparams({'agent': 'hrl_table', 'subpolicy': {'hidden_sizes': [4]}})
+    assert load_hparams('hrl_table', 'hrl_table').num_subpolicies == 3
+    assert load_hparams('dqn_table', 'dqn_table').episodes == 100000
+
+
+@pytest.mark.parametrize('agent', ['dqn_table', 'hrl_table'])
+def test_learns_make_pancakes_to_full_greedy_accuracy(agent):
+    trainer = build_trainer(agent, agent, ['make_pancakes'], seed=0)
+    status = trainer.run(max_steps=200000, stop_at_threshold=True)
+    assert status['threshold_reached'], status
+    accuracy = trainer.evaluate(episodes=5)['accuracy']['make_pancakes']
+    assert accuracy == 1.0
+
+
+def test_zero_initial_values_do_not_learn():
+    """The loop of adequate actions is worth 0: without optimism nothing explores."""
+    hparams = {'agent': 'dqn_table', 'q': {'initial_value': 0.0}}
+    trainer = build_trainer('dqn_table', hparams, ['make_pasta'], seed=0)
+    assert not trainer.run(max_steps=20000, stop_at_threshold=True)['threshold_reached']
+
+
+def test_relabelling_trains_the_other_tasks():
+    on = build_trainer('dqn_table', 'dqn_table', ['make_pancakes', 'make_soup'], seed=1)
+    off = build_trainer('dqn_table', {'agent': 'dqn_table', 'relabel': False},
+                        ['make_pancakes', 'make_soup'], seed=1)
+    for trainer in (on, off):
+        trainer.run(max_steps=3000)
+    assert len(on.table) > 1.5 * len(off.table)  # every state seen under both tasks' bits
+
+
+def test_hrl_lifelong_stage_remind_and_retention(tmp_path):
+    first = build_trainer('hrl_table', 'hrl_table', ['make_pancakes'], seed=0,
+                          out_dir=tmp_path / 'a')
+    first.run(max_steps=200000, stop_at_threshold=True)
+    second = build_trainer('hrl_table', 'hrl_table', ['make_pancakes'], new_task='make_soup',
+                           init_checkpoint=tmp_path / 'a', seed=0, out_dir=tmp_path / 'b')
+    progress = []
+    status = second.run(max_steps=200000, stop_at_threshold=True, on_progress=progress.append)
+    assert status['threshold_reached']
+    assert progress[0]['remind']['replayed']['make_pancakes'] > 0
+    evaluation = second.evaluate(episodes=5)
+    assert evaluation['retention'] == (1, 1)
+    assert evaluation['accuracy']['make_soup'] == 1.0
+
+
+@pytest.mark.parametrize('agent', ['dqn_table', 'hrl_table'])
+def test_resume_is_bit_identical(agent, tmp_path):
+    whole = build_trainer(agent, agent, ['make_tea'], seed=3, out_dir=tmp_path / 'whole')
+    whole.run(max_steps=12000)
+    part = build_trainer(agent, agent, ['make_tea'], seed=3, out_dir=tmp_path / 'part')
+    part.run(max_steps=6000)
+    part.save()
+    resumed = build_trainer(agent, agent, ['make_tea'], seed=3, out_dir=tmp_path / 'part',
+                            resume=True)
+    resumed.run(max_steps=12000)
+    assert resumed.status()['steps'] == whole.status()['steps']
+    a = checkpoint.load(whole.save(tmp_path / 'w.pt'))
+    b = checkpoint.load(resumed.save(tmp_path / 'r.pt'))
+    tables = ('q',) if agent == 'dqn_table' else ('subpolicies',)
+    for name in tables:
+        for x, y in zip(np.atleast_1d(a[name]), np.atleast_1d(b[name])):
+            assert x['keys'].equal(y['keys']) and x['values'].equal(y['values'])
+
+
+@pytest.mark.parametrize('agent', ['dqn_table', 'hrl_table'])
+def test_the_nodes_policy_acts_as_the_trainer(agent, tmp_path):
+    from hrl_agent.learn.policy import load_policy
+    from kitchen_sim.ros.lockstep import reference_rollout
+    trainer = build_trainer(agent, agent, ['make_pancakes'], seed=0, out_dir=tmp_path)
+    trainer.run(max_steps=200000, stop_at_threshold=True)
+    policy = load_policy(trainer.save())
+    greedy = trainer.greedy_act()
+    world = trainer.world
+    obs = world.observe(world.initial_state(), policy.task_registry['make_pancakes'])
+    assert policy.act(obs) == greedy(obs)
+    (end,) = reference_rollout(policy, 'make_pancakes', 1)
+    assert end['success']
