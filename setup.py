@@ -46,6 +46,7 @@ setup(
             'hrl_train = hrl_agent.lab.train:main',
             'hrl_bench = hrl_agent.lab.bench:main',
             'hrl_experiments = hrl_agent.lab.experiments:main',
+            'hrl_competence = hrl_agent.lab.competence:main',
         ],
     },
 )

@@ -5,9 +5,9 @@ agent: dqn_table
 episodes: 1e5
 relabel: true
 q:
-  initial_value: 10.0
+  initial_value: 1.0
   learning_rate: 1.0
-  gamma: 0.95
+  gamma: 0.99
   backward_sweep: true
 env:
   max_episode_steps: 1000

@@ -3,23 +3,24 @@
 # buffers, a remind block every R cycles) with optimistic tables instead of Q-networks.
 # The sample-efficiency reference beside the planner's optimality reference; not the thesis.
 agent: hrl_table
-cycles: 1000
+cycles: 3000
 collect_steps: 2000
 remind_every: 10
 num_subpolicies: 3
 reset_master_each_cycle: true
+master_init: subpolicies
 subpolicy_batch_by_k: true
 relabel: true
 replay_size: 20000
 master:
-  initial_value: 10.0
+  initial_value: 1.0
   learning_rate: 1.0
-  gamma: 0.95
+  gamma: 0.99
   backward_sweep: true
 subpolicy:
-  initial_value: 10.0
+  initial_value: 1.0
   learning_rate: 1.0
-  gamma: 0.95
+  gamma: 0.99
   backward_sweep: true
 env:
   max_episode_steps: 1000

@@ -50,6 +50,18 @@ class QLearnerConfig:
     """TD loss: 'mse' (eq. 2.19, the thesis's) or 'huber' (smooth L1, delta 1)."""
     optimizer: str = 'adam'
     """Optimiser: only 'adam' (the thesis names none; Adam is the DQN default)."""
+    double_q: bool = False
+    """Double Q-learning: the online network picks the next action, the target values it."""
+    count_optimism: bool = False
+    """Directed exploration: an (observation, action) never tried (exact counts; the
+    observation is discrete) is worth ``untried_value`` when acting and in the TD target's
+    max, whatever the network says, so the greedy policy tries what it has not tried."""
+    untried_value: float = 1.0
+    """The value of an untried (observation, action) under ``count_optimism``."""
+    return_bound: bool = False
+    """The TD target is at least the discounted return the transition's episode actually got
+    from it on (a lower bound of Q in a deterministic world): the goal's reward reaches the
+    whole episode in one update, the neural form of a backward sweep."""
 
     def __post_init__(self):
         _require(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),
@@ -176,6 +188,10 @@ class DQNConfig:
     """rho: fraction of the last 100 training episodes a task must solve."""
     updates_per_step: int = 1
     """Minibatch updates after every environment step (algorithm 4: one)."""
+    relabel: bool = False
+    """Cross-task relabelling: every transition is also stored for every other task of the
+    run, with that task's observation, reward and end computed by the rules. Transitions
+    are then stored when their episode ends."""
     torch_threads: int = 1
     """torch.set_num_threads for the run (per update worker); 0 leaves torch's default."""
     flush_denormal: bool = True
@@ -199,13 +215,14 @@ class DQNConfig:
 class TableConfig:
     """One action-value table over the observation, learnt by tabular Q-learning."""
 
-    initial_value: float = 10.0
+    initial_value: float = 1.0
     """Q0 of every unseen (observation, action): above every value a loop of adequate actions
-    or moves can have (0 and below), so untried actions look best and get tried."""
+    or moves can have (0 and below), so untried actions look best and get tried. Small
+    enough that a found way to the goal is not abandoned to try everything else."""
     learning_rate: float = 1.0
     """Step size of each update (1 is exact here: the world is deterministic)."""
-    gamma: float = 0.95
-    """Discount rate of the target."""
+    gamma: float = 0.99
+    """Discount rate of the target (0.99 keeps far unseen states worth a detour)."""
     backward_sweep: bool = True
     """After each episode, update its transitions again from the last to the first, so the
     goal's reward reaches the start in one pass."""
@@ -262,7 +279,12 @@ class TableHRLConfig:
     num_subpolicies: int = 3
     """K: number of sub-policies."""
     reset_master_each_cycle: bool = True
-    """Re-initialise the cycle's master (to Q0) at the start of every cycle."""
+    """Re-initialise the cycle's master at the start of every cycle."""
+    master_init: str = 'optimistic'
+    """What a (re-)initialised master holds: 'optimistic' (Q0 for every sub-policy) or
+    'subpolicies' (each unseen entry starts at the best value sub-policy k has there, Q0
+    where k has never acted), so a fresh master hands over to the sub-policies that know
+    the way and explores only where none does."""
     subpolicy_batch_by_k: bool = True
     """Sub-policy k learns only from the steps it took (else every sub-policy learns from
     every step, and the K tables become one)."""
@@ -286,6 +308,8 @@ class TableHRLConfig:
         _require(self.remind_every >= 1, 'remind_every', self.remind_every, '>= 1')
         _require(self.num_subpolicies >= 1, 'num_subpolicies', self.num_subpolicies, '>= 1')
         _require(self.replay_size >= 1, 'replay_size', self.replay_size, '>= 1')
+        _require(self.master_init in ('optimistic', 'subpolicies'), 'master_init',
+                 self.master_init, "'optimistic' or 'subpolicies'")
 
 
 CONFIG_CLASSES = {'hrl': HRLConfig, 'dqn': DQNConfig, 'hrl_table': TableHRLConfig,

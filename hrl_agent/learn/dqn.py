@@ -183,6 +183,7 @@ class QLearner:
         self.target_cache = TargetMaxCache(obs_size)
         self.backprop = MLPBackprop(self.online)
         self.adam_step = FusedAdamStep()
+        self.tried = {}  # observation bytes -> actions tried there (count_optimism)
         self.reinitialise(generator)
 
     def reinitialise(self, generator: torch.Generator):
@@ -213,11 +214,54 @@ class QLearner:
         """Arg-max action of one float observation tensor of shape (1, obs_size)."""
         return int(self.backprop.forward_one(obs).argmax())
 
+    def mark_tried(self, obs: np.ndarray, action: int):
+        """Count ``action`` as tried at ``obs`` (uint8 observation), for ``count_optimism``."""
+        key = obs.tobytes()
+        tried = self.tried.get(key)
+        if tried is None:
+            tried = self.tried[key] = np.zeros(self.num_actions, np.bool_)
+        tried[action] = True
+
+    def untried(self, obs_rows: np.ndarray) -> np.ndarray:
+        """(rows, actions) mask of the (observation, action) pairs never tried."""
+        mask = np.ones((len(obs_rows), self.num_actions), np.bool_)
+        for i, row in enumerate(obs_rows):
+            tried = self.tried.get(row.tobytes())
+            if tried is not None:
+                mask[i] = ~tried
+        return mask
+
+    def optimistic_greedy(self, obs: np.ndarray, obs_t: torch.Tensor, rng) -> int:
+        """The greedy action with untried actions at ``untried_value`` (random among ties)."""
+        values = self.backprop.forward_one(obs_t).numpy().reshape(-1).copy()
+        values[self.untried(obs[None])[0]] = self.config.untried_value
+        best = np.flatnonzero(values == values.max())
+        return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
+
     def td_target(self, batch: Batch) -> torch.Tensor:
-        """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of every row."""
-        next_q = self.target_cache.lookup(self.target, batch.next_obs).numpy()
-        target = batch.reward + np.float32(self.config.gamma) * ~batch.terminated * next_q
-        return torch.from_numpy(target)
+        """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of every row.
+
+        With ``double_q`` the online network picks a'; with ``count_optimism`` untried
+        (s', a') are worth ``untried_value``; with ``return_bound`` the target is at least
+        the row's known return.
+        """
+        cfg = self.config
+        if cfg.double_q or cfg.count_optimism:
+            next_obs = torch.from_numpy(batch.next_obs.astype(np.float32))
+            with torch.no_grad():
+                values = self.target(next_obs).numpy()
+                choice = self.online(next_obs).numpy() if cfg.double_q else values
+            if cfg.count_optimism:
+                untried = self.untried(batch.next_obs)
+                values = np.where(untried, np.float32(cfg.untried_value), values)
+                choice = np.where(untried, np.float32(cfg.untried_value), choice)
+            next_q = values[np.arange(len(values)), choice.argmax(axis=1)]
+        else:
+            next_q = self.target_cache.lookup(self.target, batch.next_obs).numpy()
+        target = batch.reward + np.float32(cfg.gamma) * ~batch.terminated * next_q
+        if cfg.return_bound and batch.bound is not None:
+            target = np.maximum(target, batch.bound)
+        return torch.from_numpy(target.astype(np.float32))
 
     # The loss and its gradient with respect to Q are 32 numbers: numpy computes them in a
     # fraction of the time a torch operation takes to dispatch on a small tensor.
@@ -266,9 +310,16 @@ class QLearner:
 
     def state_dict(self) -> dict:
         """Online and target weights, optimiser state and update counter."""
-        return {'online': self.online.state_dict(), 'target': self.target.state_dict(),
-                'optimizer': self.optimizer.state_dict(), 'updates': self.updates,
-                'target_cache': self.target_cache.state_dict()}
+        state = {'online': self.online.state_dict(), 'target': self.target.state_dict(),
+                 'optimizer': self.optimizer.state_dict(), 'updates': self.updates,
+                 'target_cache': self.target_cache.state_dict()}
+        if self.config.count_optimism:
+            keys = sorted(self.tried)
+            state['tried'] = {
+                'keys': np.frombuffer(b''.join(keys), np.uint8).reshape(len(keys), self.obs_size),
+                'actions': np.array([self.tried[k] for k in keys], np.bool_).reshape(
+                    len(keys), self.num_actions)}
+        return state
 
     def load_state_dict(self, state: dict):
         """Restore from ``state_dict`` output; ValueError on a shape mismatch.
@@ -282,6 +333,13 @@ class QLearner:
             self.replace_online(q_network(self.obs_size, self.config.hidden_sizes, out))
         _load_weights(self.online, state['online'])
         self.updates = int(state['updates'])
+        self.tried = {}
+        if 'tried' in state:
+            keys = np.asarray(state['tried']['keys'])
+            for key, row in zip(keys, np.asarray(state['tried']['actions'])):
+                tried = np.zeros(self.num_actions, np.bool_)
+                tried[:len(row)] = row
+                self.tried[key.tobytes()] = tried
         if 'target' not in state:  # weights only: target copied, optimiser fresh
             self.sync_target()
             self.optimizer = _adam(self.online, self.config.learning_rate)
@@ -416,15 +474,23 @@ class DQNAgent:
         self.q = QLearner(config, obs_size, num_actions, generator)
         self.buffer = ReplayBuffer(config.buffer_size, obs_size)
 
-    def act(self, obs: torch.Tensor, eps: float, rng: np.random.Generator) -> int:
-        """Epsilon-greedy action; the network runs only when the draw exploits."""
+    def act(self, obs: torch.Tensor, eps: float, rng: np.random.Generator,
+            obs_uint8: np.ndarray | None = None) -> int:
+        """Epsilon-greedy action; the network runs only when the draw exploits.
+
+        With ``count_optimism`` (``obs_uint8`` given) the greedy choice is optimistic.
+        """
         if eps > 0 and rng.random() < eps:
             return int(rng.integers(self.q.num_actions))
+        if self.config.count_optimism:
+            return self.q.optimistic_greedy(obs_uint8, obs, rng)
         return self.q.greedy(obs)
 
-    def store(self, obs, action, reward, next_obs, terminated):
-        """Add one transition to the buffer."""
-        self.buffer.add(obs, action, reward, next_obs, terminated)
+    def store(self, obs, action, reward, next_obs, terminated, bound=-np.inf):
+        """Add one transition to the buffer (and count it as tried)."""
+        self.buffer.add(obs, action, reward, next_obs, terminated, bound=bound)
+        if self.config.count_optimism:
+            self.q.mark_tried(obs, action)
 
     def update(self, rng: np.random.Generator):
         """One minibatch update once the buffer holds ``learning_starts``; the loss or None."""

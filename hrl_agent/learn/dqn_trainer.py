@@ -53,12 +53,17 @@ class DQNTrainer(Trainer):
         total = 0.0
         terminated = False
         length = 0
+        at_episode_end = cfg.relabel or q_cfg.return_bound
+        episode = []
         while True:
             eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
-            action = agent.act(obs_t, eps, rng)
+            action = agent.act(obs_t, eps, rng, obs)
             next_state, reward, terminated = self._env_step(state, action, task)
             _, next_obs, next_obs_t = self._observe(next_state, task.id)
-            agent.store(obs, action, reward, next_obs, terminated)
+            if at_episode_end:
+                episode.append((state, action, next_state))
+            else:
+                agent.store(obs, action, reward, next_obs, terminated)
             self.steps += 1
             length += 1
             total += reward
@@ -69,6 +74,8 @@ class DQNTrainer(Trainer):
             if terminated or length >= cfg.env.max_episode_steps:
                 break
             state, obs, obs_t = next_state, next_obs, next_obs_t
+        if at_episode_end:
+            self._store_episode(task, episode)
         self._finish_episode(task, terminated)
         return {'episodes': self.episodes, 'steps': self.steps, 'task': task.name,
                 'episode_rewards': [total], 'episode_lengths': [length],
@@ -76,6 +83,33 @@ class DQNTrainer(Trainer):
                 'subpolicy_usage': [length],
                 'success_rate': {t.name: self.tracker.success_rate(t.id) for t in tasks},
                 'threshold_reached': self.tracker.reached}
+
+    def _store_episode(self, task, episode):
+        """Store an episode's transitions for its task and, relabelled, every other task.
+
+        Each transition carries the return its task got from it on, when that task ended.
+        """
+        cfg = self.config
+        gamma = np.float32(cfg.q.gamma)
+        for other in (self.train_tasks if cfg.relabel else [task]):
+            rows = []
+            for state, action, next_state in episode:
+                if other.holds(state & self._fact_mask):
+                    break  # that task's episode ended before this step
+                next_state, reward, done = self._env_step(state, action, other)
+                rows.append((state, action, reward, next_state, done))
+                if done:
+                    break
+            bound = np.float32(-np.inf)
+            ended = bool(rows) and rows[-1][4]
+            returns = []
+            for _, _, reward, _, done in reversed(rows):
+                bound = np.float32(reward) + (gamma * bound if not done else 0) \
+                    if ended else bound
+                returns.append(bound)
+            for (state, action, reward, next_state, done), bound in zip(rows, reversed(returns)):
+                self.agent.store(self._observe(state, other.id)[1], action, reward,
+                                 self._observe(next_state, other.id)[1], done, bound)
 
     def status(self) -> dict:
         """``Trainer.status`` plus K = 1."""

@@ -11,7 +11,7 @@ import numpy as np
 
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.networks import NumpyQNetwork
-from hrl_agent.learn.tabular import TableFunction
+from hrl_agent.learn.tabular import subpolicy_prior, TableFunction
 from kitchen_sim.vocabulary import OBS_SIZE, OBS_TASK_START, TASK_BITS
 
 _BIT_WEIGHTS = 2 ** np.arange(TASK_BITS - 1, -1, -1)
@@ -92,7 +92,11 @@ def load_policy(path) -> HierarchicalPolicy:
                            for t, m in state['masters'].items()}
             else:
                 subpolicies = [TableFunction(s) for s in state['subpolicies']]
-                masters = {int(t): TableFunction(m) for t, m in state['masters'].items()}
+                prior = None
+                if state['config'].get('master_init') == 'subpolicies':
+                    prior = subpolicy_prior(subpolicies,
+                                            float(state['config']['master']['initial_value']))
+                masters = {int(t): TableFunction(m, prior) for t, m in state['masters'].items()}
             for task_id, master in masters.items():
                 if master.out_size != len(subpolicies):
                     raise ValueError(f'master of task {task_id} has {master.out_size} outputs '

@@ -3,14 +3,15 @@
 Observations are small integers (grid coordinates below 256 and 0/1 flags), so they are
 stored as uint8: a 1e6-transition buffer of 29-number observations takes 58 MB instead of
 232 MB. Every transition also records ``option``, the master's choice k under which it was
-collected (0 for the flat baseline).
+collected (0 for the flat baseline), and ``bound``, a lower bound of its return when one is
+known (the discounted return its episode actually got from it on; -inf otherwise).
 """
 
 import typing
 
 import numpy as np
 
-FIELDS = ('obs', 'action', 'option', 'reward', 'next_obs', 'terminated')
+FIELDS = ('obs', 'action', 'option', 'reward', 'next_obs', 'terminated', 'bound')
 
 
 class Batch(typing.NamedTuple):
@@ -22,6 +23,7 @@ class Batch(typing.NamedTuple):
     reward: np.ndarray
     next_obs: np.ndarray
     terminated: np.ndarray
+    bound: np.ndarray = None
 
 
 class ReplayBuffer:
@@ -38,6 +40,7 @@ class ReplayBuffer:
         self.option = np.zeros(capacity, np.uint8)
         self.reward = np.zeros(capacity, np.float32)
         self.terminated = np.zeros(capacity, np.bool_)
+        self.bound = np.full(capacity, -np.inf, np.float32)
         self.pos = 0
         self.full = False
         self.added = 0  # transitions ever added (monotone; the ring keeps the last capacity)
@@ -45,8 +48,9 @@ class ReplayBuffer:
     def __len__(self):
         return self.capacity if self.full else self.pos
 
-    def add(self, obs, action: int, reward: float, next_obs, terminated: bool, option: int = 0):
-        """Store one transition, overwriting the oldest once full."""
+    def add(self, obs, action: int, reward: float, next_obs, terminated: bool, option: int = 0,
+            bound: float = -np.inf):
+        """Store one transition, overwriting the oldest once full; returns its slot."""
         i = self.pos
         self.obs[i] = obs
         self.next_obs[i] = next_obs
@@ -54,11 +58,13 @@ class ReplayBuffer:
         self.option[i] = option
         self.reward[i] = reward
         self.terminated[i] = terminated
+        self.bound[i] = bound
         self.pos = i + 1
         if self.pos == self.capacity:
             self.pos = 0
             self.full = True
         self.added += 1
+        return i
 
     def sample_indices(self, batch_size: int, rng: np.random.Generator, option=None):
         """Uniform slot indices (with replacement); only slots of ``option`` if given.
@@ -83,7 +89,8 @@ class ReplayBuffer:
     def gather(self, indices) -> Batch:
         """The transitions at the given slots."""
         return Batch(self.obs[indices], self.action[indices], self.option[indices],
-                     self.reward[indices], self.next_obs[indices], self.terminated[indices])
+                     self.reward[indices], self.next_obs[indices], self.terminated[indices],
+                     self.bound[indices])
 
     def recent(self, count: int) -> dict:
         """The last ``count`` transitions in insertion order, as field -> array."""
@@ -95,6 +102,8 @@ class ReplayBuffer:
     def extend(self, arrays: dict):
         """Append transitions given as field -> array, in order (the inverse of ``recent``)."""
         count = len(arrays['action'])
+        if 'bound' not in arrays:  # a chunk written before bounds existed
+            arrays = dict(arrays, bound=np.full(count, -np.inf, np.float32))
         for name in FIELDS:
             if len(arrays[name]) != count:
                 raise ValueError(f'replay chunk: field {name} has {len(arrays[name])} rows, '
@@ -128,6 +137,9 @@ class ReplayBuffer:
                 f'replay buffer mismatch: stored capacity {state["capacity"]} x obs '
                 f'{state["obs_size"]}, expected {self.capacity} x {self.obs_size}')
         for name in FIELDS:
+            if name == 'bound' and name not in state:  # written before bounds existed
+                self.bound[...] = -np.inf
+                continue
             array = np.asarray(state[name])
             mine = getattr(self, name)
             if array.shape != mine.shape or array.dtype != mine.dtype:

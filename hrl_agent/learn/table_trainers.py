@@ -9,10 +9,8 @@ reward and end computed by the rules).
 
 import time
 
-import numpy as np
-
 from hrl_agent.learn import checkpoint
-from hrl_agent.learn.tabular import observation_key, QTable, TransitionRing
+from hrl_agent.learn.tabular import observation_key, QTable, subpolicy_prior, TransitionRing
 from hrl_agent.learn.trainer import Trainer
 from kitchen_sim.vocabulary import NUM_ACTIONS, REWARD_TASK_DONE
 
@@ -46,9 +44,9 @@ class TableTrainer(Trainer):
             if task.holds(facts):
                 continue  # that task's episode would have ended before this step
             done = task.holds(next_facts)
-            out.append((task, self._key(state, task.id),
-                         base_reward + REWARD_TASK_DONE if done else base_reward,
-                         self._key(next_state, task.id), done))
+            reward = base_reward + REWARD_TASK_DONE if done else base_reward
+            out.append((task, self._key(state, task.id), reward,
+                        self._key(next_state, task.id), done))
         return out
 
     @staticmethod
@@ -135,8 +133,7 @@ class TableDQNTrainer(TableTrainer):
                                                                    next_state):
                 self._learn(table, cfg, key, action, reward, next_key, done)
 
-        solved, length, total, _ = self._run_episode(task, float('inf'), choose, learn,
-                                                      learn)
+        solved, length, total, _ = self._run_episode(task, float('inf'), choose, learn, learn)
         self._finish_episode(task, solved)
         return {'episodes': self.episodes, 'steps': self.steps, 'task': task.name,
                 'episode_rewards': [total], 'episode_lengths': [length],
@@ -215,13 +212,24 @@ class TableHRLTrainer(TableTrainer):
             self.replay[task_id] = TransitionRing(self.config.replay_size)
         return self.replay[task_id]
 
-    def continuation_value(self, key: bytes) -> float:
-        """What the hierarchy expects from ``key`` on: the best value of the sub-policies
-        that have acted there (Q0 if none has).
+    def _master_prior(self):
+        """The unseen-entry values of a master under ``master_init: subpolicies`` (or None)."""
+        if self.config.master_init != 'subpolicies':
+            return None
+        return subpolicy_prior(self.subpolicies, self.config.master.initial_value)
 
-        A sub-policy bootstraps from this, not from its own table: after its step the master
-        may hand over to another sub-policy, and its own entries there may never be visited
-        (their Q0 would then make it expect forever a value nothing delivers)."""
+    def _new_master(self) -> QTable:
+        return QTable(self.num_subpolicies, self.config.master.initial_value,
+                      self._master_prior())
+
+    def continuation_value(self, key: bytes) -> float:
+        """What the hierarchy expects from ``key`` on: the best value of its sub-policies.
+
+        Only sub-policies that have acted at ``key`` count (Q0 if none has). A sub-policy
+        bootstraps from this, not from its own table: after its step the master may hand
+        over to another sub-policy, and its own entries there may never be visited (their Q0
+        would then make it expect forever a value nothing delivers).
+        """
         best = None
         for table in self.subpolicies:
             row = table.index.get(key)
@@ -246,7 +254,7 @@ class TableHRLTrainer(TableTrainer):
         task = self.new_task if self.algorithm == 3 else \
             self.old_tasks[int(rng.integers(len(self.old_tasks)))]
         if cfg.reset_master_each_cycle or task.id not in self.masters:
-            self.masters[task.id] = QTable(self.num_subpolicies, cfg.master.initial_value)
+            self.masters[task.id] = self._new_master()
         master = self.masters[task.id]
         ring = self._ring(task.id)
         learning = self._learning_tasks(task)
@@ -346,6 +354,8 @@ class TableHRLTrainer(TableTrainer):
                              f'config asks for {self.config.num_subpolicies}')
         self.subpolicies = [QTable.from_state_dict(s) for s in state['subpolicies']]
         self.masters = {int(t): QTable.from_state_dict(m) for t, m in state['masters'].items()}
+        for master in self.masters.values():
+            master.prior = self._master_prior()
         self.replay = {int(t): TransitionRing.from_state_dict(r, self.config.replay_size)
                        for t, r in state['replay'].items()}
         if resume:

@@ -20,9 +20,10 @@ class QTable:
     :param initial_value: Q0 of unseen entries
     """
 
-    def __init__(self, num_choices: int, initial_value: float):
+    def __init__(self, num_choices: int, initial_value: float, prior=None):
         self.num_choices = int(num_choices)
         self.initial_value = float(initial_value)
+        self.prior = prior  # key -> values of an unseen entry (default: all initial_value)
         self.index = {}
         self._keys = []
         self.values = np.full((256, self.num_choices), self.initial_value, np.float64)
@@ -40,26 +41,33 @@ class QTable:
                 grown = np.full((2 * row, self.num_choices), self.initial_value, np.float64)
                 grown[:row] = self.values
                 self.values = grown
+            if self.prior is not None:
+                self.values[row] = self.prior(key)
         return row
 
-    def max_value(self, key: bytes) -> float:
-        """max over choices of the entry of ``key`` (``initial_value`` if unseen)."""
+    def _values(self, key: bytes):
         row = self.index.get(key)
-        return self.initial_value if row is None else float(self.values[row].max())
+        if row is not None:
+            return self.values[row]
+        return None if self.prior is None else self.prior(key)
+
+    def max_value(self, key: bytes) -> float:
+        """The largest value of the entry of ``key`` (its prior, or Q0, if unseen)."""
+        values = self._values(key)
+        return self.initial_value if values is None else float(values.max())
 
     def choose(self, key: bytes, rng) -> int:
         """A greedy choice, ties broken uniformly at random."""
-        row = self.index.get(key)
-        if row is None:
+        values = self._values(key)
+        if values is None:
             return int(rng.integers(self.num_choices))
-        values = self.values[row]
         best = np.flatnonzero(values == values.max())
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
     def greedy(self, key: bytes) -> int:
-        """The first best choice (deterministic; an unseen key gives 0)."""
-        row = self.index.get(key)
-        return 0 if row is None else int(np.argmax(self.values[row]))
+        """The first best choice (deterministic; an unseen key without a prior gives 0)."""
+        values = self._values(key)
+        return 0 if values is None else int(np.argmax(values))
 
     def update(self, key: bytes, choice: int, target: float, learning_rate: float):
         """Move the entry toward ``target``."""
@@ -96,6 +104,28 @@ class QTable:
 def observation_key(obs) -> bytes:
     """The table key of an observation (its 29 numbers as bytes)."""
     return np.asarray(obs).astype(np.uint8).tobytes()
+
+
+def subpolicy_prior(subpolicies, initial_value: float):
+    """``key -> values`` of a master that starts from what its sub-policies know.
+
+    For each k, the best value sub-policy k has at ``key``; where k has never acted, just
+    under ``initial_value``, so that a tie goes to a sub-policy that has acted there (one
+    sub-policy explores a new state instead of all K in turn).
+
+    :param subpolicies: tables, or anything with a ``table`` attribute holding one
+    """
+    tables = [getattr(s, 'table', s) for s in subpolicies]
+    unknown = np.nextafter(initial_value, -np.inf)
+
+    def prior(key):
+        values = np.full(len(tables), unknown)
+        for k, table in enumerate(tables):
+            row = table.index.get(key)
+            if row is not None:
+                values[k] = table.values[row].max()
+        return values
+    return prior
 
 
 class TransitionRing:
@@ -160,8 +190,9 @@ class TableFunction:
     ``initial_value`` for every choice (its greedy choice is then 0, as ``QTable.greedy``).
     """
 
-    def __init__(self, state_dict: dict):
+    def __init__(self, state_dict: dict, prior=None):
         self.table = QTable.from_state_dict(state_dict)
+        self.table.prior = prior
 
     @property
     def out_size(self) -> int:
@@ -169,7 +200,7 @@ class TableFunction:
         return self.table.num_choices
 
     def __call__(self, obs) -> np.ndarray:
-        row = self.table.index.get(observation_key(obs))
-        if row is None:
+        values = self.table._values(observation_key(obs))
+        if values is None:
             return np.full(self.table.num_choices, self.table.initial_value)
-        return self.table.values[row].copy()
+        return np.array(values)

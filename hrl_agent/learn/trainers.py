@@ -35,4 +35,4 @@ def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_d
         raise ValueError(f'agent must be one of {sorted(TRAINERS)}, got {agent!r}')
     config = load_hparams(hparams, agent)
     return TRAINERS[agent](config, tasks, new_task=new_task, out_dir=out_dir, seed=seed,
-               init_checkpoint=init_checkpoint, world=world, resume=resume)
+                           init_checkpoint=init_checkpoint, world=world, resume=resume)

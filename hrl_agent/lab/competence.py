@@ -1,0 +1,178 @@
+r"""Time to competence: steps and seconds per learner and task, to the threshold and to 100%.
+
+"100%" is a greedy policy that solves every evaluation episode.
+
+``hrl_competence`` trains every (learner, task, seed) from scratch on one task, evaluates the
+greedy policy every ``--eval-every`` steps, and records the first step (and training seconds)
+at which the 75-of-100 threshold was met and at which greedy accuracy reached 100%, with the
+greedy length over the planner's optimum there. Records are appended to ``--out`` (JSON) as
+they finish, so an interrupted run continues where it stopped; ``--markdown`` prints the
+summary table. Runs go to ``--workers`` processes, one torch thread each.
+
+Example::
+
+    hrl_competence --learners dqn_table hrl_table --seeds 0 1 2 \\
+        --out results/competence/compact_kitchen.json --markdown
+"""
+
+import argparse
+import concurrent.futures
+import json
+import os
+import pathlib
+import platform
+import statistics
+import time
+
+ALL_TASKS = ('clean_stove', 'make_tea', 'make_soup', 'make_pasta', 'make_omelette',
+             'make_pancakes')
+DEFAULT_HPARAMS = {'hrl': 'thesis_hrl', 'dqn': 'thesis_dqn', 'hrl_table': 'hrl_table',
+                   'dqn_table': 'dqn_table'}
+
+
+def measure(learner: str, hparams, task: str, seed: int, layout: str | None, max_steps: int,
+            eval_every: int, eval_episodes: int) -> dict:
+    """Train one learner on one task from scratch; the record of its competence."""
+    import dataclasses
+
+    import torch
+
+    from hrl_agent.learn.config import load_hparams
+    from hrl_agent.learn.trainers import build_trainer
+    torch.set_num_threads(1)
+    config = load_hparams(hparams, learner)
+    if layout is not None:
+        config = dataclasses.replace(config, env=dataclasses.replace(config.env, layout=layout))
+    trainer = build_trainer(learner, config, [task], seed=seed)
+    record = {'learner': learner, 'hparams': str(hparams), 'task': task, 'seed': seed,
+              'layout': config.env.layout, 'greedy_steps': None, 'greedy_time_s': None,
+              'greedy_length_ratio': None, 'evaluations': []}
+    started = time.perf_counter()
+    while trainer.steps < max_steps:
+        trainer.run(max_steps=min(max_steps, trainer.steps + eval_every))
+        evaluation = trainer.evaluate(episodes=eval_episodes)
+        accuracy = evaluation['accuracy'][task]
+        record['evaluations'].append([trainer.steps, accuracy])
+        if accuracy >= 1.0 and record['greedy_steps'] is None:
+            record.update(greedy_steps=trainer.steps, greedy_time_s=trainer.elapsed_s,
+                          greedy_length_ratio=evaluation['length_ratio'][task])
+        if record['greedy_steps'] is not None and trainer.tracker.reached:
+            break
+    status = trainer.status()
+    record.update(threshold_steps=status['threshold_steps'],
+                  threshold_time_s=status['threshold_time_s'], steps=trainer.steps,
+                  train_s=trainer.elapsed_s, wall_s=time.perf_counter() - started)
+    return record
+
+
+def _job(args):
+    return measure(*args)
+
+
+def summarize(records: list) -> list:
+    """One row per (learner, layout, task): medians over seeds, and how many seeds got there."""
+    groups = {}
+    for record in records:
+        groups.setdefault((record['learner'], record['layout'], record['task']), []).append(
+            record)
+    rows = []
+    for (learner, layout, task), group in sorted(groups.items()):
+        def median(name, runs=group):
+            values = [r[name] for r in runs if r[name] is not None]
+            return statistics.median(values) if len(values) == len(runs) else None
+        rows.append({
+            'learner': learner, 'layout': layout, 'task': task, 'seeds': len(group),
+            'threshold_reached': sum(r['threshold_steps'] is not None for r in group),
+            'greedy_reached': sum(r['greedy_steps'] is not None for r in group),
+            'median_threshold_steps': median('threshold_steps'),
+            'median_threshold_time_s': median('threshold_time_s'),
+            'median_greedy_steps': median('greedy_steps'),
+            'median_greedy_time_s': median('greedy_time_s'),
+            'median_greedy_length_ratio': median('greedy_length_ratio'),
+            'max_steps': max(r['steps'] for r in group),
+        })
+    return rows
+
+
+def markdown(rows: list) -> str:
+    """The summary as a Markdown table."""
+    def cell(value, fmt):
+        return '-' if value is None else format(value, fmt)
+    lines = ['| learner | layout | task | threshold: seeds, median steps, s | 100% greedy: '
+             'seeds, median steps, s | greedy length / optimal |',
+             '|---|---|---|---|---|---|']
+    for row in rows:
+        lines.append(
+            f"| {row['learner']} | {row['layout']} | {row['task']} | "
+            f"{row['threshold_reached']}/{row['seeds']}, "
+            f"{cell(row['median_threshold_steps'], ',.0f')}, "
+            f"{cell(row['median_threshold_time_s'], '.1f')} | "
+            f"{row['greedy_reached']}/{row['seeds']}, {cell(row['median_greedy_steps'], ',.0f')}, "
+            f"{cell(row['median_greedy_time_s'], '.1f')} | "
+            f"{cell(row['median_greedy_length_ratio'], '.2f')} |")
+    return '\n'.join(lines)
+
+
+def parse_args(argv=None):
+    """The ``hrl_competence`` arguments."""
+    parser = argparse.ArgumentParser(prog='hrl_competence', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--learners', nargs='+', default=['dqn_table', 'hrl_table'],
+                        choices=sorted(DEFAULT_HPARAMS))
+    parser.add_argument('--hparams', nargs='*', default=[], metavar='LEARNER=SET',
+                        help='hyperparameter set per learner (default: thesis_hrl, thesis_dqn, '
+                             'hrl_table, dqn_table)')
+    parser.add_argument('--tasks', nargs='+', default=list(ALL_TASKS))
+    parser.add_argument('--seeds', nargs='+', type=int, default=[0, 1, 2])
+    parser.add_argument('--layout', help="house layout (default: each set's own)")
+    parser.add_argument('--max-steps', type=float, default=2e6)
+    parser.add_argument('--eval-every', type=float, default=5000)
+    parser.add_argument('--eval-episodes', type=int, default=10)
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    parser.add_argument('--out', required=True, help='JSON file of the records (resumed)')
+    parser.add_argument('--markdown', action='store_true', help='print the summary table')
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    """Run every missing (learner, task, seed) and write the records and their summary."""
+    args = parse_args(argv)
+    hparams = dict(DEFAULT_HPARAMS)
+    for item in args.hparams:
+        learner, _, name = item.partition('=')
+        if learner not in hparams or not name:
+            raise SystemExit(f'hrl_competence: --hparams wants LEARNER=SET, got {item!r}')
+        hparams[learner] = name
+    out = pathlib.Path(args.out)
+    data = json.loads(out.read_text(encoding='utf-8')) if out.is_file() else {'records': []}
+    done = {(r['learner'], r['hparams'], r['task'], r['seed'], r['layout'])
+            for r in data['records']}
+    from hrl_agent.learn.config import load_hparams
+    jobs = []
+    for learner in args.learners:
+        layout = args.layout or load_hparams(hparams[learner], learner).env.layout
+        for task in args.tasks:
+            for seed in args.seeds:
+                if (learner, hparams[learner], task, seed, layout) not in done:
+                    jobs.append((learner, hparams[learner], task, seed, args.layout,
+                                 int(args.max_steps), int(args.eval_every), args.eval_episodes))
+    print(f'hrl_competence: {len(jobs)} runs to do, {len(done)} already in {out}', flush=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with concurrent.futures.ProcessPoolExecutor(max(1, args.workers)) as pool:
+        for record in pool.map(_job, jobs):
+            data['records'].append(record)
+            data['summary'] = summarize(data['records'])
+            data['machine'] = {'node': platform.node(), 'processor': platform.processor(),
+                               'cpus': os.cpu_count()}
+            tmp = out.with_suffix('.tmp')
+            tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding='utf-8')
+            os.replace(tmp, out)
+            print(f"[{record['learner']} {record['task']} seed{record['seed']}] threshold "
+                  f"{record['threshold_steps']} steps, 100% greedy {record['greedy_steps']} "
+                  f"steps ({record['wall_s']:.0f} s)", flush=True)
+    if args.markdown:
+        print(markdown(summarize(data['records'])))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

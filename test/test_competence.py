@@ -1,0 +1,36 @@
+"""The time-to-competence benchmark: records, resume, summary."""
+
+import json
+
+from hrl_agent.lab import competence
+
+
+def test_measure_records_threshold_and_greedy_competence():
+    record = competence.measure('dqn_table', 'dqn_table', 'make_pancakes', 0, None, 60000,
+                                2000, 3)
+    assert record['threshold_steps'] is not None and record['greedy_steps'] is not None
+    assert record['greedy_length_ratio'] >= 1.0
+    assert record['evaluations'][-1][1] == 1.0
+    assert record['steps'] <= 60000 + 1000  # an episode may overshoot a chunk
+
+
+def test_main_resumes_and_summarizes(tmp_path, capsys):
+    out = tmp_path / 'c.json'
+    argv = ['--learners', 'dqn_table', '--tasks', 'clean_stove', '--seeds', '0', '1',
+            '--max-steps', '30000', '--eval-every', '3000', '--workers', '1', '--out', str(out)]
+    assert competence.main(argv) == 0
+    first = json.loads(out.read_text())
+    assert len(first['records']) == 2
+    (row,) = first['summary']
+    assert row['seeds'] == 2 and row['task'] == 'clean_stove'
+    assert competence.main(argv + ['--markdown']) == 0
+    assert len(json.loads(out.read_text())['records']) == 2  # nothing rerun
+    assert '| dqn_table | compact_kitchen | clean_stove | 2/2' in capsys.readouterr().out
+
+
+def test_summary_counts_unreached_seeds():
+    base = {'learner': 'x', 'layout': 'l', 'task': 't', 'threshold_time_s': 1.0,
+            'greedy_time_s': 1.0, 'greedy_length_ratio': 1.0, 'steps': 10}
+    rows = competence.summarize([dict(base, threshold_steps=5, greedy_steps=6),
+                                 dict(base, threshold_steps=None, greedy_steps=None)])
+    assert rows[0]['threshold_reached'] == 1 and rows[0]['median_threshold_steps'] is None
