@@ -473,8 +473,10 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
                       f'(4.1.1) and {len(fwd["after_steps"])}/{fwd["after_runs"]} after four '
                       f'tasks (4.1.6).', '']
         else:
+            verdict = 'the earlier tasks helped' if fwd['ratio'] < 1 else \
+                'no help from the earlier tasks'
             lines += [f'Forward transfer on make_pancakes: steps to threshold in 4.1.6 over '
-                      f'4.1.1 = {fwd["ratio"]:.2f} (below 1: the earlier tasks helped).', '']
+                      f'4.1.1 = {fwd["ratio"]:.2f} ({verdict}).', '']
         if ratios:
             lines += ['Planner-optimality ratio (mean greedy episode length / optimal plan '
                       'length; 1 is optimal; failed episodes count at their full length):', '']

@@ -1,0 +1,63 @@
+"""The README's tables of measured figures agree with the committed data files they quote."""
+
+import json
+import pathlib
+import re
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+README = (REPO / 'README.md').read_text(encoding='utf-8')
+LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
+          'HRL (quick set)': 'hrl', 'Q-learning (quick set)': 'dqn'}
+
+
+def table_after(marker: str) -> list:
+    """The rows (lists of cells) of the first Markdown table after ``marker``."""
+    text = README[README.index(marker):]
+    rows = []
+    for line in text.splitlines()[1:]:
+        if line.startswith('|'):
+            rows.append([cell.strip() for cell in line.strip('|').split('|')])
+        elif rows:
+            break
+    return rows[2:]  # header and rule
+
+
+def number(cell: str):
+    return None if cell == '-' else float(cell.replace(',', ''))
+
+
+def test_main_job_table_matches_its_summary():
+    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    rows = table_after('<!-- main job table: results/main_job/summary.json -->')
+    assert len(rows) == 4 * 6
+    for stage, label, steps, seconds, accuracy, retention in rows:
+        found = summary[stage][LABELS[label]]
+        if found['steps']:
+            assert number(steps) == pytest.approx(found['steps'][0])
+            assert number(seconds) == pytest.approx(found['time_s'][0], abs=0.05)
+        else:
+            assert steps == '-' and seconds == '-'
+        assert number(accuracy.rstrip('%')) == pytest.approx(found['accuracy'][0])
+        expected = f'{found["retention"][0][0]}/{found["retention"][0][1]}' \
+            if found['retention'] else '-'
+        assert retention == expected
+
+
+@pytest.mark.parametrize('name', ['compact_kitchen', 'open_house'])
+def test_competence_table_matches_its_records(name):
+    summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
+    rows = {(r[0], r[2]): r for r in table_after(f'<!-- competence: results/competence/{name}.json -->')}
+    assert len(rows) == len(summary)
+    for entry in summary:
+        row = rows[entry['learner'], entry['task']]
+        assert row[1] == entry['layout']
+        threshold = re.match(r'(\d+)/(\d+), ([\d,-]+)', row[3])
+        assert int(threshold[1]) == entry['threshold_reached']
+        if entry['median_threshold_steps'] is not None:
+            assert number(threshold[3]) == pytest.approx(entry['median_threshold_steps'], abs=1)
+        greedy = re.match(r'(\d+)/(\d+), ([\d,-]+)', row[4])
+        assert int(greedy[1]) == entry['greedy_reached']
+        if entry['median_greedy_steps'] is not None:
+            assert number(greedy[3]) == pytest.approx(entry['median_greedy_steps'], abs=1)
