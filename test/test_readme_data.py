@@ -48,7 +48,8 @@ def test_main_job_table_matches_its_summary():
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
-    rows = {(r[0], r[2]): r for r in table_after(f'<!-- competence: results/competence/{name}.json -->')}
+    marker = f'<!-- competence: results/competence/{name}.json -->'
+    rows = {(r[0], r[2]): r for r in table_after(marker)}
     assert len(rows) == len(summary)
     for entry in summary:
         row = rows[entry['learner'], entry['task']]

@@ -333,6 +333,11 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
             profile = json.load(stream)
     state = _run_state(found)
     summary = {'run_dir': str(run_dir), 'profile': profile, 'stages': {}, 'metrics': {}}
+    # the profile's agents (without a profile the thesis's two), a 'not run' row for one
+    # that has nothing yet, and any other that ran
+    wanted = profile['agents'] if profile else ('hrl', 'dqn')
+    agents = [agent for agent in AGENTS if agent in wanted
+              or any(key[0] == agent for key in found)]
     lines = [f'# Experiment report: {profile["name"] if profile else run_dir.name}', '',
              f'Generated {datetime.datetime.now().strftime("%Y-%m-%d %H:%M")} on '
              f'{platform.node() or "unknown host"} ({platform.machine()}, '
@@ -370,7 +375,7 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
                      f'{", ".join(seen_tasks(STAGES[stage.parent]))})' if stage.parent else '')
                   + '.', '']
         rows = []
-        for agent in AGENTS:
+        for agent in agents:
             results = [run['result'] for (a, _), run in sorted(runs.items())
                        if a == agent and run['result']]
             ref = _thesis_cells(reference.get(stage.name, {}).get(agent))

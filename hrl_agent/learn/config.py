@@ -192,6 +192,16 @@ class DQNConfig:
     """Cross-task relabelling: every transition is also stored for every other task of the
     run, with that task's observation, reward and end computed by the rules. Transitions
     are then stored when their episode ends."""
+    novelty_bonus: bool = False
+    """Directed exploration: act on the network's values plus a novelty value per (world
+    state, action), learnt exactly over the discrete observation with reward 0: every
+    untried pair starts at ``novelty_value``, an update per step and a backward sweep per
+    episode, so the bonus leads to the nearest untried action. Greedy evaluation (and the
+    ROS nodes) use the network alone."""
+    novelty_value: float = 1.0
+    """Novelty of an untried (state, action)."""
+    novelty_gamma: float = 0.99
+    """Discount of the novelty values (how far an untried action still attracts)."""
     torch_threads: int = 1
     """torch.set_num_threads for the run (per update worker); 0 leaves torch's default."""
     flush_denormal: bool = True

@@ -8,8 +8,9 @@ import torch
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.dqn import DQNAgent
 from hrl_agent.learn.schedules import epsilon
+from hrl_agent.learn.tabular import QTable
 from hrl_agent.learn.trainer import mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
-from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
+from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, OBS_TASK_START
 
 
 class DQNTrainer(Trainer):
@@ -28,6 +29,7 @@ class DQNTrainer(Trainer):
         generator = torch.Generator().manual_seed(
             int(np.random.SeedSequence([self.seed, 3]).generate_state(1)[0]))
         self.agent = DQNAgent(self.config.q, OBS_SIZE, NUM_ACTIONS, generator)
+        self.novelty = QTable(NUM_ACTIONS, self.config.novelty_value)
         self._replay_files = {'snapshot': None, 'chunks': [], 'saved_added': 0, 'saves': 0}
 
     def _units_done(self):
@@ -57,9 +59,14 @@ class DQNTrainer(Trainer):
         episode = []
         while True:
             eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
-            action = agent.act(obs_t, eps, rng, obs)
+            if cfg.novelty_bonus and not (eps > 0 and rng.random() < eps):
+                action = self._novel_greedy(obs, obs_t, rng)
+            else:
+                action = agent.act(obs_t, eps, rng, obs)
             next_state, reward, terminated = self._env_step(state, action, task)
             _, next_obs, next_obs_t = self._observe(next_state, task.id)
+            if cfg.novelty_bonus:
+                self._learn_novelty(obs, action, next_obs)
             if at_episode_end:
                 episode.append((state, action, next_state))
             else:
@@ -74,6 +81,10 @@ class DQNTrainer(Trainer):
             if terminated or length >= cfg.env.max_episode_steps:
                 break
             state, obs, obs_t = next_state, next_obs, next_obs_t
+        if cfg.novelty_bonus:
+            for state, action, next_state in reversed(episode):
+                self._learn_novelty(self._observe(state, task.id)[1], action,
+                                    self._observe(next_state, task.id)[1])
         if at_episode_end:
             self._store_episode(task, episode)
         self._finish_episode(task, terminated)
@@ -83,6 +94,26 @@ class DQNTrainer(Trainer):
                 'subpolicy_usage': [length],
                 'success_rate': {t.name: self.tracker.success_rate(t.id) for t in tasks},
                 'threshold_reached': self.tracker.reached}
+
+    @staticmethod
+    def _state_key(obs) -> bytes:
+        """The novelty key: the observation without its task bits (novelty is the world's)."""
+        return obs[:OBS_TASK_START].tobytes()
+
+    def _learn_novelty(self, obs, action, next_obs):
+        target = self.config.novelty_gamma * self.novelty.max_value(self._state_key(next_obs))
+        self.novelty.update(self._state_key(obs), action, target, 1.0)
+
+    def _novel_greedy(self, obs, obs_t, rng) -> int:
+        """Arg-max of the network's values plus the novelty values (random among ties)."""
+        learner = self.agent.q
+        values = learner.backprop.forward_one(obs_t).numpy().reshape(-1).astype(np.float64)
+        if learner.config.count_optimism:  # untried outputs were never trained: not trusted
+            values[learner.untried(obs[None])[0]] = learner.config.untried_value
+        row = self.novelty.index.get(self._state_key(obs))
+        values += self.config.novelty_value if row is None else self.novelty.values[row]
+        best = np.flatnonzero(values == values.max())
+        return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
     def _store_episode(self, task, episode):
         """Store an episode's transitions for its task and, relabelled, every other task.
@@ -128,6 +159,8 @@ class DQNTrainer(Trainer):
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()
         state['q'] = self.agent.q.state_dict()
+        if self.config.novelty_bonus:
+            state['novelty'] = self.novelty.state_dict()
         if inline_replay:
             state['replay'] = self.agent.buffer.state_dict()
         return state
@@ -159,6 +192,8 @@ class DQNTrainer(Trainer):
         where = f'checkpoint {path}'
         checkpoint.require(state, 'q', where=where)
         self.agent.q.load_state_dict(state['q'])
+        if 'novelty' in state:
+            self.novelty = QTable.from_state_dict(state['novelty'])
         buffer = self.agent.buffer
         if 'replay' in state:
             buffer.load_state_dict(state['replay'])

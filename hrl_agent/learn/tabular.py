@@ -77,7 +77,8 @@ class QTable:
 
     def state_dict(self) -> dict:
         """Tensors only (checkpoint-safe): keys as uint8 rows, values as float64."""
-        keys = np.frombuffer(b''.join(self._keys), np.uint8).reshape(len(self), OBS_SIZE)
+        key_size = len(self._keys[0]) if self._keys else OBS_SIZE
+        keys = np.frombuffer(b''.join(self._keys), np.uint8).reshape(len(self), key_size)
         return {'keys': torch.from_numpy(keys.copy()),
                 'values': torch.from_numpy(self.values[:len(self)].copy()),
                 'initial_value': self.initial_value, 'num_choices': self.num_choices}
@@ -88,9 +89,9 @@ class QTable:
         table = cls(int(state['num_choices']), float(state['initial_value']))
         keys = state['keys'].numpy()
         values = state['values'].numpy()
-        if keys.shape != (len(values), OBS_SIZE) or values.shape[1:] != (table.num_choices,):
+        if keys.ndim != 2 or len(keys) != len(values) or values.shape[1:] != (table.num_choices,):
             raise ValueError(f'table of {keys.shape} keys and {values.shape} values does not fit '
-                             f'{table.num_choices} choices over {OBS_SIZE} observation numbers')
+                             f'{table.num_choices} choices')
         table._keys = [key.tobytes() for key in keys]
         table.index = {key: row for row, key in enumerate(table._keys)}
         if len(table.index) != len(keys):
