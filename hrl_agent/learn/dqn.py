@@ -315,8 +315,9 @@ class QLearner:
                  'target_cache': self.target_cache.state_dict()}
         if self.config.count_optimism:
             keys = sorted(self.tried)
+            rows = np.frombuffer(b''.join(keys), np.uint8).copy()
             state['tried'] = {
-                'keys': np.frombuffer(b''.join(keys), np.uint8).reshape(len(keys), self.obs_size),
+                'keys': rows.reshape(len(keys), self.obs_size),
                 'actions': np.array([self.tried[k] for k in keys], np.bool_).reshape(
                     len(keys), self.num_actions)}
         return state
