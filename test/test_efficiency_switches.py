@@ -116,3 +116,28 @@ def test_switched_on_dqn_resumes_bit_identically(tmp_path):
     for name, tensor in a['q']['online'].items():
         assert torch.equal(tensor, b['q']['online'][name]), name
     assert torch.equal(a['novelty']['values'], b['novelty']['values'])
+
+
+def test_episode_bounds_cut_the_loops_an_episode_wandered_through():
+    from hrl_agent.learn.dqn_trainer import episode_bounds
+    # 0 -> 1 -> 0 (a loop) -> 1 -> 2 (goal): from 0 the episode shows a 2-step way
+    rows = [(0, 0, -1.0, 1, False), (1, 1, -1.0, 0, False), (0, 0, -1.0, 1, False),
+            (1, 2, 10.0, 2, True)]
+    bounds = episode_bounds(rows, 0.5)
+    assert bounds[3] == 10.0
+    assert bounds[0] == bounds[2] == pytest.approx(-1.0 + 0.5 * 10.0)
+    assert bounds[1] == pytest.approx(-1.0 + 0.5 * (-1.0 + 0.5 * 10.0))
+    assert episode_bounds(rows[:3], 0.5) == [-np.inf] * 3  # no goal: nothing known
+
+
+def test_known_return_share_fills_the_batch_from_successful_episodes():
+    config = efficient_dqn()
+    config = dataclasses.replace(config, q=dataclasses.replace(config.q, known_return_share=1.0))
+    trainer = build_trainer('dqn', config, ['clean_stove'], seed=0)
+    trainer.run(max_steps=3000)
+    buffer = trainer.agent.buffer
+    assert np.isfinite(buffer.bound[:len(buffer)]).any()
+    seen = []
+    trainer.agent.q.update = lambda batch: seen.append(batch) or 0.0
+    trainer.agent.update(np.random.default_rng(0))
+    assert np.isfinite(seen[0].bound).all()

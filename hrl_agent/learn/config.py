@@ -58,10 +58,13 @@ class QLearnerConfig:
     max, whatever the network says, so the greedy policy tries what it has not tried."""
     untried_value: float = 1.0
     """The value of an untried (observation, action) under ``count_optimism``."""
+    known_return_share: float = 0.0
+    """Share of each minibatch drawn from transitions whose return is known (their episode
+    reached its goal), so that the few successful episodes are fitted early."""
     return_bound: bool = False
-    """The TD target is at least the discounted return the transition's episode actually got
-    from it on (a lower bound of Q in a deterministic world): the goal's reward reaches the
-    whole episode in one update, the neural form of a backward sweep."""
+    """The TD target is at least the best return the transition's own episode shows from it
+    (loops the episode wandered through cut out; a lower bound of Q in a deterministic
+    world): the goal's reward reaches the whole episode at once, the neural backward sweep."""
 
     def __post_init__(self):
         _require(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),

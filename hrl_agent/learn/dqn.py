@@ -497,7 +497,16 @@ class DQNAgent:
         """One minibatch update once the buffer holds ``learning_starts``; the loss or None."""
         if len(self.buffer) < self.config.learning_starts:
             return None
-        return self.q.update(self.buffer.sample(self.config.batch_size, rng))
+        size = self.config.batch_size
+        share = self.config.known_return_share
+        if share > 0:
+            known = np.flatnonzero(np.isfinite(self.buffer.bound[:len(self.buffer)]))
+            if known.size:
+                count = int(round(share * size))
+                indices = np.concatenate([known[rng.integers(0, known.size, count)],
+                                          rng.integers(0, len(self.buffer), size - count)])
+                return self.q.update(self.buffer.gather(indices))
+        return self.q.update(self.buffer.sample(size, rng))
 
 
 def _adam(net: nn.Module, learning_rate: float) -> torch.optim.Adam:

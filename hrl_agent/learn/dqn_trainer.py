@@ -118,7 +118,7 @@ class DQNTrainer(Trainer):
     def _store_episode(self, task, episode):
         """Store an episode's transitions for its task and, relabelled, every other task.
 
-        Each transition carries the return its task got from it on, when that task ended.
+        With ``return_bound`` each transition carries ``episode_bounds``'s lower bound.
         """
         cfg = self.config
         gamma = np.float32(cfg.q.gamma)
@@ -131,14 +131,9 @@ class DQNTrainer(Trainer):
                 rows.append((state, action, reward, next_state, done))
                 if done:
                     break
-            bound = np.float32(-np.inf)
-            ended = bool(rows) and rows[-1][4]
-            returns = []
-            for _, _, reward, _, done in reversed(rows):
-                bound = np.float32(reward) + (gamma * bound if not done else 0) \
-                    if ended else bound
-                returns.append(bound)
-            for (state, action, reward, next_state, done), bound in zip(rows, reversed(returns)):
+            bounds = episode_bounds(rows, float(gamma)) if cfg.q.return_bound \
+                else [-np.inf] * len(rows)
+            for (state, action, reward, next_state, done), bound in zip(rows, bounds):
                 self.agent.store(self._observe(state, other.id)[1], action, reward,
                                  self._observe(next_state, other.id)[1], done, bound)
 
@@ -211,3 +206,30 @@ class DQNTrainer(Trainer):
         if resume and pathlib.Path(path).parent == self.out_dir:
             self._replay_files = {'snapshot': refs['snapshot'], 'chunks': list(refs['chunks']),
                                   'saved_added': refs['added'], 'saves': refs['saves']}
+
+
+def episode_bounds(rows, gamma: float, max_sweeps: int = 100) -> list:
+    """The best return from each row's (state, action) through the episode's own transitions.
+
+    ``rows`` are (state, action, reward, next state, done). A state visited twice joins the
+    two visits, so a loop the episode wandered through is cut out: the value is that of the
+    shortest way to the goal the episode's transitions contain (-inf for rows from which
+    they contain none). In a deterministic world that way exists, so the value is a lower
+    bound of Q(state, action). Backward sweeps until nothing changes (a loop never raises a
+    value: its rewards are at most 0 and every step discounts).
+    """
+    value = {}
+    bounds = [-np.inf] * len(rows)
+    for _ in range(max_sweeps):
+        changed = False
+        for i in range(len(rows) - 1, -1, -1):
+            state, _, reward, next_state, done = rows[i]
+            q = reward if done else reward + gamma * value.get(next_state, -np.inf)
+            if q > bounds[i]:
+                bounds[i] = q
+            if q > value.get(state, -np.inf):
+                value[state] = q
+                changed = True
+        if not changed:
+            break
+    return bounds
