@@ -141,3 +141,14 @@ def test_known_return_share_fills_the_batch_from_successful_episodes():
     trainer.agent.q.update = lambda batch: seen.append(batch) or 0.0
     trainer.agent.update(np.random.default_rng(0))
     assert np.isfinite(seen[0].bound).all()
+
+
+def test_table_behaviour_collects_and_the_network_learns_from_it(tmp_path):
+    config = dataclasses.replace(efficient_dqn(), novelty_bonus=False, table_behaviour=True,
+                                 relabel=False)
+    trainer = build_trainer('dqn', config, ['make_pancakes'], seed=0, out_dir=tmp_path)
+    status = trainer.run(max_steps=30000, stop_at_threshold=True)
+    assert status['threshold_reached']  # the table's behaviour, as dqn_table's
+    assert trainer.agent.q.updates > 0 and len(trainer.agent.buffer) == trainer.steps
+    state = checkpoint.load(trainer.save())
+    assert len(state['novelty']['values']) == len(trainer.novelty)

@@ -201,8 +201,13 @@ class DQNConfig:
     untried pair starts at ``novelty_value``, an update per step and a backward sweep per
     episode, so the bonus leads to the nearest untried action. Greedy evaluation (and the
     ROS nodes) use the network alone."""
+    table_behaviour: bool = False
+    """The behaviour policy is an optimistic table of the task's own values (unseen entries
+    at ``novelty_value``, discount ``novelty_gamma``, an update per step and a backward sweep
+    per episode); the network learns off-policy from what it collects, and is the policy
+    greedy evaluation and the ROS nodes use."""
     novelty_value: float = 1.0
-    """Novelty of an untried (state, action)."""
+    """Novelty of an untried (state, action); with ``table_behaviour`` the table's Q0."""
     novelty_gamma: float = 0.99
     """Discount of the novelty values (how far an untried action still attracts)."""
     torch_threads: int = 1

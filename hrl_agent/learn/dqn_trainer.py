@@ -59,17 +59,18 @@ class DQNTrainer(Trainer):
         episode = []
         while True:
             eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
-            if cfg.novelty_bonus and not (eps > 0 and rng.random() < eps):
-                action = self._novel_greedy(obs, obs_t, rng)
+            explore = cfg.novelty_bonus or cfg.table_behaviour
+            if explore and not (eps > 0 and rng.random() < eps):
+                action = self._explorer_choice(obs, obs_t, rng)
             else:
                 action = agent.act(obs_t, eps, rng, obs)
             next_state, reward, terminated = self._env_step(state, action, task)
             _, next_obs, next_obs_t = self._observe(next_state, task.id)
-            if cfg.novelty_bonus:
-                self._learn_novelty(obs, action, next_obs)
-            if at_episode_end:
+            if explore:
+                self._learn_explorer(obs, action, reward, next_obs, terminated)
+            if at_episode_end or explore:
                 episode.append((state, action, next_state))
-            else:
+            if not at_episode_end:
                 agent.store(obs, action, reward, next_obs, terminated)
             self.steps += 1
             length += 1
@@ -81,10 +82,11 @@ class DQNTrainer(Trainer):
             if terminated or length >= cfg.env.max_episode_steps:
                 break
             state, obs, obs_t = next_state, next_obs, next_obs_t
-        if cfg.novelty_bonus:
+        if cfg.novelty_bonus or cfg.table_behaviour:
             for state, action, next_state in reversed(episode):
-                self._learn_novelty(self._observe(state, task.id)[1], action,
-                                    self._observe(next_state, task.id)[1])
+                _, reward, done = self._env_step(state, action, task)
+                self._learn_explorer(self._observe(state, task.id)[1], action, reward,
+                                     self._observe(next_state, task.id)[1], done)
         if at_episode_end:
             self._store_episode(task, episode)
         self._finish_episode(task, terminated)
@@ -95,22 +97,36 @@ class DQNTrainer(Trainer):
                 'success_rate': {t.name: self.tracker.success_rate(t.id) for t in tasks},
                 'threshold_reached': self.tracker.reached}
 
-    @staticmethod
-    def _state_key(obs) -> bytes:
-        """The novelty key: the observation without its task bits (novelty is the world's)."""
-        return obs[:OBS_TASK_START].tobytes()
+    def _explorer_key(self, obs) -> bytes:
+        """The explorer's key of an observation.
 
-    def _learn_novelty(self, obs, action, next_obs):
-        target = self.config.novelty_gamma * self.novelty.max_value(self._state_key(next_obs))
-        self.novelty.update(self._state_key(obs), action, target, 1.0)
+        Novelty drops the task bits (novelty is the world's); the behaviour table keeps the
+        whole observation (its values are the task's).
+        """
+        return obs.tobytes() if self.config.table_behaviour else obs[:OBS_TASK_START].tobytes()
 
-    def _novel_greedy(self, obs, obs_t, rng) -> int:
-        """Arg-max of the network's values plus the novelty values (random among ties)."""
+    def _learn_explorer(self, obs, action, reward, next_obs, done):
+        cfg = self.config
+        key, next_key = self._explorer_key(obs), self._explorer_key(next_obs)
+        if cfg.table_behaviour:  # the optimistic table of the task: its real rewards
+            target = reward if done else reward + cfg.novelty_gamma * \
+                self.novelty.max_value(next_key)
+        else:  # novelty: reward 0, never terminal
+            target = cfg.novelty_gamma * self.novelty.max_value(next_key)
+        self.novelty.update(key, action, target, 1.0)
+
+    def _explorer_choice(self, obs, obs_t, rng) -> int:
+        """The behaviour table's greedy action, or the network's plus the novelty values.
+
+        Ties are broken at random.
+        """
+        if self.config.table_behaviour:
+            return self.novelty.choose(self._explorer_key(obs), rng)
         learner = self.agent.q
         values = learner.backprop.forward_one(obs_t).numpy().reshape(-1).astype(np.float64)
         if learner.config.count_optimism:  # untried outputs were never trained: not trusted
             values[learner.untried(obs[None])[0]] = learner.config.untried_value
-        row = self.novelty.index.get(self._state_key(obs))
+        row = self.novelty.index.get(self._explorer_key(obs))
         values += self.config.novelty_value if row is None else self.novelty.values[row]
         best = np.flatnonzero(values == values.max())
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
@@ -154,7 +170,7 @@ class DQNTrainer(Trainer):
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()
         state['q'] = self.agent.q.state_dict()
-        if self.config.novelty_bonus:
+        if self.config.novelty_bonus or self.config.table_behaviour:
             state['novelty'] = self.novelty.state_dict()
         if inline_replay:
             state['replay'] = self.agent.buffer.state_dict()
