@@ -2,8 +2,8 @@
 # short cycles, a tiny budget (HRL: 6 cycles of 200 steps; DQN: max_steps 2000 per stage).
 # It exercises every stage, checkpoint hand-over, the remind block, evaluation and the
 # report; it does not learn the tasks (expect "-" for Time and Steps and 0 % accuracy; the
-# algorithms need far more steps, see docs/experiments.md). The README's main job and CI's
-# smoke run.
+# algorithms need far more steps, see docs/experiments.md). CI's smoke run; its sets are the
+# neural half of the main job (config/experiments/main.yaml).
 name: quick
 description: 'Smoke-sized curriculum: every stage and the report, minutes on 2 cores.'
 seeds: [0, 1]
