@@ -1,16 +1,17 @@
 """Launch the kitchen graph: ``ros2 launch kitchen_sim kitchen_graph.launch.py checkpoint:=...``.
 
 Arguments: ``checkpoint`` (policy file), ``task``, ``step_rate_hz``, ``trainer`` (true also
-starts the trainer node). Parameters not given come from ``config/ros/*.yaml``.
+starts the trainer node). Parameters not given come from ``config/ros/*.yaml``. Discovery
+stays on localhost unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set by the caller.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
 
 
@@ -25,6 +26,9 @@ def generate_launch_description():
                     name=executable, parameters=params, output='screen', **kwargs)
 
     return LaunchDescription([
+        # discovery stays on this host unless the caller's environment widens it
+        SetEnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE', EnvironmentVariable(
+            'ROS_AUTOMATIC_DISCOVERY_RANGE', default_value='LOCALHOST')),
         DeclareLaunchArgument('checkpoint', default_value='runs/trainer_node/checkpoint.pt'),
         DeclareLaunchArgument('task', default_value='make_tea'),
         DeclareLaunchArgument('step_rate_hz', default_value='0.0'),

@@ -216,3 +216,28 @@ def test_params_files_load_into_every_node(tmp_path):
             node.destroy_node()
         finally:
             context.try_shutdown()
+
+
+def test_a_rate_too_slow_for_a_timer_is_refused_not_fatal(ros):
+    sim, probe, boxes, pub = start(ros, step_rate_hz=1e-12)
+    assert sim.get_parameter('step_rate_hz').value == 0.0  # started unpaced, with an error
+    ros.spin_until(lambda: boxes['obs'].messages)
+    send(ros, pub, 1, 0, 3)
+    assert ros.spin_until(lambda: boxes['reward'].messages, 3.0)  # applied at once
+    result = sim.set_parameters([Parameter('step_rate_hz', value=1e-12)])[0]
+    assert not result.successful and 'below' in result.reason
+    assert sim.set_parameters([Parameter('step_rate_hz', value=1e-3)])[0].successful
+
+
+def test_paced_mode_keeps_the_first_action_of_a_step(ros):
+    sim, probe, boxes, pub = start(ros, step_rate_hz=2.0, max_episode_steps=1,
+                                   auto_reset=True)
+    ros.spin_until(lambda: boxes['obs'].messages)
+    pub.publish(ri.pack_index('action', 1, 0, 5))
+    pub.publish(ri.pack_index('action', 1, 0, 7))  # same step, before the tick
+
+    def ends():
+        events = [json.loads(m.data) for m in boxes['episode'].messages]
+        return [e for e in events if e['event'] == 'end']
+    assert ros.spin_until(ends, 5.0)
+    assert ends()[0]['actions'] == [5]

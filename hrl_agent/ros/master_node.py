@@ -48,6 +48,7 @@ class MasterNode(CheckpointedNode):
 
 def main(args=None):
     """Run the master node until interrupted."""
+    ri.localhost_unless_widened()
     rclpy.init(args=args)
     node = None
     try:

@@ -291,6 +291,7 @@ def bench(checkpoint, task, episodes, seed, max_episode_steps):
 
 def main(argv=None):
     """Command line of the ``rollout`` executable."""
+    ri.localhost_unless_widened()  # before any rclpy.init here; the child nodes inherit it
     parser = argparse.ArgumentParser(prog='rollout', description=__doc__.split('\n\n')[0])
     parser.add_argument('--checkpoint', help='policy checkpoint (required unless --bench, '
                         'which then trains a smoke checkpoint)')

@@ -88,6 +88,7 @@ class SubpolicyNode(CheckpointedNode):
 
 def main(args=None):
     """Run a sub-policy executor node until interrupted."""
+    ri.localhost_unless_widened()
     rclpy.init(args=args)
     node = None
     try:

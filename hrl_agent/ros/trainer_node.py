@@ -244,6 +244,7 @@ class TrainerNode(Node):
 
 def main(args=None):
     """Run the trainer node until interrupted."""
+    ri.localhost_unless_widened()
     rclpy.init(args=args)
     node = None
     try:

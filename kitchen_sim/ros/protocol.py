@@ -7,6 +7,7 @@ is malformed, stale or a duplicate by looking at those two numbers.
 """
 
 import json
+import os
 
 from geometry_msgs.msg import Pose2D
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -15,6 +16,20 @@ from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, 
     MultiArrayDimension, MultiArrayLayout, String
 
 from kitchen_sim.vocabulary import OBS_SIZE
+
+DISCOVERY_RANGE_VARIABLE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
+
+
+def localhost_unless_widened(environ=None) -> str:
+    """Keep DDS discovery on this host unless the user set ``ROS_AUTOMATIC_DISCOVERY_RANGE``.
+
+    Every executable calls it before ``rclpy.init``: unset, the range behaves like SUBNET
+    (the discovery port is bound on every interface). A user widens it by setting the
+    variable (``SUBNET``, or ``SYSTEM_DEFAULT`` with ``ROS_STATIC_PEERS``). Returns the range.
+    """
+    environ = os.environ if environ is None else environ
+    return environ.setdefault(DISCOVERY_RANGE_VARIABLE, 'LOCALHOST')
+
 
 NAMESPACE = '/kitchen'
 

@@ -7,12 +7,16 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, String
 from std_srvs.srv import Trigger
 
 from kitchen_sim.env import KitchenEnv
 from kitchen_sim.ros import protocol as ri
 from kitchen_sim.ros.lockstep import LockstepSim
+
+
+MIN_STEP_RATE_HZ = 1e-3  # slower rates are refused: 1e-10 Hz overflows the timer's int64 ns
 
 
 class SimNode(Node):
@@ -32,7 +36,8 @@ class SimNode(Node):
         self.declare_parameter('seed', 0, ri.descriptor(
             'Seed of the next episode (used with random_start).', integer_range=(0, 2**31 - 1)))
         self.declare_parameter('step_rate_hz', 0.0, ri.descriptor(
-            'Steps per second; 0 applies each action as soon as it arrives.',
+            f'Steps per second; 0 applies each action as soon as it arrives; otherwise at '
+            f'least {MIN_STEP_RATE_HZ} (one step per {1 / MIN_STEP_RATE_HZ / 3600:.0f} h).',
             float_range=(0.0, 10000.0)))
         self.declare_parameter('auto_reset', True, ri.descriptor(
             'Start the next episode as soon as one ends (and one at start-up).'))
@@ -71,7 +76,12 @@ class SimNode(Node):
         self.create_service(Trigger, '~/status', self.status_callback)
         self._republish_timer = self.create_timer(param('republish_period_s').value,
                                                   self.republish_callback)
-        self._set_rate(param('step_rate_hz').value)
+        rate = param('step_rate_hz').value
+        if rate_problem(rate):
+            self.get_logger().error(f'{rate_problem(rate)}; running unpaced (step_rate_hz 0)')
+            self.set_parameters([Parameter('step_rate_hz', value=0.0)])
+            rate = 0.0
+        self._set_rate(rate)
         if param('auto_reset').value:
             self._start_episode()
 
@@ -83,6 +93,8 @@ class SimNode(Node):
                     self.sim.env.world.recipes.task(p.value)
                 except ValueError as error:
                     return SetParametersResult(successful=False, reason=str(error))
+            elif p.name == 'step_rate_hz' and rate_problem(p.value):
+                return SetParametersResult(successful=False, reason=rate_problem(p.value))
         return SetParametersResult(successful=True)
 
     def _apply_callback(self, params):
@@ -139,10 +151,13 @@ class SimNode(Node):
             else:
                 self.get_logger().debug(reason)
             return
-        if self._rate_timer is not None:
-            self._buffered = action
-        else:
+        if self._rate_timer is None:
             self._apply(action)
+        elif self._buffered is None:
+            self._buffered = action
+        else:  # a second action for the step waiting for its tick: the first one stands
+            self.get_logger().debug(f'duplicate action for episode {episode} step {step} '
+                                    f'ignored: {self._buffered} is waiting for the tick')
 
     def tick_callback(self):
         """Paced mode: apply the buffered action, at most one per tick."""
@@ -191,8 +206,17 @@ class SimNode(Node):
         return response
 
 
+def rate_problem(hz) -> str | None:
+    """Why ``step_rate_hz`` cannot be used, or None (0 is unpaced; ROS timers take int64 ns)."""
+    if 0 < hz < MIN_STEP_RATE_HZ:
+        return (f'step_rate_hz {hz!r} is below {MIN_STEP_RATE_HZ} (use 0 for unpaced): its '
+                f'timer period would not fit')
+    return None
+
+
 def main(args=None):
     """Run the simulator node until interrupted."""
+    ri.localhost_unless_widened()
     rclpy.init(args=args)
     node = None
     try:
