@@ -133,3 +133,25 @@ def test_starts_without_checkpoint_and_waits(ros, checkpoints, tmp_path):
     assert not ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])
     assert master.set_parameters([Parameter('checkpoint', value=checkpoints[0])])[0].successful
     assert ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])
+
+
+def test_an_empty_checkpoint_path_is_refused_and_the_policy_kept(ros, checkpoints):
+    master, probe, choices, obs_pub = start(ros, checkpoints[0])
+    result = master.set_parameters([Parameter('checkpoint', value='')])[0]
+    assert not result.successful and 'empty' in result.reason
+    announce = probe.create_publisher(String, ri.CHECKPOINT_TOPIC, ri.CHECKPOINT_QOS)
+    announce.publish(String(data=''))  # latched: every node started later would get it too
+    ros.spin_for(0.3)
+    assert master.policy is not None
+    assert master.get_parameter('checkpoint').value == checkpoints[0]
+    assert ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])
+
+
+def test_a_checkpoint_without_the_running_tasks_master_is_refused(ros, checkpoints, tmp_path):
+    master, _, choices, obs_pub = start(ros, checkpoints[0])  # masters for tasks 2 and 6
+    assert ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])  # task 2 runs
+    other = str(TinyPolicy(4, (6,), seed=3).save(tmp_path / 'only6.pt'))
+    result = master.set_parameters([Parameter('checkpoint', value=other)])[0]
+    assert not result.successful and 'no master for the running task id 2' in result.reason
+    assert master.get_parameter('checkpoint').value == checkpoints[0]
+    assert ask(ros, obs_pub, choices, 1, 1, observations('make_tea')[1])

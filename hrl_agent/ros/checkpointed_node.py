@@ -46,11 +46,21 @@ class CheckpointedNode(Node):
     def _checkpoint_validate_callback(self, params):
         for p in params:
             if p.name == 'checkpoint':
+                # an empty path would unload the policy and stall the rollout; a latched ''
+                # on checkpoint_updated would do the same to every node started later
                 try:
-                    self._candidate = load_checked(p.value, self._loader) if p.value else None
+                    candidate = load_checked(p.value, self._loader)
                 except ValueError as error:
                     return SetParametersResult(successful=False, reason=str(error))
+                problem = self.policy_problem(candidate)
+                if problem is not None:
+                    return SetParametersResult(successful=False, reason=problem)
+                self._candidate = candidate
         return SetParametersResult(successful=True)
+
+    def policy_problem(self, policy):
+        """Why this node cannot switch to ``policy`` now, or None (hook for subclasses)."""
+        return None
 
     def _checkpoint_apply_callback(self, params):
         for p in params:
@@ -66,11 +76,17 @@ class CheckpointedNode(Node):
         """Read the checkpoint file again; on failure keep the weights in use."""
         path = self.get_parameter('checkpoint').value
         try:
-            self.policy = load_checked(path, self._loader)
+            policy = load_checked(path, self._loader)
+            problem = self.policy_problem(policy)
+            if problem is not None:
+                raise ValueError(problem)
         except ValueError as error:
             response.success = False
-            response.message = f'{error}; still acting with the previous weights'
+            response.message = f'{error}; ' + ('still acting with the previous weights'
+                                               if self.policy is not None else
+                                               'no policy loaded')
             return response
+        self.policy = policy
         self.on_policy_changed()
         response.success = True
         response.message = to_json({'checkpoint': path,

@@ -4,6 +4,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 
+from hrl_agent.learn.policy import task_id_of
 from hrl_agent.ros.checkpointed_node import CheckpointedNode
 from kitchen_sim.ros import protocol as ri
 from kitchen_sim.ros.lockstep import observation_array
@@ -20,6 +21,7 @@ class MasterNode(CheckpointedNode):
     """
 
     def __init__(self, policy_loader=None, **kwargs):
+        self.running_task_id = None  # the task of the last observation answered
         super().__init__(ri.MASTER_NODE, policy_loader, **kwargs)
         self.choice_pub = self.create_publisher(Int32MultiArray, ri.SUBPOLICY_TOPIC,
                                                 ri.LOCKSTEP_QOS)
@@ -43,7 +45,16 @@ class MasterNode(CheckpointedNode):
             self.get_logger().error(f'episode {episode} step {step}: {error}',
                                     throttle_duration_sec=1.0)
             return
+        self.running_task_id = task_id_of(values)
         self.choice_pub.publish(ri.pack_index('subpolicy', episode, step, k))
+
+    def policy_problem(self, policy):
+        """A checkpoint without a master for the task the rollout is running is refused."""
+        task = self.running_task_id
+        if task is not None and task not in policy.task_ids:
+            return (f'checkpoint has no master for the running task id {task} (masters: '
+                    f'{list(policy.task_ids)}); keeping the current one')
+        return None
 
 
 def main(args=None):
