@@ -47,6 +47,7 @@ setup(
             'hrl_bench = hrl_agent.lab.bench:main',
             'hrl_experiments = hrl_agent.lab.experiments:main',
             'hrl_competence = hrl_agent.lab.competence:main',
+            'hrl_specialisation = hrl_agent.lab.specialisation:main',
         ],
     },
 )

@@ -1,0 +1,28 @@
+# hrl_table with the thesis's default reading of the sub-policy minibatch: every sub-policy
+# learns from every step of its task (subpolicy_batch_by_k false), so the K tables receive the
+# same updates. Kept beside hrl_table.yaml to measure whether the sub-policies specialise
+# (hrl_specialisation); everything else is hrl_table's.
+agent: hrl_table
+cycles: 3000
+collect_steps: 2000
+remind_every: 10
+num_subpolicies: 3
+reset_master_each_cycle: true
+master_init: subpolicies
+subpolicy_batch_by_k: false
+relabel: true
+replay_size: 20000
+master:
+  initial_value: 1.0
+  learning_rate: 1.0
+  gamma: 0.99
+  backward_sweep: true
+subpolicy:
+  initial_value: 1.0
+  learning_rate: 1.0
+  gamma: 0.99
+  backward_sweep: true
+env:
+  max_episode_steps: 1000
+checkpoint:
+  save_every: 10
