@@ -307,7 +307,7 @@ class Recipes:
     def task(self, name_or_id) -> Task:
         """Look a task up by name or id (0 is ``do_nothing``); ValueError if unknown."""
         if isinstance(name_or_id, bool):
-            raise ValueError(f'unknown task {name_or_id!r}')
+            raise ValueError(f'unknown task {_shown(name_or_id)}')
         if hasattr(name_or_id, '__index__') and not isinstance(name_or_id, str):
             task_id = int(name_or_id)
             if task_id == 0:
@@ -324,7 +324,13 @@ class Recipes:
             if name_or_id.isdigit():
                 return self.task(int(name_or_id))
         known = ', '.join(f'{t.id}={t.name}' for t in (DO_NOTHING,) + self.tasks)
-        raise ValueError(f'unknown task {name_or_id!r}; known: {known}')
+        raise ValueError(f'unknown task {_shown(name_or_id)}; known: {known}')
+
+
+def _shown(value, limit: int = 80) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a refusal need not echo 100 KB)."""
+    text = repr(value)
+    return text if len(text) <= limit else f'{text[:limit]}... ({len(text)} characters)'
 
 
 def _read_yaml(path):

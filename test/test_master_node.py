@@ -155,3 +155,12 @@ def test_a_checkpoint_without_the_running_tasks_master_is_refused(ros, checkpoin
     assert not result.successful and 'no master for the running task id 2' in result.reason
     assert master.get_parameter('checkpoint').value == checkpoints[0]
     assert ask(ros, obs_pub, choices, 1, 1, observations('make_tea')[1])
+
+
+def test_a_run_folder_stands_for_its_checkpoint(ros, tmp_path):
+    folder = tmp_path / 'run'
+    folder.mkdir()
+    TinyPolicy(4, (2, 6), seed=1).save(folder / 'checkpoint.pt')
+    master, _, choices, obs_pub = start(ros, str(folder))
+    assert master.policy is not None
+    assert ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])

@@ -241,3 +241,14 @@ def test_paced_mode_keeps_the_first_action_of_a_step(ros):
         return [e for e in events if e['event'] == 'end']
     assert ros.spin_until(ends, 5.0)
     assert ends()[0]['actions'] == [5]
+
+
+def test_status_names_the_task_before_the_first_episode(ros):
+    sim, probe, _, _ = start(ros, task='make_tea', auto_reset=False)
+    assert status(ros, probe)['task'] == 'make_tea'
+
+
+def test_a_huge_task_name_is_not_echoed_whole(ros):
+    sim, _, _, _ = start(ros)
+    result = sim.set_parameters([Parameter('task', value='x' * 100000)])[0]
+    assert not result.successful and len(result.reason) < 1000

@@ -38,6 +38,9 @@ class FakeTrainer:
         self.steps += 5
         return {'remind_steps': 5}
 
+    def remind_problem(self):
+        return None
+
     def save(self, path=None):
         path = f'{self.out_dir}/checkpoint.pt'
         with open(path, 'w') as stream:
@@ -174,3 +177,12 @@ def test_real_trainer_hands_checkpoint_to_master(ros, tmp_path):
     assert ros.spin_until(lambda: master.get_parameter('checkpoint').value == path)
     assert master.policy is not None and master.policy.task_ids == [2]
     assert json.loads(call('status').message)['trainer']['steps'] >= 100
+
+
+def test_remind_before_any_training_is_refused_at_once(ros, tmp_path):
+    _, _, progress, _, call, _ = start(ros, tmp_path, factory=None, hparams='smoke',
+                                       tasks=['make_tea'])
+    answer = call('remind')
+    assert not answer.success and 'no sub-policy buffer' in answer.message
+    ros.spin_for(0.2)
+    assert not events(progress, 'error')

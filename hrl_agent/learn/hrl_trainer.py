@@ -145,11 +145,21 @@ class HRLTrainer(Trainer):
                 'epsilons': {'master': eps_master, 'subpolicy': eps_sub}}
 
     @locked
-    def remind(self) -> dict:
-        """The remind block: for every old task, I_phi iterations updating all sub-policies."""
+    def remind_problem(self) -> str | None:
+        """Why the remind block cannot run now (no old task, or one without a buffer)."""
+        if not self.old_tasks:
+            return 'no old tasks to remind (train first, or set tasks)'
         for task in self.old_tasks:
             if task.id not in self.agent.subpolicy_replay:
-                raise ValueError(f'no sub-policy buffer for old task {task.name!r} to remind')
+                return (f'no sub-policy buffer for old task {task.name!r} to remind (train '
+                        f'it first, or start from a checkpoint that holds it)')
+        return None
+
+    def remind(self) -> dict:
+        """The remind block: for every old task, I_phi iterations updating all sub-policies."""
+        problem = self.remind_problem()
+        if problem is not None:
+            raise ValueError(problem)
         jobs = {task.name: [job for _ in range(self.config.subpolicy_updates)
                             for job in self.agent.remind_jobs(task.id, self.rng) or ()]
                 for task in self.old_tasks}

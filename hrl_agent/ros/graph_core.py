@@ -44,9 +44,14 @@ class ExecutorCore:
 
 
 def checked_checkpoint(path: str) -> str:
-    """The checkpoint path if the file exists; ValueError naming it otherwise."""
+    """The checkpoint file; ValueError naming it if there is none.
+
+    A run folder stands for its ``checkpoint.pt``, as in ``load_policy``.
+    """
     if not path:
         raise ValueError('no checkpoint set (parameter checkpoint is empty)')
+    if os.path.isdir(path) and os.path.isfile(os.path.join(path, 'checkpoint.pt')):
+        return os.path.join(path, 'checkpoint.pt')
     if not os.path.isfile(path):
         raise ValueError(f'checkpoint {path!r} not found')
     return path
@@ -59,7 +64,7 @@ def load_checked(path: str, loader=None):
     """
     if loader is None:
         from hrl_agent.learn.policy import load_policy as loader
-    checked_checkpoint(path)
+    path = checked_checkpoint(path)
     try:
         return loader(path)
     except ValueError:

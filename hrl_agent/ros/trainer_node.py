@@ -108,7 +108,7 @@ class TrainerNode(Node):
         """Whether training or remind is running (cleared before the done event is sent)."""
         return self._job is not None
 
-    def _start(self, job, work, response):
+    def _start(self, job, work, response, check=None):
         if self.busy:
             response.success = False
             response.message = f'{self._job} is already running: call ~/stop first'
@@ -118,6 +118,11 @@ class TrainerNode(Node):
         except (ValueError, OSError) as error:
             response.success = False
             response.message = f'cannot build the trainer: {error}'
+            return response
+        problem = check(trainer) if check is not None else None
+        if problem is not None:
+            response.success = False
+            response.message = f'cannot {job}: {problem}'
             return response
         self._stop.clear()
         self._job = job
@@ -174,7 +179,8 @@ class TrainerNode(Node):
             response.success = False
             response.message = "remind needs agent 'hrl'"
             return response
-        return self._start('remind', lambda trainer: trainer.remind(), response)
+        return self._start('remind', lambda trainer: trainer.remind(), response,
+                           check=lambda trainer: trainer.remind_problem())
 
     def stop_callback(self, request, response):
         """Ask the running job to stop; it saves what it has and announces the checkpoint."""

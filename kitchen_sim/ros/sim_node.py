@@ -53,7 +53,7 @@ class SimNode(Node):
             integer_range=(1, 1000000), read_only=True))
 
         param = self.get_parameter
-        env = KitchenEnv(layout=param('layout').value,
+        env = KitchenEnv(task=param('task').value, layout=param('layout').value,
                          random_start=param('random_start').value,
                          max_episode_steps=param('max_episode_steps').value)
         self.sim = LockstepSim(env, param('seed').value)
