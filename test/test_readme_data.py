@@ -62,3 +62,15 @@ def test_competence_table_matches_its_records(name):
         assert int(greedy[1]) == entry['greedy_reached']
         if entry['median_greedy_steps'] is not None:
             assert number(greedy[3]) == pytest.approx(entry['median_greedy_steps'], abs=1)
+
+
+def test_specialisation_table_matches_its_summary():
+    summary = json.loads((REPO / 'results/specialisation/hrl_table.json').read_text())['summary']
+    rows = table_after('<!-- specialisation: results/specialisation/hrl_table.json -->')
+    assert len(rows) == len(summary)
+    for row, entry in zip(rows, summary):
+        assert row[:3] == [entry['group'], entry['task'], str(entry['runs'])]
+        assert row[3] == f"{entry['solved']}/{entry['episodes']}"
+        for cell, name in zip(row[4:], ('normalised_mi', 'shuffled_normalised_mi',
+                                        'switch_rate', 'agreement')):
+            assert cell == f'{entry[name][0]:.2f} ± {entry[name][1]:.2f}'

@@ -15,10 +15,11 @@ import argparse
 import json
 import os
 import pathlib
+import sys
 
 import numpy as np
 
-MEASURES = ('normalised_mi', 'switch_rate', 'agreement')
+MEASURES = ('normalised_mi', 'shuffled_normalised_mi', 'switch_rate', 'agreement')
 
 
 def measure_run(path, tasks=None, episodes=20, random_start=False, seed=0) -> dict:
@@ -60,12 +61,13 @@ def markdown(rows: list) -> str:
     """The summary as a Markdown table."""
     def cell(pair):
         return '-' if pair is None else f'{pair[0]:.2f} ± {pair[1]:.2f}'
-    lines = ['| group | task | runs | greedy solved | I(k; phase) / H(k) | switch rate in a phase '
-             '| sub-policies agree |', '|---|---|---|---|---|---|---|']
+    lines = ['| group | task | runs | greedy solved | I(k; phase) / H(k) | the same, ks shuffled '
+             '| switch rate in a phase | sub-policies agree |', '|---|---|---|---|---|---|---|---|']
     for row in rows:
         lines.append(f"| {row['group']} | {row['task']} | {row['runs']} | "
                      f"{row['solved']}/{row['episodes']} | {cell(row['normalised_mi'])} | "
-                     f"{cell(row['switch_rate'])} | {cell(row['agreement'])} |")
+                     f"{cell(row['shuffled_normalised_mi'])} | {cell(row['switch_rate'])} | "
+                     f"{cell(row['agreement'])} |")
     return '\n'.join(lines)
 
 
@@ -87,8 +89,12 @@ def main(argv=None) -> int:
         label, _, runs = item.partition('=')
         if not label or not runs:
             parser.error(f'--group wants LABEL=RUN[,RUN...], got {item!r}')
-        groups[label] = {run: measure_run(run, args.tasks, args.episodes, args.random_start)
-                         for run in runs.split(',')}
+        try:
+            groups[label] = {run: measure_run(run, args.tasks, args.episodes, args.random_start)
+                             for run in runs.split(',')}
+        except (OSError, ValueError) as error:
+            print(f'hrl_specialisation: {error}', file=sys.stderr)
+            return 2
     data = {'groups': groups, 'summary': summarize(groups), 'episodes': args.episodes,
             'random_start': args.random_start}
     out = pathlib.Path(args.out)

@@ -6,8 +6,10 @@ episodes this measures, per task:
 
 - ``mutual_information_bits``: I(k; phase) of the (phase, k) pairs of every step, and
   ``normalised_mi`` = I / H(k) (1: the phase determines k; 0: k says nothing of the phase,
-  which includes a master that always picks one k);
-- ``switch_rate``: of consecutive steps in the same phase, the share where k changes;
+  which includes a master that always picks one k); ``shuffled_normalised_mi`` is the same of
+  the same ks in a random order, the level a few steps per phase give by chance;
+- ``switch_rate``: of consecutive steps in the same phase, the share where k changes (over
+  every episode run);
 - ``agreement``: of the distinct observations the episodes visit, the share where all K
   sub-policies' greedy actions are the same (1: they compute one function, whatever the
   master does).
@@ -51,17 +53,18 @@ def specialisation(world, policy, tasks, episodes: int = 20, max_steps: int = 10
     cells = world.layout.kitchen_cells()
     out = {}
     for task in tasks:
-        pairs, same_phase, switches, solved = [], 0, 0, 0
+        runs, same_phase, switches, solved = set(), 0, 0, 0
         visited = {}
         for _ in range(episodes):
             start = cells[rng.integers(len(cells))] if random_start else None
             state = world.initial_state(start)
             previous = None
+            run = []
             for _ in range(max_steps):
                 obs = world.observe(state, task.id)
                 k = policy.master_action(obs)
                 phase = phase_of(world, task, state)
-                pairs.append((phase, k))
+                run.append((phase, k))
                 if previous is not None and previous[0] == phase:
                     same_phase += 1
                     switches += previous[1] != k
@@ -71,15 +74,24 @@ def specialisation(world, policy, tasks, episodes: int = 20, max_steps: int = 10
                 if task.holds(world.facts(state)):
                     solved += 1
                     break
+            runs.add(tuple(run))
+        # distinct episodes only: from the fixed start every greedy episode is the same one,
+        # and copies would make the shuffled reference below look lower than chance
+        pairs = [pair for run in sorted(runs) for pair in run]
         info, entropy = mutual_information(pairs)
+        shuffled = [k for _, k in pairs]
+        rng.shuffle(shuffled)
+        chance, _ = mutual_information([(p, k) for (p, _), k in zip(pairs, shuffled)])
         agree = [len({policy.subpolicy_action(k, obs)
                       for k in range(policy.num_subpolicies)}) == 1 for obs in visited.values()]
         usage = np.bincount([k for _, k in pairs], minlength=policy.num_subpolicies)
         out[task.name] = {
-            'episodes': episodes, 'solved': solved, 'steps': len(pairs),
+            'episodes': episodes, 'distinct_episodes': len(runs), 'solved': solved,
+            'steps': len(pairs),
             'phases': len({p for p, _ in pairs}),
             'mutual_information_bits': info, 'k_entropy_bits': entropy,
             'normalised_mi': info / entropy if entropy > 0 else 0.0,
+            'shuffled_normalised_mi': chance / entropy if entropy > 0 else 0.0,
             'switch_rate': switches / same_phase if same_phase else 0.0,
             'agreement': float(np.mean(agree)) if agree else None,
             'states': len(visited),
