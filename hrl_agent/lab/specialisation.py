@@ -62,7 +62,7 @@ def markdown(rows: list) -> str:
     def cell(pair):
         return '-' if pair is None else f'{pair[0]:.2f} ± {pair[1]:.2f}'
     lines = ['| group | task | runs | greedy solved | I(k; phase) / H(k) | the same, ks shuffled '
-             '| switch rate in a phase | sub-policies agree |', '|---|---|---|---|---|---|---|---|']
+             '| switch rate in a phase | sub-policies agree |', '|---' * 8 + '|']
     for row in rows:
         lines.append(f"| {row['group']} | {row['task']} | {row['runs']} | "
                      f"{row['solved']}/{row['episodes']} | {cell(row['normalised_mi'])} | "
