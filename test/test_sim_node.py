@@ -252,3 +252,13 @@ def test_a_huge_task_name_is_not_echoed_whole(ros):
     sim, _, _, _ = start(ros)
     result = sim.set_parameters([Parameter('task', value='x' * 100000)])[0]
     assert not result.successful and len(result.reason) < 1000
+
+
+def test_episode_events_carry_a_run_id_that_a_restart_changes(ros):
+    sim, probe, boxes, _ = start(ros, auto_reset=False)
+    ros.call(probe.create_client(Trigger, '/kitchen/sim_node/reset'), Trigger.Request())
+    assert ros.spin_until(lambda: boxes['episode'].messages)
+    first = json.loads(boxes['episode'].messages[0].data)
+    assert first['episode'] == 1 and first['run'] == sim.run_id == status(ros, probe)['run']
+    restarted = ros.add(SimNode(context=ros.context, namespace='/kitchen_restarted'))
+    assert restarted.run_id != sim.run_id  # its episode 1 is not this run's episode 1

@@ -1,6 +1,7 @@
 """ROS 2 node that owns the kitchen simulator and steps it in lockstep with the graph."""
 
 import time
+import uuid
 
 from geometry_msgs.msg import Pose2D
 from rcl_interfaces.msg import SetParametersResult
@@ -58,6 +59,8 @@ class SimNode(Node):
                          max_episode_steps=param('max_episode_steps').value)
         self.sim = LockstepSim(env, param('seed').value)
         self.sim.set_task(param('task').value)
+        # episode numbers restart at 1 with the node: the run id tells two runs apart
+        self.run_id = uuid.uuid4().hex[:12]
         self._buffered = None       # paced mode: the action waiting for the next tick
         self._last_publish = 0.0
         self._rate_timer = None
@@ -127,7 +130,7 @@ class SimNode(Node):
     def _start_episode(self):
         self._buffered = None
         event = self.sim.start_episode()
-        self.episode_pub.publish(ri.json_message(event))
+        self.episode_pub.publish(ri.json_message(dict(event, run=self.run_id)))
         self.pose_pub.publish(ri.pose_message(event['cell']))
         self._publish_pending()
         self.get_logger().info(f'episode {event["episode"]} started: task {event["task"]}')
@@ -172,7 +175,7 @@ class SimNode(Node):
         if result.end is None:
             self._publish_pending()
             return
-        self.episode_pub.publish(ri.json_message(result.end))
+        self.episode_pub.publish(ri.json_message(dict(result.end, run=self.run_id)))
         self.get_logger().info(
             f'episode {result.episode} ended: task {result.end["task"]}, '
             f'{result.step} steps, return {result.end["return"]:.1f}, '
@@ -200,7 +203,8 @@ class SimNode(Node):
         """Episode, step, task and whether an action is awaited, as JSON."""
         response.success = True
         response.message = ri.to_json({
-            'episode': self.sim.episode, 'step': self.sim.step, 'pending': self.sim.pending,
+            'run': self.run_id, 'episode': self.sim.episode, 'step': self.sim.step,
+            'pending': self.sim.pending,
             'task': self.sim.env.task.name, 'next_task': self.sim.task,
             'cell': list(self.sim.env.world.cell(self.sim.env.state))})
         return response
