@@ -48,6 +48,7 @@ setup(
             'hrl_experiments = hrl_agent.lab.experiments:main',
             'hrl_competence = hrl_agent.lab.competence:main',
             'hrl_specialisation = hrl_agent.lab.specialisation:main',
+            'hrl_transfer = hrl_agent.lab.transfer:main',
         ],
     },
 )
