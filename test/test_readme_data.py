@@ -74,3 +74,15 @@ def test_specialisation_table_matches_its_summary():
         for cell, name in zip(row[4:], ('normalised_mi', 'shuffled_normalised_mi',
                                         'switch_rate', 'agreement')):
             assert cell == f'{entry[name][0]:.2f} ± {entry[name][1]:.2f}'
+
+
+def test_transfer_table_matches_its_summary():
+    summary = json.loads((REPO / 'results/transfer/reference.json').read_text())['summary']
+    rows = table_after('<!-- transfer: results/transfer/reference.json -->')
+    assert len(rows) == len(summary)
+    for row, entry in zip(rows, summary):
+        assert row[:4] == [entry['agent'], entry['stage'], entry['task'], str(entry['seeds'])]
+        assert number(row[4]) == entry['median_steps_after']
+        assert number(row[5]) == entry['median_steps_alone']
+        assert row[6] == ', '.join(f'{r:.3f}' for r in entry['ratios'])
+        assert row[7] == f"{entry['retained'][0]}/{entry['retained'][1]}"
