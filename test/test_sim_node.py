@@ -4,15 +4,19 @@ import json
 import time
 
 from geometry_msgs.msg import Pose2D
+from nav_msgs.msg import OccupancyGrid
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_helpers import domain_id, Inbox, RosFixture
+from sensor_msgs.msg import Image
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from kitchen_sim.env import KitchenEnv
 from kitchen_sim.ros import protocol as ri
+from kitchen_sim.ros import views
 from kitchen_sim.ros.sim_node import SimNode
 
 pytestmark = pytest.mark.timeout(60)
@@ -262,3 +266,40 @@ def test_episode_events_carry_a_run_id_that_a_restart_changes(ros):
     assert first['episode'] == 1 and first['run'] == sim.run_id == status(ros, probe)['run']
     restarted = ros.add(SimNode(context=ros.context, namespace='/kitchen_restarted'))
     assert restarted.run_id != sim.run_id  # its episode 1 is not this run's episode 1
+
+
+def test_views_for_rviz(ros):
+    sim, probe, boxes, pub = start(ros, publish_image=True)
+    # a viewer that joins late still gets the map and the appliances (transient-local)
+    grid = Inbox(probe, OccupancyGrid, views.MAP_TOPIC, ri.LATCHED_QOS)
+    appliances = Inbox(probe, MarkerArray, views.APPLIANCES_TOPIC, ri.LATCHED_QOS)
+    robot = Inbox(probe, MarkerArray, views.ROBOT_TOPIC, ri.EVENT_QOS)
+    image = Inbox(probe, Image, views.IMAGE_TOPIC, ri.EVENT_QOS)
+    assert ros.spin_until(lambda: grid.messages and appliances.messages)
+    layout = sim.sim.env.world.layout
+    (map_msg,) = grid.messages
+    assert (map_msg.info.width, map_msg.info.height) == (layout.width, layout.height)
+    assert map_msg.header.frame_id == views.FRAME
+    wall = next((x, y) for y, row in enumerate(layout.kinds) for x, k in enumerate(row)
+                if k == 'wall')
+    assert map_msg.data[wall[1] * layout.width + wall[0]] == 100
+    assert map_msg.data[layout.start[1] * layout.width + layout.start[0]] == 0
+    labels = [m.text for m in appliances.messages[0].markers if m.ns == 'labels']
+    assert 'stove' in labels and 'sink' in labels
+    assert ros.spin_until(lambda: boxes['obs'].messages)
+    send(ros, pub, 1, 0, 3)
+    assert ros.spin_until(lambda: robot.messages and image.messages, 3.0)
+    cell = sim.sim.env.world.cell(sim.sim.env.state)
+    position = robot.messages[-1].markers[0].pose.position
+    assert (position.x, position.y) == (cell[0] + 0.5, cell[1] + 0.5)
+    frame = image.messages[-1]
+    assert frame.encoding == 'rgb8' and len(frame.data) == frame.height * frame.step
+
+
+def test_no_image_unless_asked(ros):
+    sim, probe, boxes, pub = start(ros)
+    image = Inbox(probe, Image, views.IMAGE_TOPIC, ri.EVENT_QOS)
+    ros.spin_until(lambda: boxes['obs'].messages)
+    send(ros, pub, 1, 0, 3)
+    ros.spin_for(0.3)
+    assert not image.messages

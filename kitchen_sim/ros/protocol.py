@@ -67,10 +67,12 @@ EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 # The latest checkpoint: reliable, keep-last 1, transient-local, so that a master or
-# executor started (or restarted) after a save still learns of the newest weights.
-CHECKPOINT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# executor started (or restarted) after a save still learns of the newest weights; the
+# same for the map, which a viewer started late must still get.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CHECKPOINT_QOS = LATCHED_QOS
 
 
 def _layout(label, size):

@@ -4,16 +4,21 @@ import time
 import uuid
 
 from geometry_msgs.msg import Pose2D
+from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from kitchen_sim.env import KitchenEnv
+from kitchen_sim.render import render_rgb
 from kitchen_sim.ros import protocol as ri
+from kitchen_sim.ros import views
 from kitchen_sim.ros.lockstep import LockstepSim
 
 
@@ -47,6 +52,8 @@ class SimNode(Node):
         self.declare_parameter('republish_period_s', 0.2, ri.descriptor(
             'Re-publish the pending observation after this long without its action.',
             float_range=(0.01, 60.0)))
+        self.declare_parameter('publish_image', False, ri.descriptor(
+            'Publish the rendered frame (sensor_msgs/Image, rgb8) on image after every step.'))
         self.declare_parameter('layout', 'compact_kitchen', ri.descriptor(
             'Layout name or path (fixed at start-up).', read_only=True))
         self.declare_parameter('max_episode_steps', 1000, ri.descriptor(
@@ -73,6 +80,15 @@ class SimNode(Node):
                                                 ri.WATCH_QOS)
         self.pose_pub = self.create_publisher(Pose2D, ri.POSE_TOPIC, ri.WATCH_QOS)
         self.episode_pub = self.create_publisher(String, ri.EPISODE_TOPIC, ri.EVENT_QOS)
+        # views for RViz: the map once (latched), the markers and the frame after each step
+        self.map_pub = self.create_publisher(OccupancyGrid, views.MAP_TOPIC, ri.LATCHED_QOS)
+        self.appliances_pub = self.create_publisher(MarkerArray, views.APPLIANCES_TOPIC,
+                                                    ri.LATCHED_QOS)
+        self.robot_pub = self.create_publisher(MarkerArray, views.ROBOT_TOPIC, ri.EVENT_QOS)
+        self.image_pub = self.create_publisher(Image, views.IMAGE_TOPIC, ri.EVENT_QOS)
+        stamp = self.get_clock().now().to_msg()
+        self.map_pub.publish(views.occupancy_grid(env.world.layout, stamp))
+        self.appliances_pub.publish(views.appliance_array(env.world.layout, stamp))
         self.create_subscription(Int32MultiArray, ri.ACTION_TOPIC, self.action_callback,
                                  ri.LOCKSTEP_QOS)
         self.create_service(Trigger, '~/reset', self.reset_callback)
@@ -132,8 +148,16 @@ class SimNode(Node):
         event = self.sim.start_episode()
         self.episode_pub.publish(ri.json_message(dict(event, run=self.run_id)))
         self.pose_pub.publish(ri.pose_message(event['cell']))
+        self._publish_views(event['cell'])
         self._publish_pending()
         self.get_logger().info(f'episode {event["episode"]} started: task {event["task"]}')
+
+    def _publish_views(self, cell):
+        stamp = self.get_clock().now().to_msg()
+        self.robot_pub.publish(views.robot_array(cell, stamp))
+        if self.get_parameter('publish_image').value:
+            env = self.sim.env
+            self.image_pub.publish(views.image_message(render_rgb(env.world, env.state), stamp))
 
     def _publish_pending(self):
         self.obs_pub.publish(ri.pack_observation(self.sim.episode, self.sim.step, self.sim.obs))
@@ -172,6 +196,7 @@ class SimNode(Node):
         result = self.sim.apply(action)
         self.reward_pub.publish(ri.pack_reward(result.episode, result.step, result.reward))
         self.pose_pub.publish(ri.pose_message(result.cell))
+        self._publish_views(result.cell)
         if result.end is None:
             self._publish_pending()
             return
