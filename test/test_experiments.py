@@ -195,3 +195,15 @@ def test_cli_rejects_bad_input(capsys):
     assert experiments.main(['--agents', 'ppo']) == 2
     assert experiments.main(['--layout', 'no_such_layout']) == 2
     assert 'no_such_layout' in capsys.readouterr().err
+
+
+def test_a_finished_stage_with_other_hyperparameters_is_not_reused(tmp_path):
+    profile = tiny_profile(agents=['dqn_table'], stages=['4.1.1'],
+                           hparams={'dqn_table': {'agent': 'dqn_table', 'episodes': 30}})
+    first = StageRunner(profile, 'dqn_table', 0, STAGES['4.1.1'], tmp_path).run()
+    profile.hparams['dqn_table'] = {'agent': 'dqn_table', 'episodes': 60}  # a budget: kept
+    assert StageRunner(profile, 'dqn_table', 0, STAGES['4.1.1'], tmp_path).run() == first
+    profile.hparams['dqn_table'] = {'agent': 'dqn_table', 'episodes': 30,
+                                    'q': {'gamma': 0.5}}
+    with pytest.raises(StageError, match=r'finished with other hyperparameters \(q\)'):
+        StageRunner(profile, 'dqn_table', 0, STAGES['4.1.1'], tmp_path).run()

@@ -226,10 +226,26 @@ class StageRunner:
             raise StageError(f'{problem}; stage {self.stage.name} cannot start from it')
         return path
 
+    def _changed_hparams(self) -> list:
+        """The fields (budgets aside) in which the finished stage's set differs from now."""
+        from hrl_agent.learn.config import to_dict
+        from hrl_agent.learn.trainer import RESUMABLE_CHANGES
+        path = self.folder / 'train' / 'hparams.yaml'
+        if not path.is_file():
+            return []
+        stored = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+        wanted = to_dict(self.profile.agent_hparams(self.agent))
+        return sorted(k for k in wanted if k not in RESUMABLE_CHANGES
+                      and k in stored and stored[k] != wanted[k])
+
     def run(self) -> dict | None:
         """Train, checkpoint and evaluate the stage; None when stopped before its end."""
         done = read_result(self.folder)
         if done is not None:
+            changed = self._changed_hparams()
+            if changed:
+                raise StageError(f'stage {self.stage.name} finished with other hyperparameters '
+                                 f'({", ".join(changed)}); delete {self.folder} to rerun it')
             self.log(f'{self.tag} already finished, kept')
             return done
         from hrl_agent.learn.trainer import CHECKPOINT_NAME
