@@ -41,6 +41,7 @@ setup(
             'subpolicy_node = hrl_agent.ros.subpolicy_node:main',
             'trainer_node = hrl_agent.ros.trainer_node:main',
             'rollout = hrl_agent.ros.rollout_graph:main',
+            'kitchen_fault_load = hrl_agent.ros.fault_load:main',
             'kitchen_difficulty = kitchen_sim.difficulty:main',
             'kitchen_bench = kitchen_sim.bench:main',
             'hrl_train = hrl_agent.lab.train:main',
