@@ -34,3 +34,13 @@ def test_summary_counts_unreached_seeds():
     rows = competence.summarize([dict(base, threshold_steps=5, greedy_steps=6),
                                  dict(base, threshold_steps=None, greedy_steps=None)])
     assert rows[0]['threshold_reached'] == 1 and rows[0]['median_threshold_steps'] is None
+
+
+def test_bad_input_is_refused_before_any_run(tmp_path, capsys):
+    out = tmp_path / 'c.json'
+    assert competence.main(['--tasks', 'make_coffee', '--out', str(out)]) == 2
+    assert 'unknown task' in capsys.readouterr().err
+    assert competence.main(['--hparams', 'dqn_table=nope', '--learners', 'dqn_table',
+                            '--out', str(out)]) == 2
+    assert competence.main(['--layout', 'nowhere', '--out', str(out)]) == 2
+    assert not out.exists()

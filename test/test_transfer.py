@@ -40,3 +40,9 @@ def test_command_writes_the_data(tmp_path, capsys):
                           '--markdown']) == 0
     assert json.loads((tmp_path / 'o.json').read_text())['summary'][0]['median_ratio'] == 0.25
     assert 'steps ratio per seed' in capsys.readouterr().out
+
+
+def test_missing_files_are_a_clear_error(tmp_path, capsys):
+    assert transfer.main(['--run', str(tmp_path / 'none'), '--competence',
+                          str(tmp_path / 'none.json'), '--out', str(tmp_path / 'o.json')]) == 2
+    assert 'cannot read' in capsys.readouterr().err

@@ -22,6 +22,7 @@ import os
 import pathlib
 import platform
 import statistics
+import sys
 import time
 
 ALL_TASKS = ('clean_stove', 'make_tea', 'make_soup', 'make_pasta', 'make_omelette',
@@ -142,11 +143,23 @@ def main(argv=None) -> int:
         if learner not in hparams or not name:
             raise SystemExit(f'hrl_competence: --hparams wants LEARNER=SET, got {item!r}')
         hparams[learner] = name
+    from hrl_agent.learn.config import load_hparams
+    from kitchen_sim.world import World
+    try:
+        recipes = World.load().recipes
+        for task in args.tasks:
+            recipes.task(task)
+        for learner in args.learners:
+            load_hparams(hparams[learner], learner)
+        if args.layout is not None:
+            World.load(args.layout)
+    except (OSError, ValueError) as error:
+        print(f'hrl_competence: {error}', file=sys.stderr)
+        return 2
     out = pathlib.Path(args.out)
     data = json.loads(out.read_text(encoding='utf-8')) if out.is_file() else {'records': []}
     done = {(r['learner'], r['hparams'], r['task'], r['seed'], r['layout'])
             for r in data['records']}
-    from hrl_agent.learn.config import load_hparams
     jobs = []
     for learner in args.learners:
         layout = args.layout or load_hparams(hparams[learner], learner).env.layout

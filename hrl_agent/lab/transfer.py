@@ -20,6 +20,7 @@ import json
 import os
 import pathlib
 import statistics
+import sys
 
 from hrl_agent.lab.stages import CURRICULUM, read_result, stage_dir
 
@@ -96,8 +97,13 @@ def main(argv=None) -> int:
     parser.add_argument('--out', required=True)
     parser.add_argument('--markdown', action='store_true')
     args = parser.parse_args(argv)
-    competence = json.loads(pathlib.Path(args.competence).read_text(encoding='utf-8'))
-    rows = transfer_rows(args.run, competence)
+    try:
+        competence = json.loads(pathlib.Path(args.competence).read_text(encoding='utf-8'))
+        rows = transfer_rows(args.run, competence)
+    except (OSError, KeyError, ValueError) as error:  # a missing or foreign file
+        print(f'hrl_transfer: cannot read {args.run} / {args.competence}: {error}',
+              file=sys.stderr)
+        return 2
     data = {'run': str(args.run), 'competence': str(args.competence), 'rows': rows,
             'summary': summarize(rows)}
     out = pathlib.Path(args.out)
