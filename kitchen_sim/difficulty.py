@@ -109,11 +109,14 @@ def main(argv=None) -> int:
     parser.add_argument('--png', default='docs/house.png',
                         help="where to write the house picture; '' for none (default %(default)s)")
     parser.add_argument('--markdown', action='store_true', help='print a Markdown table')
+    parser.add_argument('--task-file', action='append', default=[], metavar='FILE',
+                        help='a file of new chores (YAML with `tasks`) measured with the '
+                             'others; repeatable')
     args = parser.parse_args(argv)
     if args.episodes < 0:
         parser.error('--episodes must be >= 0')
     try:
-        world = World.load(args.layout)
+        world = World.load(args.layout, extra_tasks=args.task_file or None)
     except (ValueError, FileNotFoundError) as error:
         print(f'kitchen_difficulty: {error}', file=sys.stderr)
         return 2

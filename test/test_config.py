@@ -96,3 +96,11 @@ def test_round_trip_and_docs():
 def test_configs_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
         HRLConfig().cycles = 3
+
+
+def test_extra_tasks_are_a_list_of_names():
+    config = load_hparams({'agent': 'dqn_table', 'env': {'extra_tasks': ['make_boiled_water']}})
+    assert config.env.extra_tasks == ('make_boiled_water',)
+    assert load_hparams('dqn_table', 'dqn_table').env.extra_tasks == ()
+    with pytest.raises(ValueError, match='extra_tasks: expected a list of strings'):
+        load_hparams({'agent': 'dqn_table', 'env': {'extra_tasks': 'make_boiled_water'}})

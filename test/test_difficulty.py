@@ -60,3 +60,10 @@ def test_bench_reports_every_loop_and_task(capsys):
                  'make_pasta from the start'):
         assert what in out
     assert bench.main(['--task', 'make_coffee', '--steps', '10']) == 2
+
+
+def test_command_line_measures_a_task_file(capsys):
+    assert difficulty.main(['--episodes', '20', '--png', '', '--task-file',
+                            'make_boiled_water']) == 0
+    assert 'make_boiled_water' in capsys.readouterr().out
+    assert difficulty.main(['--episodes', '1', '--png', '', '--task-file', 'nope']) == 2

@@ -138,3 +138,21 @@ def test_the_nodes_policy_acts_as_the_trainer(agent, tmp_path):
     assert policy.act(obs) == greedy(obs)
     (end,) = reference_rollout(policy, 'make_pancakes', 1)
     assert end['success']
+
+
+def test_a_checkpoint_refuses_a_task_whose_goal_changed(tmp_path):
+    first = tmp_path / 'a.yaml'
+    first.write_text('tasks:\n  chore:\n    id: 9\n    goal: {tap_open: true}\n'
+                     '    canonical: [[sink, [open_tap]]]\n')
+    second = tmp_path / 'b.yaml'
+    second.write_text('tasks:\n  chore:\n    id: 9\n    goal: {fire_on: true}\n'
+                      '    canonical: [[stove, [turn_on_fire]]]\n')
+    config = {'agent': 'dqn_table', 'env': {'extra_tasks': [str(first)]}}
+    trainer = build_trainer('dqn_table', config, ['chore'], seed=0, out_dir=tmp_path / 'run')
+    trainer.run(max_steps=2000)
+    trainer.save()
+    assert checkpoint.load(trainer.checkpoint_path)['task_goals']['chore'][1] > 0
+    changed = {'agent': 'dqn_table', 'env': {'extra_tasks': [str(second)]}}
+    with pytest.raises(ValueError, match="task 'chore' meant another goal"):
+        build_trainer('dqn_table', changed, ['make_tea'], new_task='chore', seed=0,
+                      init_checkpoint=tmp_path / 'run')

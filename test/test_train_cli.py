@@ -132,6 +132,8 @@ BAD_INPUTS = {
     'unknown layout': (['--layout', 'castle'], 'bad layout'),
     'resume without out': (['--resume'], 'needs --out'),
     'resume empty folder': (['--resume', '--out', '{tmp}'], 'no run to continue'),
+    'missing task file': (['--task-file', '{tmp}/none.yaml'], 'bad task file'),
+    'broken task file': (['--tasks', '{malformed}'], 'bad task file'),
 }
 
 
@@ -195,3 +197,33 @@ def test_new_task_starts_from_the_previous_stage(tmp_path, agent):
     assert summary['new_task'] == 'make_soup'
     assert set(summary['accuracy']) == {'make_tea', 'make_soup'}
     assert summary['retention'] is not None
+
+
+CHORE = """tasks:
+  boil_water_again:
+    id: 9
+    goal: {has_boiling_water: true, saucepan_in_hand: true, item_cooked: false,
+           cabinet_door_open: false, tap_open: false, fire_on: false}
+    canonical:
+      - [pan_shelf, [get_saucepan]]
+      - [sink, [open_tap, fill, close_tap]]
+      - [stove, [turn_on_fire, heat_up, turn_off_fire]]
+"""
+
+
+@pytest.mark.timeout(120)
+def test_a_new_chore_as_a_file_trains_and_resumes(tmp_path):
+    chore = _write(tmp_path / 'chore.yaml', CHORE)
+    run_dir = str(tmp_path / 'run')
+    assert train.main(['--agent', 'dqn_table', '--tasks', chore, 'make_boiled_water',
+                       '--task-file', 'make_boiled_water', '--stop-at-threshold',
+                       '--max-steps', '2e5', '--progress', 'off', '--eval-episodes', '2',
+                       '--out', run_dir]) == 0
+    with open(os.path.join(run_dir, 'summary.json')) as handle:
+        summary = json.load(handle)
+    assert summary['tasks'] == ['boil_water_again', 'make_boiled_water']
+    assert summary['accuracy'] == {'boil_water_again': 1.0, 'make_boiled_water': 1.0}
+    with open(os.path.join(run_dir, 'hparams.yaml')) as handle:
+        assert yaml.safe_load(handle)['env']['extra_tasks'] == ['make_boiled_water', chore]
+    assert train.main(['--resume', '--out', run_dir, '--max-steps', '3e5', '--progress',
+                       'off', '--eval-episodes', '0']) == 0

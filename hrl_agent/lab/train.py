@@ -69,7 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help='hierarchical agent (default), the flat DQN baseline, or their '
                              'tabular references hrl_table and dqn_table')
     parser.add_argument('--tasks', nargs='+', metavar='TASK',
-                        help='tasks trained together (names or ids; default make_pancakes)')
+                        help='tasks trained together (names or ids; default make_pancakes); '
+                             'a task file (.yaml) stands for every task it defines')
+    parser.add_argument('--task-file', action='append', default=[], metavar='FILE',
+                        help='a file of new chores (YAML with `tasks`), added to the recipes '
+                             '(env.extra_tasks); repeatable')
     parser.add_argument('--new-task', metavar='TASK',
                         help='learn one new task on top of --init-checkpoint (thesis '
                              'algorithm 3 for the HRL; lifelong DQN), keeping --tasks')
@@ -129,6 +133,37 @@ def _fill_from_run(args):
         args.hparams = saved_hparams
 
 
+def _task_files(args) -> list:
+    """Every task file of the run.
+
+    ``args.tasks`` trades its file entries for the names of the tasks they define; a resumed
+    run's saved ``env.extra_tasks`` count too.
+    """
+    from kitchen_sim.rules import Recipes
+    # a path is kept absolute (a resumed run may start elsewhere); a bare name is looked up
+    # in config/tasks
+    files = [os.path.abspath(f) if os.path.exists(f) else f for f in args.task_file]
+    if isinstance(args.hparams, dict):  # a resumed run's saved set
+        files += list((args.hparams.get('env') or {}).get('extra_tasks') or ())
+    tasks = []
+    for task in args.tasks:
+        if str(task).endswith(('.yaml', '.yml')):
+            path = os.path.abspath(task)
+            try:
+                known = {t.name for t in Recipes.load().tasks}
+                names = [t.name for t in Recipes.load(extra_tasks=[path]).tasks
+                         if t.name not in known]
+            except (OSError, ValueError) as error:
+                raise UsageError(f'bad task file {task!r}: {error}') from None
+            files.append(path)
+            tasks += names
+        else:
+            tasks.append(task)
+    args.tasks = tasks
+    args.task_file = list(dict.fromkeys(files))
+    return args.task_file
+
+
 def _check_inputs(args):
     """Refuse bad tasks, files and flag combinations before any training starts."""
     from hrl_agent.learn import config
@@ -138,7 +173,11 @@ def _check_inputs(args):
     for name, value in DEFAULTS.items():
         if getattr(args, name) is None:
             setattr(args, name, value)
-    recipes = World.load().recipes
+    files = _task_files(args)
+    try:
+        recipes = World.load(extra_tasks=files or None).recipes
+    except (OSError, ValueError) as error:
+        raise UsageError(f'bad task file: {error}') from None
     for task in args.tasks + ([args.new_task] if args.new_task else []):
         try:
             recipes.task(int(task) if str(task).isdigit() else task)
@@ -152,6 +191,10 @@ def _check_inputs(args):
         hparams = config.load_hparams(args.hparams, agent=args.agent)
     except (OSError, ValueError, TypeError, KeyError, yaml.YAMLError) as error:
         raise UsageError(f'bad hyperparameter set {args.hparams!r}: {error}') from None
+    if files:
+        extra = tuple(dict.fromkeys(hparams.env.extra_tasks + tuple(files)))
+        hparams = dataclasses.replace(hparams, env=dataclasses.replace(hparams.env,
+                                                                       extra_tasks=extra))
     if args.torch_threads is not None and hasattr(hparams, 'torch_threads'):
         hparams = dataclasses.replace(hparams, torch_threads=args.torch_threads)
     if args.layout is not None:

@@ -84,6 +84,9 @@ class QLearnerConfig:
         _require(self.optimizer == 'adam', 'optimizer', self.optimizer, "'adam'")
 
 
+NAMES = typing.Tuple[str, ...]  # a list of strings in YAML (may be empty)
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     """The world the agent trains in."""
@@ -94,6 +97,8 @@ class EnvConfig:
     """Start each episode on a uniformly drawn kitchen floor cell instead of the layout's."""
     max_episode_steps: int = 1000
     """Episodes are truncated (not terminal) after this many steps."""
+    extra_tasks: NAMES = ()
+    """Task files (names in config/tasks or paths) added to the recipes' tasks: new chores."""
 
     def __post_init__(self):
         _require(self.max_episode_steps >= 1, 'max_episode_steps', self.max_episode_steps,
@@ -438,6 +443,10 @@ def _cast(kind, raw, key):
         if not isinstance(raw, str):
             raise ValueError(f'{key}: expected a string, got {raw!r}')
         return raw
+    if kind == NAMES:
+        if not isinstance(raw, (list, tuple)) or not all(isinstance(v, str) for v in raw):
+            raise ValueError(f'{key}: expected a list of strings, got {raw!r}')
+        return tuple(raw)
     if kind is tuple:
         if not isinstance(raw, (list, tuple)) or not raw:
             raise ValueError(f'{key}: expected a non-empty list of integers, got {raw!r}')

@@ -51,7 +51,8 @@ class Trainer:
                  init_checkpoint=None, world=None, resume=False):
         self.config = config
         self.seed = int(seed)
-        self.world = world or World.load(config.env.layout)
+        self.world = world or World.load(config.env.layout,
+                                         extra_tasks=config.env.extra_tasks or None)
         recipes = self.world.recipes
         if isinstance(tasks, (str, int)):
             tasks = [tasks]
@@ -122,6 +123,10 @@ class Trainer:
     def task_registry(self) -> dict:
         """Task name -> id of the world."""
         return {t.name: t.id for t in self.world.recipes.tasks}
+
+    def task_goals(self) -> dict:
+        """Task name -> [goal mask, goal value]: what each task means, kept in checkpoints."""
+        return {t.name: [t.goal_mask, t.goal_value] for t in self.world.recipes.tasks}
 
     # --- environment helpers ----------------------------------------------------------
     def _observe(self, state: int, task_id: int):
@@ -257,6 +262,7 @@ class Trainer:
             'obs_size': OBS_SIZE,
             'num_actions': NUM_ACTIONS,
             'task_registry': self.task_registry(),
+            'task_goals': self.task_goals(),
             'old_tasks': [t.name for t in self.old_tasks],
             'new_task': self.new_task.name if self.new_task else None,
             'seed': self.seed,
@@ -281,6 +287,11 @@ class Trainer:
             if registry.get(name, task_id) != task_id:
                 raise ValueError(f'{where}: task {name!r} had id {task_id}, this world gives '
                                  f'it {registry[name]}')
+        goals = self.task_goals()
+        for name, goal in (state.get('task_goals') or {}).items():  # older checkpoints: none
+            if name in goals and list(goal) != goals[name]:
+                raise ValueError(f'{where}: task {name!r} meant another goal when the '
+                                 f'checkpoint was written; a policy is not reused for it')
         if resume:
             mine = to_dict(self.config)
             # a field added since the checkpoint was written counts with its default
