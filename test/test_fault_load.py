@@ -23,7 +23,7 @@ def test_short_form_survives_every_fault(tmp_path):
     assert figures['flood']['answered'] == figures['flood']['calls'] == 300
     assert figures['soak']['steps'] >= 3000
     assert set(figures['soak']['rss']) == {'sim_node', 'master_node', 'subpolicy_node'}
-    assert figures['exit_codes'] == [0, 0, 0]  # stopped with SIGINT, cleanly
+    assert figures['exit_codes'] == {'sim_node': 0, 'master_node': 0, 'subpolicy_node': 0}
 
 
 @pytest.mark.slow

@@ -14,8 +14,9 @@ only, with a tabular policy trained for the purpose (or ``--checkpoint``), and r
 4. ``soak``: episodes for a number of steps, the resident memory of every child sampled
    once a second (first, last and largest).
 
-Counts and durations are bounded by the form: ``--short`` (CI, seconds) or the default
-(minutes). Writes the figures to ``--out`` (JSON) and exits 0 only if every check held.
+Last, every child must stop on SIGINT within 10 s with exit status 0. Counts and durations
+are bounded by the form: ``--short`` (CI, seconds) or the default (minutes). Writes the
+figures to ``--out`` (JSON) and exits 0 only if every check held.
 """
 
 import argparse
@@ -315,7 +316,10 @@ def main(argv=None) -> int:
             figures['flood'] = harness.flood(form['flood_calls'])
             figures['soak'] = harness.soak(form['soak_steps'])
         finally:
-            figures['exit_codes'] = harness.close()
+            codes = harness.close()
+            figures['exit_codes'] = dict(zip(harness.processes, codes))
+            stuck = [name for name, code in figures['exit_codes'].items() if code != 0]
+            harness.check(not stuck, f'not stopped cleanly by SIGINT within 10 s: {stuck}')
         figures['seconds'] = time.monotonic() - started
         figures['failures'] = harness.failures
     text = json.dumps(figures, indent=1, sort_keys=True, default=str)
