@@ -41,6 +41,9 @@ class FakeTrainer:
     def remind_problem(self):
         return None
 
+    def step_budget(self):
+        return None
+
     def save(self, path=None):
         path = f'{self.out_dir}/checkpoint.pt'
         with open(path, 'w') as stream:
@@ -186,3 +189,12 @@ def test_remind_before_any_training_is_refused_at_once(ros, tmp_path):
     assert not answer.success and 'no sub-policy buffer' in answer.message
     ros.spin_for(0.2)
     assert not events(progress, 'error')
+
+
+def test_a_step_cap_beyond_the_sets_budget_is_said(ros, tmp_path):
+    _, _, progress, _, call, _ = start(ros, tmp_path, factory=None, hparams='smoke',
+                                       tasks=['make_tea'], max_steps=3000)
+    answer = call('train')
+    assert answer.success
+    assert 'budget of 400 steps' in json.loads(answer.message)['note']  # smoke: 4 x 100
+    assert ros.spin_until(lambda: events(progress, 'done'), timeout=60.0)

@@ -193,6 +193,15 @@ class Trainer:
             self.save()
         return self.status()
 
+    def step_budget(self) -> int | None:
+        """The environment steps the set's own budget allows in all, or None.
+
+        Fixed in steps for the hierarchies (cycles x N); None for the episode budgets.
+        """
+        cycles, per_cycle = getattr(self.config, 'cycles', None), \
+            getattr(self.config, 'collect_steps', None)
+        return cycles * per_cycle if cycles and per_cycle else None
+
     def status(self) -> dict:
         """Counters, threshold results and per-task success rates."""
         tracker = self.tracker

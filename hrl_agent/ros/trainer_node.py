@@ -171,7 +171,14 @@ class TrainerNode(Node):
                                on_progress=lambda p: self._publish_progress(
                                    dict(p, event='progress', job='train')),
                                stop_at_threshold=at_threshold)
-        return self._start('train', work, response)
+        response = self._start('train', work, response)
+        budget = self.trainer.step_budget() if response.success else None
+        if max_steps and budget is not None and max_steps > budget:
+            note = (f'max_steps {max_steps} is beyond the set\'s own budget of {budget} steps '
+                    f'(cycles x collect_steps): training stops at {budget}')
+            self.get_logger().warning(note)
+            response.message = ri.to_json({'started': 'train', 'note': note})
+        return response
 
     def remind_callback(self, request, response):
         """Run the remind block (hierarchical agent only), then save."""
