@@ -196,5 +196,5 @@ def test_a_step_cap_beyond_the_sets_budget_is_said(ros, tmp_path):
                                        tasks=['make_tea'], max_steps=3000)
     answer = call('train')
     assert answer.success
-    assert 'budget of 400 steps' in json.loads(answer.message)['note']  # smoke: 4 x 100
+    assert 'budget of the set, 400 steps' in json.loads(answer.message)['note']  # smoke: 4 x 100
     assert ros.spin_until(lambda: events(progress, 'done'), timeout=60.0)

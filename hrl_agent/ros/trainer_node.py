@@ -174,7 +174,7 @@ class TrainerNode(Node):
         response = self._start('train', work, response)
         budget = self.trainer.step_budget() if response.success else None
         if max_steps and budget is not None and max_steps > budget:
-            note = (f'max_steps {max_steps} is beyond the set\'s own budget of {budget} steps '
+            note = (f'max_steps {max_steps} is beyond the budget of the set, {budget} steps '
                     f'(cycles x collect_steps): training stops at {budget}')
             self.get_logger().warning(note)
             response.message = ri.to_json({'started': 'train', 'note': note})
