@@ -50,6 +50,7 @@ setup(
             'hrl_competence = hrl_agent.lab.competence:main',
             'hrl_specialisation = hrl_agent.lab.specialisation:main',
             'hrl_transfer = hrl_agent.lab.transfer:main',
+            'hrl_episode_gif = hrl_agent.lab.episode_gif:main',
         ],
     },
 )
