@@ -70,8 +70,8 @@ def main(argv=None) -> int:
         env = yaml.safe_load((folder / 'hparams.yaml').read_text(encoding='utf-8'))['env']
         world = World.load(env['layout'], extra_tasks=env.get('extra_tasks') or None)
         names = {v: k for k, v in policy.task_registry.items()}
-        tasks = [world.recipes.task(t) for t in (args.tasks or
-                                                  [names[t] for t in policy.task_ids])]
+        chosen = args.tasks or [names[t] for t in policy.task_ids]
+        tasks = [world.recipes.task(t) for t in chosen]
     except (OSError, ValueError, KeyError) as error:
         print(f'hrl_episode_gif: {error}', file=sys.stderr)
         return 2
