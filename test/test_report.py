@@ -95,6 +95,8 @@ def test_report_of_finished_partial_and_missing_stages(tmp_path):
     assert (path.parent / 'fig4.1_4.1.1_curves.png').is_file()
     assert (path.parent / 'fig4.2_4.1.2_curves.png').is_file()
     assert not (path.parent / 'fig4.3_4.1.3_curves.png').exists()
+    assert (path.parent / 'evaluation_dqn.png').is_file()  # the heat map
+    assert '![evaluation_dqn.png](evaluation_dqn.png)' in text
     assert 'Figure 4.7a: not measured' in text
     assert '| 4.1.1 | Q-learning | 1000 | 244 |' in text  # 5000 steps in 5 s; 4.98e5 in 34 min
     summary = json.loads((path.parent / 'summary.json').read_text(encoding='utf-8'))

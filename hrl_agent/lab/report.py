@@ -202,6 +202,36 @@ def plot_usage(figure_name, usages: dict, path) -> bool:
     return True
 
 
+def plot_evaluation_matrix(title, matrix: dict, path) -> bool:
+    """The evaluation matrix as a heat map: stages down, tasks across, mean greedy accuracy."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    if not matrix:
+        return False
+    stages = sorted(matrix)
+    tasks = sorted({t for row in matrix.values() for t in row})
+    values = np.full((len(stages), len(tasks)), np.nan)
+    for i, stage in enumerate(stages):
+        for j, task in enumerate(tasks):
+            if task in matrix[stage]:
+                values[i, j] = np.mean(matrix[stage][task])
+    figure, axis = plt.subplots(figsize=(1.3 * len(tasks) + 2, 0.5 * len(stages) + 1.6))
+    image = axis.imshow(values, vmin=0, vmax=100, cmap='viridis', aspect='auto')
+    for (i, j), value in np.ndenumerate(values):
+        if not np.isnan(value):
+            axis.text(j, i, f'{value:.0f}', ha='center', va='center',
+                      color='black' if value > 60 else 'white', fontsize=8)
+    axis.set_xticks(range(len(tasks)), tasks, rotation=30, ha='right', fontsize=8)
+    axis.set_yticks(range(len(stages)), [f'after {s}' for s in stages], fontsize=8)
+    figure.colorbar(image, ax=axis, label='greedy accuracy %')
+    axis.set_title(f'{title}: greedy accuracy after each stage', fontsize=9)
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    plt.close(figure)
+    return True
+
+
 # --- continual-learning metrics -------------------------------------------------------------
 def evaluation_matrix(found, agent) -> dict:
     """{stage: {task: [accuracy per seed]}} for the finished stages of ``agent``."""
@@ -437,7 +467,7 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
                   'φ_k at that timestep.', '']
     lines += throughput_lines(found, reference)
     lines += ['## Continual learning', '']
-    for agent in AGENTS:
+    for agent in agents:
         matrix = evaluation_matrix(found, agent)
         untrained = {(st, t) for (a, _, st), run in found.items() if a == agent and run['result']
                      for t, e in run['result']['evaluation'].items() if e.get('no_master')}
@@ -459,6 +489,9 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
         if untrained:
             lines += ['', '\\* in some seed the task had no master (never sampled for a '
                       'cycle); it counts as 0%.']
+        png = f'evaluation_{agent}.png'
+        if plot_evaluation_matrix(AGENT_LABELS[agent], matrix, out / png):
+            lines += ['', f'![{png}]({png})']
         lines.append('')
         if forget:
             lines += ["Forgetting (accuracy at the end of the task's own stage minus at the "
