@@ -16,7 +16,7 @@ def table_after(marker: str) -> list:
     """The rows (lists of cells) of the first Markdown table after ``marker``."""
     text = README[README.index(marker):]
     rows = []
-    for line in text.splitlines()[1:]:
+    for line in (raw.strip() for raw in text.splitlines()[1:]):
         if line.startswith('|'):
             rows.append([cell.strip() for cell in line.strip('|').split('|')])
         elif rows:
@@ -86,3 +86,19 @@ def test_transfer_table_matches_its_summary():
         assert number(row[5]) == entry['median_steps_alone']
         assert row[6] == ', '.join(f'{r:.3f}' for r in entry['ratios'])
         assert row[7] == f"{entry['retained'][0]}/{entry['retained'][1]}"
+
+
+def test_ablation_table_matches_its_records():
+    def summary(name):
+        rows = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
+        return {r['task']: r for r in rows if r['learner'] == 'dqn_table'}
+    files = [summary('compact_kitchen'), summary('ablation_no_sweep'),
+             summary('ablation_no_optimism')]
+    rows = table_after('<!-- ablation: results/competence/ablation_no_sweep.json')
+    assert len(rows) == 4
+    for row in rows:
+        for cell, found in zip(row[1:], files):
+            entry = found[row[0]]
+            reached, _, steps = cell.partition(', ')
+            assert reached == f"{entry['threshold_reached']}/{entry['seeds']}"
+            assert number(steps) == entry['median_threshold_steps']
