@@ -156,3 +156,14 @@ def test_a_checkpoint_refuses_a_task_whose_goal_changed(tmp_path):
     with pytest.raises(ValueError, match="task 'chore' meant another goal"):
         build_trainer('dqn_table', changed, ['make_tea'], new_task='chore', seed=0,
                       init_checkpoint=tmp_path / 'run')
+
+
+def test_a_retrained_master_on_frozen_subpolicies_solves_the_task():
+    trainer = build_trainer('hrl_table', 'hrl_table', ['make_pancakes'], seed=0)
+    trainer.run(max_steps=200000, stop_at_threshold=True)
+    before = [t.state_dict()['values'].clone() for t in trainer.subpolicies]
+    old_master = trainer.masters[trainer.old_tasks[0].id]
+    report = trainer.retrain_master('make_pancakes', cycles=1)
+    assert report['cycles'] == 1 and trainer.masters[trainer.old_tasks[0].id] is not old_master
+    assert all(t.state_dict()['values'].equal(b) for t, b in zip(trainer.subpolicies, before))
+    assert trainer.evaluate(episodes=1)['accuracy']['make_pancakes'] == 1.0

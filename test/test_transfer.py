@@ -28,7 +28,7 @@ def test_rows_and_summary(tmp_path):
     assert found == [('4.1.4', 0, 0.25), ('4.1.4', 1, None)]
     (summary,) = transfer.summarize(rows)
     assert summary['ratios'] == [0.25] and summary['retained'] == [3, 4]
-    assert '| dqn_table | 4.1.4 | make_soup | 2 | 100 | 400 | 0.250 | 3/4 |' in \
+    assert '| dqn_table | 4.1.4 | make_soup | 2 | 100 | 400 | 0.250 | 3/4 | - |' in \
         transfer.markdown([summary])
 
 

@@ -11,7 +11,7 @@ import time
 
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.tabular import observation_key, QTable, subpolicy_prior, TransitionRing
-from hrl_agent.learn.trainer import Trainer
+from hrl_agent.learn.trainer import locked, Trainer
 from kitchen_sim.vocabulary import NUM_ACTIONS, REWARD_TASK_DONE
 
 
@@ -304,6 +304,38 @@ class TableHRLTrainer(TableTrainer):
             progress['remind'] = remind
         progress.update(self._progress_common())
         return progress
+
+    @locked
+    def retrain_master(self, task, cycles: int = 1) -> dict:
+        """Train ``task`` a new master with the sub-policies frozen (thesis 5.3).
+
+        ``cycles`` cycles of N steps, only the master learning; it replaces the stored one.
+        """
+        task = self.world.recipes.task(task)
+        cfg, rng = self.config, self.rng
+        master = self._new_master()
+
+        def choose(state):
+            key = self._key(state, task.id)
+            k = master.choose(key, rng)
+            return k, self.subpolicies[k].choose(key, rng)
+
+        def learn(state, action, k, base_reward, next_state):
+            done = task.holds(next_state & self._fact_mask)
+            reward = base_reward + REWARD_TASK_DONE if done else base_reward
+            self._learn(master, cfg.master, self._key(state, task.id), k, reward,
+                        self._key(next_state, task.id), done)
+
+        solved_episodes = 0
+        for _ in range(cycles):
+            collected = 0
+            while collected < cfg.collect_steps:
+                solved, length, _, _ = self._run_episode(task, cfg.collect_steps - collected,
+                                                         choose, learn, learn)
+                collected += length
+                solved_episodes += solved
+        self.masters[task.id] = master
+        return {'task': task.name, 'cycles': cycles, 'solved_episodes': solved_episodes}
 
     def remind(self) -> dict:
         """Replay each old task's buffer (newest first) into the sub-policies."""
