@@ -74,12 +74,20 @@ class Graph:
             self.executor.spin_once(timeout_sec=0.02)
         return True
 
-    def call(self, service, timeout=20.0):
+    def call(self, service, timeout=20.0, attempts=3):
+        """Call a Trigger service, repeating a call whose answer is lost.
+
+        The verbs called here are idempotent. A service that has just started may be
+        discovered before its reply path to this client is; Fast DDS then logs "failed to
+        send response (timeout)" and the answer never comes.
+        """
         client = self.driver.create_client(Trigger, service)
         assert self.spin_until(client.service_is_ready, timeout), service
-        future = client.call_async(Trigger.Request())
-        assert self.spin_until(future.done, timeout), service
-        return future.result()
+        for _ in range(attempts):
+            future = client.call_async(Trigger.Request())
+            if self.spin_until(future.done, timeout / attempts):
+                return future.result()
+        raise AssertionError(f'{service}: no answer to {attempts} calls in {timeout} s')
 
     def interrupt(self, timeout=15.0):
         """SIGINT every child (Ctrl-C); their exit codes by name."""
