@@ -4,6 +4,7 @@ import importlib
 import os
 
 import pytest
+import rclpy
 
 from kitchen_sim.ros import protocol
 
@@ -31,7 +32,7 @@ def test_every_node_executable_limits_discovery_before_rclpy_init(name, monkeypa
         seen.append(os.environ.get(VARIABLE))
         raise Reached
 
-    monkeypatch.setattr(module.rclpy, 'init', init)
+    monkeypatch.setattr(rclpy, 'init', init)
     with pytest.raises(Reached):
         module.main([])
     assert seen == ['LOCALHOST']
@@ -41,7 +42,7 @@ def test_every_node_executable_limits_discovery_before_rclpy_init(name, monkeypa
 def test_a_users_range_is_kept(name, monkeypatch):
     module = importlib.import_module(name)
     monkeypatch.setenv(VARIABLE, 'SUBNET')
-    monkeypatch.setattr(module.rclpy, 'init', lambda **kwargs: (_ for _ in ()).throw(Reached))
+    monkeypatch.setattr(rclpy, 'init', lambda **kwargs: (_ for _ in ()).throw(Reached))
     with pytest.raises(Reached):
         module.main([])
     assert os.environ[VARIABLE] == 'SUBNET'

@@ -1,7 +1,5 @@
 """ROS 2 node of the master policy: picks the sub-policy index for every observation."""
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 
 from hrl_agent.learn.policy import task_id_of
@@ -59,18 +57,7 @@ class MasterNode(CheckpointedNode):
 
 def main(args=None):
     """Run the master node until interrupted."""
-    ri.localhost_unless_widened()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MasterNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    ri.spin_node(MasterNode, args)
 
 
 if __name__ == '__main__':

@@ -1,8 +1,6 @@
 """ROS 2 node executing sub-policies: turns the master's choice into a primitive action."""
 
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from std_msgs.msg import Float32MultiArray, Int32MultiArray
 
 from hrl_agent.ros.checkpointed_node import CheckpointedNode
@@ -88,18 +86,7 @@ class SubpolicyNode(CheckpointedNode):
 
 def main(args=None):
     """Run a sub-policy executor node until interrupted."""
-    ri.localhost_unless_widened()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SubpolicyNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    ri.spin_node(SubpolicyNode, args)
 
 
 if __name__ == '__main__':

@@ -4,8 +4,6 @@ import threading
 import time
 
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -254,22 +252,15 @@ class TrainerNode(Node):
         if self._worker is not None:
             self._worker.join(timeout)
 
+    def destroy_node(self):
+        """Stop the running job first: the worker must not outlive its node."""
+        self.shutdown_worker()
+        super().destroy_node()
+
 
 def main(args=None):
     """Run the trainer node until interrupted."""
-    ri.localhost_unless_widened()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrainerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.shutdown_worker()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    ri.spin_node(TrainerNode, args)
 
 
 if __name__ == '__main__':

@@ -11,6 +11,8 @@ import os
 
 from geometry_msgs.msg import Pose2D
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, \
     MultiArrayDimension, MultiArrayLayout, String
@@ -29,6 +31,26 @@ def localhost_unless_widened(environ=None) -> str:
     """
     environ = os.environ if environ is None else environ
     return environ.setdefault(DISCOVERY_RANGE_VARIABLE, 'LOCALHOST')
+
+
+def spin_node(make_node, args=None):
+    """The ``main`` of every node executable.
+
+    Discovery kept on localhost unless widened, ``rclpy.init``, ``make_node()`` spun until
+    Ctrl-C or shutdown, then the node destroyed and rclpy shut down.
+    """
+    localhost_unless_widened()
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 NAMESPACE = '/kitchen'

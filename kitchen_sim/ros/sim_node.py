@@ -6,8 +6,6 @@ import uuid
 from geometry_msgs.msg import Pose2D
 from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
@@ -245,18 +243,7 @@ def rate_problem(hz) -> str | None:
 
 def main(args=None):
     """Run the simulator node until interrupted."""
-    ri.localhost_unless_widened()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    ri.spin_node(SimNode, args)
 
 
 if __name__ == '__main__':
