@@ -25,6 +25,8 @@ import statistics
 import sys
 import time
 
+from hrl_agent.lab.stages import write_json
+
 ALL_TASKS = ('clean_stove', 'make_tea', 'make_soup', 'make_pasta', 'make_omelette',
              'make_pancakes')
 DEFAULT_HPARAMS = {'hrl': 'thesis_hrl', 'dqn': 'thesis_dqn', 'hrl_table': 'hrl_table',
@@ -169,16 +171,13 @@ def main(argv=None) -> int:
                     jobs.append((learner, hparams[learner], task, seed, args.layout,
                                  int(args.max_steps), int(args.eval_every), args.eval_episodes))
     print(f'hrl_competence: {len(jobs)} runs to do, {len(done)} already in {out}', flush=True)
-    out.parent.mkdir(parents=True, exist_ok=True)
     with concurrent.futures.ProcessPoolExecutor(max(1, args.workers)) as pool:
         for record in pool.map(_job, jobs):
             data['records'].append(record)
             data['summary'] = summarize(data['records'])
             data['machine'] = {'node': platform.node(), 'processor': platform.processor(),
                                'cpus': os.cpu_count()}
-            tmp = out.with_suffix('.tmp')
-            tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding='utf-8')
-            os.replace(tmp, out)
+            write_json(out, data)
             print(f"[{record['learner']} {record['task']} seed{record['seed']}] threshold "
                   f"{record['threshold_steps']} steps, 100% greedy {record['greedy_steps']} "
                   f"steps ({record['wall_s']:.0f} s)", flush=True)

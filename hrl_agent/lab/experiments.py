@@ -33,7 +33,7 @@ import yaml
 
 from hrl_agent.lab.stages import AGENTS, old_tasks, PROGRESS_FILE, proposed_tasks, \
     read_progress, read_result, RESULT_FILE, seen_tasks, Stage, stage_dir, StageError, STAGES, \
-    to_plain, USAGE_FIGURES, with_parents
+    to_plain, USAGE_FIGURES, with_parents, write_json
 from kitchen_sim.paths import resolve_config_file
 
 PROGRESS_LINE_S = 10.0  # at most one progress line per chain this often
@@ -137,13 +137,6 @@ def _integer(source, name, value) -> int:
     if not math.isfinite(number) or number != int(number) or isinstance(value, bool):
         raise ValueError(f'{source}: {name} must be an integer, got {value!r}')
     return int(number)
-
-
-def _write_json(path: pathlib.Path, data):
-    tmp = path.with_suffix(path.suffix + '.tmp')
-    with open(tmp, 'w', encoding='utf-8') as stream:
-        json.dump(to_plain(data), stream, indent=1, sort_keys=True)
-    os.replace(tmp, path)
 
 
 def success_percent(record: dict, task: str):
@@ -295,7 +288,7 @@ class StageRunner:
             self.log(f'{self.tag} stopped at step {trainer.steps}; checkpoint {checkpoint}')
             return None
         result = self._finish(trainer, checkpoint, tasks)
-        _write_json(self.folder / RESULT_FILE, result)
+        write_json(self.folder / RESULT_FILE, result)
         reached = f'reached at step {result["steps_to_threshold"]}' \
             if result['reached_threshold'] else 'not reached'
         self.log(f'{self.tag} done: threshold {reached}, accuracy {result["accuracy"]:.0f}%, '

@@ -12,12 +12,12 @@ Example::
 """
 
 import argparse
-import json
-import os
 import pathlib
 import sys
 
 import numpy as np
+
+from hrl_agent.lab.stages import write_json
 
 MEASURES = ('normalised_mi', 'shuffled_normalised_mi', 'switch_rate', 'agreement')
 
@@ -97,11 +97,7 @@ def main(argv=None) -> int:
             return 2
     data = {'groups': groups, 'summary': summarize(groups), 'episodes': args.episodes,
             'random_start': args.random_start}
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix('.tmp')
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding='utf-8')
-    os.replace(tmp, out)
+    write_json(args.out, data)
     if args.markdown:
         print(markdown(data['summary']))
     return 0

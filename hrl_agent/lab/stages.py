@@ -7,6 +7,7 @@ stage, read by the runner and the report.
 import dataclasses
 import json
 import math
+import os
 import pathlib
 
 import numpy as np
@@ -140,3 +141,16 @@ def to_plain(value):
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
     return str(value)
+
+
+def write_json(path, data):
+    """Write ``data`` (made JSON-ready by ``to_plain``) to ``path`` atomically.
+
+    A reader sees the old file or the new one, never half of one.
+    """
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + '.tmp')
+    with open(tmp, 'w', encoding='utf-8') as stream:
+        json.dump(to_plain(data), stream, indent=1, sort_keys=True)
+    os.replace(tmp, path)

@@ -19,12 +19,11 @@ Example::
 
 import argparse
 import json
-import os
 import pathlib
 import statistics
 import sys
 
-from hrl_agent.lab.stages import CURRICULUM, read_result, stage_dir
+from hrl_agent.lab.stages import CURRICULUM, read_result, stage_dir, write_json
 
 
 def retained_with_new_masters(run_dir, agent, seed, stage, result, cycles) -> list:
@@ -145,11 +144,7 @@ def main(argv=None) -> int:
         return 2
     data = {'run': str(args.run), 'competence': str(args.competence), 'rows': rows,
             'summary': summarize(rows)}
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix('.tmp')
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding='utf-8')
-    os.replace(tmp, out)
+    write_json(args.out, data)
     if args.markdown:
         print(markdown(data['summary']))
     return 0
