@@ -238,6 +238,12 @@ class TableHRLTrainer(TableTrainer):
                 best = value if best is None or value > best else best
         return self.config.subpolicy.initial_value if best is None else float(best)
 
+    def _learn_master(self, master, task, state, k, base_reward, next_state):
+        """The master's Q-learning update for its own task's step."""
+        for _, key, reward, next_key, done in self._relabelled([task], state, base_reward,
+                                                               next_state):
+            self._learn(master, self.config.master, key, k, reward, next_key, done)
+
     def _learn_subpolicies(self, tasks, state, action, k, base_reward, next_state):
         cfg = self.config.subpolicy
         tables = [self.subpolicies[k]] if self.config.subpolicy_batch_by_k else self.subpolicies
@@ -274,10 +280,7 @@ class TableHRLTrainer(TableTrainer):
             return k, self.subpolicies[k].choose(key, rng)
 
         def learn(state, action, k, base_reward, next_state):
-            done = task.holds(next_state & self._fact_mask)
-            reward = base_reward + REWARD_TASK_DONE if done else base_reward
-            self._learn(master, cfg.master, self._key(state, task.id), k, reward,
-                        self._key(next_state, task.id), done)
+            self._learn_master(master, task, state, k, base_reward, next_state)
             self._learn_subpolicies(learning, state, action, k, base_reward, next_state)
 
         def learn_and_store(state, action, k, base_reward, next_state):
@@ -321,10 +324,7 @@ class TableHRLTrainer(TableTrainer):
             return k, self.subpolicies[k].choose(key, rng)
 
         def learn(state, action, k, base_reward, next_state):
-            done = task.holds(next_state & self._fact_mask)
-            reward = base_reward + REWARD_TASK_DONE if done else base_reward
-            self._learn(master, cfg.master, self._key(state, task.id), k, reward,
-                        self._key(next_state, task.id), done)
+            self._learn_master(master, task, state, k, base_reward, next_state)
 
         solved_episodes = 0
         for _ in range(cycles):
