@@ -59,19 +59,10 @@ def main(argv=None) -> int:
     parser.add_argument('--scale', type=float, default=0.5, help='image scale (default 0.5)')
     parser.add_argument('--frame-ms', type=int, default=200)
     args = parser.parse_args(argv)
-    import yaml
-
-    from hrl_agent.learn.policy import load_policy
-    from kitchen_sim.world import World
-    path = pathlib.Path(args.checkpoint)
-    folder = path if path.is_dir() else path.parent
+    from hrl_agent.lab.stages import load_run, policy_tasks
     try:
-        policy = load_policy(path)
-        env = yaml.safe_load((folder / 'hparams.yaml').read_text(encoding='utf-8'))['env']
-        world = World.load(env['layout'], extra_tasks=env.get('extra_tasks') or None)
-        names = {v: k for k, v in policy.task_registry.items()}
-        chosen = args.tasks or [names[t] for t in policy.task_ids]
-        tasks = [world.recipes.task(t) for t in chosen]
+        policy, world, _ = load_run(args.checkpoint)
+        tasks = policy_tasks(policy, world, args.tasks)
     except (OSError, ValueError, KeyError) as error:
         print(f'hrl_episode_gif: {error}', file=sys.stderr)
         return 2

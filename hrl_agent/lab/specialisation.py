@@ -12,32 +12,21 @@ Example::
 """
 
 import argparse
-import pathlib
 import sys
 
 import numpy as np
 
-from hrl_agent.lab.stages import write_json
+from hrl_agent.lab.stages import load_run, policy_tasks, write_json
 
 MEASURES = ('normalised_mi', 'shuffled_normalised_mi', 'switch_rate', 'agreement')
 
 
 def measure_run(path, tasks=None, episodes=20, random_start=False, seed=0) -> dict:
     """{task: measures} of one run's greedy policy."""
-    import yaml
-
-    from hrl_agent.learn.policy import load_policy
     from hrl_agent.learn.specialisation import specialisation
-    from kitchen_sim.world import World
-    path = pathlib.Path(path)
-    folder = path if path.is_dir() else path.parent
-    policy = load_policy(path)
-    hparams = yaml.safe_load((folder / 'hparams.yaml').read_text(encoding='utf-8'))
-    world = World.load(hparams['env']['layout'])
-    names = {v: k for k, v in policy.task_registry.items()}
-    chosen = tasks or [names[t] for t in policy.task_ids]
-    return specialisation(world, policy, [world.recipes.task(t) for t in chosen], episodes,
-                          hparams['env']['max_episode_steps'], random_start, seed)
+    policy, world, env = load_run(path)
+    return specialisation(world, policy, policy_tasks(policy, world, tasks), episodes,
+                          env['max_episode_steps'], random_start, seed)
 
 
 def summarize(groups: dict) -> list:

@@ -154,3 +154,25 @@ def write_json(path, data):
     with open(tmp, 'w', encoding='utf-8') as stream:
         json.dump(to_plain(data), stream, indent=1, sort_keys=True)
     os.replace(tmp, path)
+
+
+def load_run(path) -> tuple:
+    """(greedy policy, world, env settings) of a trained run folder or checkpoint file.
+
+    The world is the run's: its ``hparams.yaml`` names the layout and the task files.
+    """
+    import yaml
+
+    from hrl_agent.learn.policy import load_policy
+    from kitchen_sim.world import World
+    path = pathlib.Path(path)
+    folder = path if path.is_dir() else path.parent
+    policy = load_policy(path)
+    env = yaml.safe_load((folder / 'hparams.yaml').read_text(encoding='utf-8'))['env']
+    return policy, World.load(env['layout'], extra_tasks=env.get('extra_tasks') or None), env
+
+
+def policy_tasks(policy, world, names=None) -> list:
+    """The ``Task`` objects of ``names``, or of every task the policy has a master for."""
+    by_id = {v: k for k, v in policy.task_registry.items()}
+    return [world.recipes.task(t) for t in (names or [by_id[t] for t in policy.task_ids])]
