@@ -31,3 +31,8 @@ def test_short_form_survives_every_fault(tmp_path):
 def test_long_form(tmp_path):
     code, figures = run(tmp_path)
     assert code == 0, figures['failures']
+
+
+def test_a_bad_checkpoint_is_refused_before_any_node_starts(tmp_path, capsys):
+    assert fault_load.main(['--short', '--checkpoint', str(tmp_path / 'none.pt')]) == 2
+    assert 'not found' in capsys.readouterr().err

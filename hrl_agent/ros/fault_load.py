@@ -303,6 +303,13 @@ def main(argv=None) -> int:
     domain = args.domain_id if args.domain_id is not None else 150 + os.getpid() % 60
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     form = FORMS['short' if args.short else 'long']
+    if args.checkpoint:
+        from hrl_agent.ros.graph_core import load_checked
+        try:
+            load_checked(args.checkpoint)
+        except ValueError as error:
+            print(f'kitchen_fault_load: {error}', file=sys.stderr)
+            return 2
     with tempfile.TemporaryDirectory(prefix='kitchen_fault_load_') as tmp:
         checkpoint = args.checkpoint or train_policy(tmp)
         harness = Harness(checkpoint, domain, args.seed)
