@@ -298,11 +298,6 @@ def main(argv=None) -> int:
     parser.add_argument('--seed', type=int, default=0, help='seed of the fuzzing')
     parser.add_argument('--out', help='JSON file of the figures')
     args = parser.parse_args(argv)
-    # localhost only, whatever the caller's environment says: the children inherit it
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    domain = args.domain_id if args.domain_id is not None else 150 + os.getpid() % 60
-    os.environ['ROS_DOMAIN_ID'] = str(domain)
-    form = FORMS['short' if args.short else 'long']
     if args.checkpoint:
         from hrl_agent.ros.graph_core import load_checked
         try:
@@ -310,6 +305,11 @@ def main(argv=None) -> int:
         except ValueError as error:
             print(f'kitchen_fault_load: {error}', file=sys.stderr)
             return 2
+    # localhost only, whatever the caller's environment says: the children inherit it
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    domain = args.domain_id if args.domain_id is not None else 150 + os.getpid() % 60
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    form = FORMS['short' if args.short else 'long']
     with tempfile.TemporaryDirectory(prefix='kitchen_fault_load_') as tmp:
         checkpoint = args.checkpoint or train_policy(tmp)
         harness = Harness(checkpoint, domain, args.seed)
