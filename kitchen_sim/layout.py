@@ -3,10 +3,9 @@
 import collections
 import dataclasses
 
-import yaml
-
 from kitchen_sim import paths
 from kitchen_sim.vocabulary import APPLIANCES, FLOOR, MOVE_DELTAS, WALL
+from kitchen_sim.yaml_files import read_yaml
 
 _LAYOUT_KEYS = {'name', 'grid', 'legend', 'start', 'kitchen'}
 
@@ -33,11 +32,7 @@ class Layout:
     def load(cls, name_or_path='compact_kitchen') -> 'Layout':
         """Load a layout by bare name (from ``config/layouts``) or by file path."""
         path = paths.resolve_config_file(name_or_path, 'layouts')
-        try:
-            with open(path, encoding='utf-8') as stream:
-                data = yaml.safe_load(stream)
-        except yaml.YAMLError as error:
-            raise ValueError(f'layout {path}: malformed YAML: {error}') from None
+        data = read_yaml(path, 'layout')
         return cls.from_dict(data, source=str(path))
 
     @classmethod

@@ -6,17 +6,18 @@ applying an action is a handful of integer operations.
 """
 
 import dataclasses
+import os
 import re
-
-import yaml
 
 from kitchen_sim import paths
 from kitchen_sim.vocabulary import ACTION_NAMES, APPLIANCES, MAX_TASK_ID, MOVE_DELTAS, \
     OBSERVED_FACTS
+from kitchen_sim.yaml_files import read_yaml
 
 _RECIPE_KEYS = {'version', 'hidden_facts', 'actions', 'tasks', 'fragments'}
 _VARIANT_KEYS = {'at', 'requires', 'requires_any', 'unless', 'sets', 'transfer'}
 _TASK_KEYS = {'id', 'goal', 'canonical', 'description'}
+_TASK_FILE_KEYS = ('tasks', 'fragments')
 _NAME = re.compile(r'^[a-z][a-z0-9_]*$')
 MOVE_ACTIONS = frozenset(int(a) for a in MOVE_DELTAS)
 
@@ -114,28 +115,48 @@ class Recipes:
     def load(cls, name_or_path='recipes', extra_tasks=None) -> 'Recipes':
         """Load a recipe file by bare name (from ``config/``) or path.
 
-        :param extra_tasks: optional further task files (YAML with a ``tasks`` mapping) merged
-            into the registry; a new chore is such a file.
+        :param extra_tasks: further task files merged into the registry: names in
+            ``config/tasks``, paths, or their already-read mappings (one of them alone is
+            taken as a list of one). A task file holds ``tasks`` and may add ``fragments``;
+            a new chore is such a file.
         """
         path = paths.resolve_config_file(name_or_path)
-        data = _read_yaml(path)
+        data = read_yaml(path, 'recipes')
+        if not isinstance(data, dict):
+            raise ValueError(f'recipes {path}: expected a mapping at top level')
+        origins = {}
+        for section in _TASK_FILE_KEYS:
+            for name in _section(data, section, f'recipes {path}'):
+                origins[section, name] = f'recipes {path}'
+        if isinstance(extra_tasks, (str, os.PathLike, dict)):
+            extra_tasks = [extra_tasks]
         for extra in extra_tasks or ():
-            extra_path = paths.resolve_config_file(extra, 'tasks')
-            extra_data = _read_yaml(extra_path)
-            if not isinstance(extra_data, dict) or set(extra_data) - {'tasks', 'fragments'}:
-                raise ValueError(f'task file {extra_path}: expected only `tasks` (and '
-                                 '`fragments`) at top level')
-            tasks = dict(data.get('tasks') or {})
-            for name, spec in (extra_data.get('tasks') or {}).items():
-                if name in tasks:
-                    raise ValueError(f'task file {extra_path}: task {name!r} already defined')
-                tasks[name] = spec
-            data = dict(data, tasks=tasks)
-        return cls.from_dict(data, source=str(path))
+            if isinstance(extra, dict):
+                extra_data, origin = extra, 'task definitions'
+            else:
+                extra_path = paths.resolve_config_file(extra, 'tasks')
+                extra_data, origin = read_yaml(extra_path, 'task file'), f'task file {extra_path}'
+            if not isinstance(extra_data, dict) or set(extra_data) - set(_TASK_FILE_KEYS):
+                raise ValueError(f'{origin}: expected only `tasks` (and `fragments`) at top '
+                                 'level')
+            for section in _TASK_FILE_KEYS:
+                merged = dict(_section(data, section, f'recipes {path}'))
+                for name, spec in _section(extra_data, section, origin).items():
+                    if name in merged:
+                        raise ValueError(f'{origin}: {section[:-1]} {name!r} already defined '
+                                         f'in {origins[section, name]}')
+                    merged[name] = spec
+                    origins[section, name] = origin
+                data = dict(data, **{section: merged})
+        return cls.from_dict(data, source=str(path), origins=origins)
 
     @classmethod
-    def from_dict(cls, data, source='<recipes>') -> 'Recipes':
-        """Compile and validate recipes from their YAML mapping."""
+    def from_dict(cls, data, source='<recipes>', origins=None) -> 'Recipes':
+        """Compile and validate recipes from their YAML mapping.
+
+        :param origins: (``tasks`` or ``fragments``, name) -> the file it came from, so a
+            task's error names the user's file (default: ``recipes <source>``).
+        """
         def fail(message):
             raise ValueError(f'recipes {source}: {message}')
 
@@ -233,46 +254,64 @@ class Recipes:
         raw_tasks = data.get('tasks')
         if not isinstance(raw_tasks, dict) or not raw_tasks:
             fail('tasks must be a non-empty mapping')
+        fragments = data.get('fragments') or {}
+        if not isinstance(fragments, dict):
+            fail('fragments must be a mapping of name to goal facts')
+        origins = origins or {}
         settable = 0
         for per_action in variants:
             for v in per_action:
                 settable |= v.set_value | sum(dst for _, dst in v.transfers)
+        goals = _GoalResolver(raw_tasks, fragments, origins, f'recipes {source}', bit)
         tasks, seen_ids = [], {}
         for name, spec in raw_tasks.items():
-            where = f'task {name}'
+            origin = origins.get(('tasks', name), f'recipes {source}')
+
+            def task_fail(message, name=name, origin=origin):
+                raise ValueError(f'{origin}: task {name}: {message}')
+
             if not isinstance(name, str) or not _NAME.match(name) or name == DO_NOTHING.name:
-                fail(f'task name {name!r} must be a lower_snake_case identifier '
-                     f'other than {DO_NOTHING.name}')
+                raise ValueError(f'{origin}: task name {_shown(name)} must be a '
+                                 f'lower_snake_case identifier other than {DO_NOTHING.name}')
             if not isinstance(spec, dict) or set(spec) - _TASK_KEYS:
-                fail(f'{where}: expected a mapping with keys {sorted(_TASK_KEYS)}')
+                unknown = sorted(set(spec) - _TASK_KEYS) if isinstance(spec, dict) else spec
+                task_fail(f'expected a mapping with keys {sorted(_TASK_KEYS)}, got '
+                          f'{_shown(unknown)}')
             task_id = spec.get('id')
             if not isinstance(task_id, int) or isinstance(task_id, bool) \
                     or not 1 <= task_id <= MAX_TASK_ID:
-                fail(f'{where}: id must be an integer in 1..{MAX_TASK_ID}, got {task_id!r}')
+                task_fail(f'id must be an integer in 1..{MAX_TASK_ID}, got {_shown(task_id)}')
             if task_id in seen_ids:
-                fail(f'{where}: id {task_id} already used by {seen_ids[task_id]}')
+                task_fail(f'id {task_id} already used by {seen_ids[task_id]}')
             seen_ids[task_id] = name
-            goal = spec.get('goal')
-            if not goal:
-                fail(f'{where}: goal must be a non-empty mapping of fact: true/false')
-            goal_mask, goal_value = assignment(goal, where + ' goal')
+            goal_mask, goal_value = goals.task_goal(name)
             never = goal_value & ~settable
             if never:
                 names = [f for f in facts if bit[f] & never]
-                fail(f'{where}: unreachable goal: no rule ever makes {names} true')
-            canonical = []
-            for step in spec.get('canonical') or []:
-                if (not isinstance(step, list) or len(step) != 2
-                        or step[0] not in APPLIANCES or not isinstance(step[1], list)):
-                    fail(f'{where}: canonical steps are [appliance, [action, ...]]')
-                for act in step[1]:
-                    if act not in ACTION_NAMES or ACTION_NAMES.index(act) in MOVE_ACTIONS:
-                        fail(f'{where}: canonical action {act!r} is not a non-move action')
-                canonical.append((step[0], tuple(step[1])))
-            tasks.append(Task(name, task_id, goal_mask, goal_value, tuple(canonical),
+                task_fail(f'unreachable goal: no rule ever makes {names} true')
+            canonical = _canonical_steps(spec.get('canonical'), task_fail)
+            _check_canonical(canonical, variants, goal_mask, goal_value, facts, task_fail)
+            tasks.append(Task(name, task_id, goal_mask, goal_value, canonical,
                               str(spec.get('description', ''))))
+        for name in fragments:
+            goals.fragment_goal(name)  # a fragment no task uses is still checked
         tasks.sort(key=lambda t: t.id)
         return cls(facts, tuple(variants), tuple(tasks), source)
+
+    def task_definitions(self, names=None) -> dict:
+        """A task file's mapping (``{'tasks': ...}``) that defines these tasks again.
+
+        Goals are written out fact by fact, so the mapping loads beside the shipped recipes
+        with no fragment or other task in scope: checkpoints keep it, and a node rebuilds
+        the registry a policy was trained with from it.
+        """
+        wanted = self.tasks if names is None else [self.task(n) for n in names]
+        return {'tasks': {task.name: {
+            'id': task.id,
+            'goal': {fact: bool(task.goal_value >> i & 1) for i, fact in enumerate(self.facts)
+                     if task.goal_mask >> i & 1},
+            'canonical': [[appliance, list(actions)] for appliance, actions in task.canonical],
+            'description': task.description} for task in wanted}}
 
     @property
     def appliances_used(self) -> frozenset:
@@ -327,15 +366,144 @@ class Recipes:
         raise ValueError(f'unknown task {_shown(name_or_id)}; known: {known}')
 
 
+def _section(data: dict, section: str, origin: str) -> dict:
+    """``data[section]`` as a mapping (empty if absent); ValueError naming ``origin``."""
+    entries = data.get(section) or {}
+    if not isinstance(entries, dict):
+        raise ValueError(f'{origin}: `{section}` must be a mapping of name to definition, '
+                         f'got {_shown(entries)}')
+    return entries
+
+
+class _GoalResolver:
+    """Goals as (mask, value): a goal's own facts and those of the goals its ``all_of`` names.
+
+    ``all_of`` lists tasks (their goals) and fragments (named goal facts) from any loaded
+    file; the parts must agree wherever they name the same fact.
+    """
+
+    def __init__(self, tasks, fragments, origins, default_origin, bits):
+        self._specs = {('tasks', n): s.get('goal') if isinstance(s, dict) else None
+                       for n, s in tasks.items()}
+        self._specs.update({('fragments', n): s for n, s in fragments.items()})
+        self._origins, self._default, self._bits = origins, default_origin, bits
+        self._resolved = {}
+
+    def task_goal(self, name) -> tuple:
+        """(mask, value) of a task's goal."""
+        return self._mask_value(self._literals(('tasks', name), ()))
+
+    def fragment_goal(self, name) -> tuple:
+        """(mask, value) of a fragment."""
+        return self._mask_value(self._literals(('fragments', name), ()))
+
+    def _mask_value(self, literals) -> tuple:
+        mask = value = 0
+        for fact, (flag, _) in literals.items():
+            mask |= self._bits[fact]
+            value |= self._bits[fact] if flag else 0
+        return mask, value
+
+    def _label(self, key) -> str:
+        kind = 'task' if key[0] == 'tasks' else 'fragment'
+        return f'{self._origins.get(key, self._default)}: {kind} {key[1]}'
+
+    def _literals(self, key, stack) -> dict:
+        """Map each fact of the goal to (value, the goal that asks for it)."""
+        if key in self._resolved:
+            return self._resolved[key]
+        label = self._label(key)
+
+        def fail(message):
+            raise ValueError(f'{label}: {message}')
+
+        if key in stack:
+            cycle = ' -> '.join(k[1] for k in stack[stack.index(key):] + (key,))
+            fail(f'all_of goes round in a circle: {cycle}')
+        spec = self._specs[key]
+        if not isinstance(spec, dict) or not spec:
+            fail('goal must be a non-empty mapping of fact: true/false (and `all_of: [task '
+                 f'or fragment, ...]`), got {_shown(spec)}')
+        literals = {}
+
+        def add(fact, flag, whence):
+            if fact in literals and literals[fact][0] != flag:
+                fail(f'contradictory goal: {fact} is {str(literals[fact][0]).lower()} in '
+                     f'{literals[fact][1]} but {str(flag).lower()} in {whence}')
+            literals.setdefault(fact, (flag, whence))
+
+        parts = spec.get('all_of', [])
+        if not isinstance(parts, list) or not all(isinstance(p, str) for p in parts):
+            fail(f'all_of must be a list of task or fragment names, got {_shown(parts)}')
+        for part in parts:
+            found = [k for k in (('tasks', part), ('fragments', part)) if k in self._specs]
+            if len(found) != 1:
+                known = sorted(k[1] for k in self._specs)
+                fail(f'all_of: {_shown(part)} is ' + (
+                    'both a task and a fragment' if found else
+                    f'no task or fragment; known: {known}'))
+            for fact, (flag, _) in self._literals(found[0], stack + (key,)).items():
+                add(fact, flag, part)
+        for fact, flag in spec.items():
+            if fact == 'all_of':
+                continue
+            if fact not in self._bits:
+                fail(f'goal: unknown fact {_shown(fact)}; known facts: {list(self._bits)}')
+            if not isinstance(flag, bool):
+                fail(f'goal: {fact} must be true or false, got {_shown(flag)}')
+            add(fact, flag, 'its own facts')
+        self._resolved[key] = literals
+        return literals
+
+
+def _canonical_steps(raw, fail) -> tuple:
+    """((appliance, (action, ...)), ...) from a task's ``canonical`` list."""
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        fail(f'canonical must be a list of [appliance, [action, ...]] steps, got {_shown(raw)}')
+    steps = []
+    for n, step in enumerate(raw):
+        if not isinstance(step, list) or len(step) != 2 or not isinstance(step[1], list):
+            fail(f'canonical step {n}: expected [appliance, [action, ...]], got {_shown(step)}')
+        appliance, actions = step
+        if appliance not in APPLIANCES:
+            fail(f'canonical step {n}: unknown appliance {_shown(appliance)}; one of '
+                 f'{list(APPLIANCES)}')
+        for act in actions:
+            if act not in ACTION_NAMES or ACTION_NAMES.index(act) in MOVE_ACTIONS:
+                fail(f'canonical step {n}: action {_shown(act)} is not a non-move action')
+        steps.append((appliance, tuple(actions)))
+    return tuple(steps)
+
+
+def _check_canonical(canonical, variants, goal_mask, goal_value, facts, fail):
+    """Play a canonical sequence at the rule level from the start (every fact false).
+
+    Every action must change the facts where its step says it stands, and the goal must
+    hold at the end.
+    """
+    if not canonical:
+        return
+    bits = 0
+    for n, (appliance, actions) in enumerate(canonical):
+        for act in actions:
+            index = ACTION_NAMES.index(act)
+            match = next((v for v in variants[index]
+                          if v.appliance == appliance and v.matches(bits)), None)
+            if match is None or match.apply(bits) == bits:
+                held = [f for i, f in enumerate(facts) if bits >> i & 1]
+                fail(f'canonical step {n}: {act} at the {appliance} changes nothing when '
+                     f'only {held} hold')
+            bits = match.apply(bits)
+    missing = (bits ^ goal_value) & goal_mask
+    if missing:
+        wrong = [f'{f}: {str(bool(goal_value >> i & 1)).lower()}'
+                 for i, f in enumerate(facts) if missing >> i & 1]
+        fail(f'the canonical sequence ends without the goal: {wrong} do not hold')
+
+
 def _shown(value, limit: int = 80) -> str:
     """``repr(value)``, cut to ``limit`` characters (a refusal need not echo 100 KB)."""
     text = repr(value)
     return text if len(text) <= limit else f'{text[:limit]}... ({len(text)} characters)'
-
-
-def _read_yaml(path):
-    try:
-        with open(path, encoding='utf-8') as stream:
-            return yaml.safe_load(stream)
-    except yaml.YAMLError as error:
-        raise ValueError(f'{path}: malformed YAML: {error}') from None

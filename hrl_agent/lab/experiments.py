@@ -35,6 +35,7 @@ from hrl_agent.lab.stages import AGENTS, old_tasks, PROGRESS_FILE, proposed_task
     read_progress, read_result, RESULT_FILE, seen_tasks, Stage, stage_dir, StageError, STAGES, \
     to_plain, USAGE_FIGURES, with_parents, write_json
 from kitchen_sim.paths import resolve_config_file
+from kitchen_sim.yaml_files import read_yaml
 
 PROGRESS_LINE_S = 10.0  # at most one progress line per chain this often
 
@@ -62,11 +63,7 @@ class Profile:
     def load(cls, name_or_path) -> 'Profile':
         """Read ``config/experiments/<name>.yaml`` or a YAML file path."""
         path = resolve_config_file(name_or_path, 'experiments')
-        try:
-            with open(path, encoding='utf-8') as stream:
-                data = yaml.safe_load(stream)
-        except yaml.YAMLError as error:
-            raise ValueError(f'{path}: malformed YAML: {error}') from None
+        data = read_yaml(path)
         if not isinstance(data, dict):
             raise ValueError(f'{path}: an experiment profile must be a mapping')
         return cls.from_dict(data, source=str(path))

@@ -8,12 +8,10 @@ the field's type (PyYAML reads ``1e6`` as a string), so ``buffer_size: 1e6`` is 
 
 import dataclasses
 import math
-import pathlib
 import typing
 
-import yaml
-
 from kitchen_sim import paths
+from kitchen_sim.yaml_files import read_yaml
 
 
 def _require(condition, name, value, expected):
@@ -354,10 +352,7 @@ def load_hparams(source, agent: str | None = None):
         data, where = source, '<mapping>'
     else:
         path = paths.resolve_config_file(source, 'hparams')
-        try:
-            data = yaml.safe_load(pathlib.Path(path).read_text(encoding='utf-8'))
-        except yaml.YAMLError as error:
-            raise ValueError(f'{path}: malformed YAML: {error}') from None
+        data = read_yaml(path)
         where = str(path)
     if not isinstance(data, dict):
         raise ValueError(f'{where}: expected a mapping at top level')
