@@ -6,6 +6,7 @@ import time
 from geometry_msgs.msg import Pose2D
 from nav_msgs.msg import OccupancyGrid
 import pytest
+from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_helpers import domain_id, Inbox, RosFixture
@@ -303,3 +304,55 @@ def test_no_image_unless_asked(ros):
     send(ros, pub, 1, 0, 3)
     ros.spin_for(0.3)
     assert not image.messages
+
+
+BOILED_WATER_TASK = {'make_boiled_water': 7}
+
+
+def set_remotely(ros, probe, node_name, **values):
+    """Set parameters through the node's set_parameters service, as ``ros2 param set`` does."""
+    client = probe.create_client(SetParameters, f'/kitchen/{node_name}/set_parameters')
+    request = SetParameters.Request(parameters=[
+        Parameter(k, Parameter.Type.STRING_ARRAY if isinstance(v, list) else None,
+                  v).to_parameter_msg() for k, v in values.items()])
+    return ros.call(client, request).results[0]
+
+
+def test_task_files_at_run_time_add_a_chore_and_refuse_a_broken_file(ros, tmp_path):
+    sim, probe, boxes, pub = start(ros, max_episode_steps=50)
+    tasks = Inbox(probe, String, ri.TASKS_TOPIC, ri.LATCHED_QOS)
+    assert ros.spin_until(lambda: boxes['obs'].messages and tasks.messages)
+    assert 'make_boiled_water' not in json.loads(tasks.messages[-1].data)['tasks']
+    send(ros, pub, 1, 0, 1)
+    before = status(ros, probe)
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('tasks:\n  brew:\n    id: 13\n    goal: {has_coffee: true}\n')
+    refused = set_remotely(ros, probe, 'sim_node', task_files=[str(broken)])
+    assert not refused.successful
+    assert refused.reason.startswith(f'task_files refused, nothing changed: task file {broken}: '
+                                     "task brew: goal: unknown fact 'has_coffee'")
+    assert status(ros, probe) == before  # same episode, step, task set
+    assert set_remotely(ros, probe, 'sim_node', task_files=['make_boiled_water']).successful
+    assert ros.spin_until(lambda: 'make_boiled_water' in json.loads(
+        tasks.messages[-1].data)['tasks'])
+    now = status(ros, probe)
+    assert now['tasks'] == dict(before['tasks'], **BOILED_WATER_TASK)
+    assert (now['episode'], now['step']) == (before['episode'], before['step'])
+    send(ros, pub, 1, 1, 1)  # the rollout goes on
+    assert status(ros, probe)['step'] == 2
+    assert set_remotely(ros, probe, 'sim_node', task='make_boiled_water').successful
+    in_use = set_remotely(ros, probe, 'sim_node', task_files=[])
+    assert not in_use.successful and 'make_boiled_water is in use' in in_use.reason
+    ros.call(probe.create_client(Trigger, '/kitchen/sim_node/reset'), Trigger.Request())
+    assert ros.spin_until(lambda: boxes['obs'].data()[-1][-5:] == [0.0, 0.0, 1.0, 1.0, 1.0])
+    assert status(ros, probe)['task'] == 'make_boiled_water'  # id 7 in the task bits
+
+
+def test_task_files_and_a_chore_task_at_start_up(ros):
+    sim, probe, boxes, _ = start(ros, task='make_boiled_water',
+                                 task_files=['make_boiled_water'])
+    assert ros.spin_until(lambda: boxes['obs'].messages)
+    assert status(ros, probe)['task'] == 'make_boiled_water'
+    both = set_remotely(ros, probe, 'sim_node', task_files=['tea_and_clean_stove'],
+                        task='tea_and_clean_stove')
+    assert not both.successful and 'make_boiled_water is in use' in both.reason

@@ -12,7 +12,9 @@ import dataclasses
 import numpy as np
 
 from kitchen_sim.env import KitchenEnv
+from kitchen_sim.rules import Recipes
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
+from kitchen_sim.world import World
 
 
 @dataclasses.dataclass
@@ -49,6 +51,37 @@ class LockstepSim:
     def set_task(self, task):
         """Choose the task of the next episode; ValueError if unknown."""
         self.task = self.env.world.recipes.task(task).name
+
+    def world_with_task_files(self, task_files, next_task=None) -> World:
+        """This world with its task registry rebuilt from ``task_files``; nothing changes yet.
+
+        The layout, the rules and the rollout stay. The running task, and the next one
+        unless ``next_task`` replaces it (the caller checks that one against the new world),
+        must keep their id and goal.
+
+        :raises ValueError: a file that does not load, or one that drops or redefines a task
+            in use; the reason names the file or the task
+        """
+        world = self.env.world
+        recipes = Recipes.load(world.recipes.source, extra_tasks=list(task_files))
+        in_use = {self.env.task.name} | ({self.task} if next_task is None else set())
+        for name in sorted(in_use):
+            old = world.recipes.task(name)
+            try:
+                new = recipes.task(name)
+            except ValueError:
+                raise ValueError(f'task {name} is in use (running or next) and these task '
+                                 'files do not define it') from None
+            if (new.id, new.goal_mask, new.goal_value) != (old.id, old.goal_mask,
+                                                           old.goal_value):
+                raise ValueError(f'task {name} is in use (running or next) and these task '
+                                 'files change its id or goal')
+        return World(world.layout, recipes)
+
+    def use_world(self, world: World):
+        """Switch to a world from :meth:`world_with_task_files` (the episode goes on)."""
+        self.env.world = world
+        self.env.task = world.recipes.task(self.env.task.name)
 
     def set_seed(self, seed: int):
         """Seed the next episode with ``seed``."""

@@ -10,9 +10,12 @@ import json
 import os
 
 from geometry_msgs.msg import Pose2D
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    ParameterType
 import rclpy
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, Int32MultiArray, \
     MultiArrayDimension, MultiArrayLayout, String
@@ -64,6 +67,7 @@ SUBPOLICY_TOPIC = 'subpolicy'           # Int32MultiArray [episode, step, k]
 ACTION_TOPIC = 'action'                 # Int32MultiArray [episode, step, action]
 PROGRESS_TOPIC = 'training/progress'    # String, JSON progress of the trainer
 CHECKPOINT_TOPIC = 'checkpoint_updated'  # String, path of a freshly saved checkpoint
+TASKS_TOPIC = 'tasks'                   # String, JSON task definitions of the simulator
 
 SIM_NODE = 'sim_node'
 MASTER_NODE = 'master_node'
@@ -197,3 +201,21 @@ def descriptor(description, integer_range=None, float_range=None, read_only=Fals
                                                         to_value=float(float_range[1]),
                                                         step=0.0)]
     return desc
+
+
+def declare_string_array(node, name: str, description: str):
+    """Declare a string-array parameter whose default is the empty list.
+
+    rclpy types an empty default list as a byte array, which then refuses strings; the
+    parameter is declared by type instead and reads as ``[]`` until set.
+    """
+    node.declare_parameter(name, Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+        description=description, type=ParameterType.PARAMETER_STRING_ARRAY))
+
+
+def string_array(node, name: str) -> list:
+    """The value of a parameter declared by :func:`declare_string_array`."""
+    try:
+        return list(node.get_parameter(name).value)
+    except ParameterUninitializedException:
+        return []

@@ -52,6 +52,10 @@ class SimNode(Node):
             float_range=(0.01, 60.0)))
         self.declare_parameter('publish_image', False, ri.descriptor(
             'Publish the rendered frame (sensor_msgs/Image, rgb8) on image after every step.'))
+        ri.declare_string_array(self, 'task_files', (
+            'Task files (names in config/tasks or paths) added to the shipped tasks; settable '
+            'at run time: a file that does not load, or that drops or changes the running '
+            'task, is refused and nothing changes.'))
         self.declare_parameter('layout', 'compact_kitchen', ri.descriptor(
             'Layout name or path (fixed at start-up).', read_only=True))
         self.declare_parameter('max_episode_steps', 1000, ri.descriptor(
@@ -60,6 +64,7 @@ class SimNode(Node):
 
         param = self.get_parameter
         env = KitchenEnv(task=param('task').value, layout=param('layout').value,
+                         extra_tasks=ri.string_array(self, 'task_files'),
                          random_start=param('random_start').value,
                          max_episode_steps=param('max_episode_steps').value)
         self.sim = LockstepSim(env, param('seed').value)
@@ -67,6 +72,7 @@ class SimNode(Node):
         # episode numbers restart at 1 with the node: the run id tells two runs apart
         self.run_id = uuid.uuid4().hex[:12]
         self._buffered = None       # paced mode: the action waiting for the next tick
+        self._next_world = None     # a task_files change checked, waiting to be applied
         self._last_publish = 0.0
         self._rate_timer = None
         self.add_on_set_parameters_callback(self._validate_callback)
@@ -78,6 +84,8 @@ class SimNode(Node):
                                                 ri.WATCH_QOS)
         self.pose_pub = self.create_publisher(Pose2D, ri.POSE_TOPIC, ri.WATCH_QOS)
         self.episode_pub = self.create_publisher(String, ri.EPISODE_TOPIC, ri.EVENT_QOS)
+        self.tasks_pub = self.create_publisher(String, ri.TASKS_TOPIC, ri.LATCHED_QOS)
+        self._publish_tasks()
         # views for RViz: the map once (latched), the markers and the frame after each step
         self.map_pub = self.create_publisher(OccupancyGrid, views.MAP_TOPIC, ri.LATCHED_QOS)
         self.appliances_pub = self.create_publisher(MarkerArray, views.APPLIANCES_TOPIC,
@@ -104,17 +112,34 @@ class SimNode(Node):
 
     # --- parameters -----------------------------------------------------------------
     def _validate_callback(self, params):
-        for p in params:
-            if p.name == 'task':
-                try:
-                    self.sim.env.world.recipes.task(p.value)
-                except ValueError as error:
-                    return SetParametersResult(successful=False, reason=str(error))
-            elif p.name == 'step_rate_hz' and rate_problem(p.value):
-                return SetParametersResult(successful=False, reason=rate_problem(p.value))
+        values = {p.name: p.value for p in params}
+        world = self.sim.env.world
+        self._next_world = None
+        if 'task_files' in values:
+            try:
+                world = self.sim.world_with_task_files(values['task_files'], values.get('task'))
+            except ValueError as error:
+                return SetParametersResult(successful=False,
+                                           reason=f'task_files refused, nothing changed: {error}')
+        if 'task' in values:
+            try:
+                world.recipes.task(values['task'])
+            except ValueError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        if 'step_rate_hz' in values and rate_problem(values['step_rate_hz']):
+            return SetParametersResult(successful=False,
+                                       reason=rate_problem(values['step_rate_hz']))
+        if 'task_files' in values:
+            self._next_world = world
         return SetParametersResult(successful=True)
 
     def _apply_callback(self, params):
+        if self._next_world is not None:  # before `task`, which may name a new chore
+            self.sim.use_world(self._next_world)
+            self._next_world = None
+            self._publish_tasks()
+            self.get_logger().info('tasks now: ' + ', '.join(
+                f'{t.id}={t.name}' for t in self.sim.env.world.recipes.tasks))
         for p in params:
             if p.name == 'task':
                 self.sim.set_task(p.value)
@@ -156,6 +181,10 @@ class SimNode(Node):
         if self.get_parameter('publish_image').value:
             env = self.sim.env
             self.image_pub.publish(views.image_message(render_rgb(env.world, env.state), stamp))
+
+    def _publish_tasks(self):
+        definitions = self.sim.env.world.recipes.task_definitions()
+        self.tasks_pub.publish(ri.json_message(dict(definitions, run=self.run_id)))
 
     def _publish_pending(self):
         self.obs_pub.publish(ri.pack_observation(self.sim.episode, self.sim.step, self.sim.obs))
@@ -229,6 +258,7 @@ class SimNode(Node):
             'run': self.run_id, 'episode': self.sim.episode, 'step': self.sim.step,
             'pending': self.sim.pending,
             'task': self.sim.env.task.name, 'next_task': self.sim.task,
+            'tasks': {t.name: t.id for t in self.sim.env.world.recipes.tasks},
             'cell': list(self.sim.env.world.cell(self.sim.env.state))})
         return response
 
