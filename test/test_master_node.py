@@ -1,5 +1,7 @@
 """Tests of the master node: choices per observation, checkpoint loading and reloading."""
 
+import json
+
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -7,9 +9,11 @@ from ros_helpers import domain_id, Inbox, RosFixture, TinyPolicy
 from std_msgs.msg import Float32MultiArray, Int32MultiArray, String
 from std_srvs.srv import Trigger
 
+from hrl_agent.ros.graph_core import sim_task_meanings, task_meaning_problem
 from hrl_agent.ros.master_node import MasterNode
 from kitchen_sim.env import KitchenEnv
 from kitchen_sim.ros import protocol as ri
+from kitchen_sim.rules import Recipes
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -164,3 +168,36 @@ def test_a_run_folder_stands_for_its_checkpoint(ros, tmp_path):
     master, _, choices, obs_pub = start(ros, str(folder))
     assert master.policy is not None
     assert ask(ros, obs_pub, choices, 1, 0, observations('make_tea')[0])
+
+
+def test_a_task_id_whose_meaning_changed_is_not_answered(ros, checkpoints):
+    master, probe, choices, obs_pub = start(ros, checkpoints[0])
+    trained = Recipes.load().task_definitions(['make_tea', 'make_pancakes'])['tasks']
+    master.policy.task_definitions = trained
+    tasks_pub = probe.create_publisher(String, ri.TASKS_TOPIC, ri.LATCHED_QOS)
+    tea = observations('make_tea')[0]
+    same = {'tasks': trained, 'run': 'r1'}
+    tasks_pub.publish(String(data=json.dumps(same)))
+    assert ros.spin_until(lambda: master.sim_tasks)
+    assert ask(ros, obs_pub, choices, 1, 0, tea)
+    changed = json.loads(json.dumps(same))
+    changed['tasks']['make_tea']['goal']['has_tea'] = True
+    tasks_pub.publish(String(data=json.dumps(changed)))
+    assert ros.spin_until(lambda: master.sim_tasks[2][1].get('has_tea'))
+    assert not ask(ros, obs_pub, choices, 1, 1, tea)
+    assert ask(ros, obs_pub, choices, 1, 1, observations('make_pancakes')[0])  # unchanged
+    tasks_pub.publish(String(data='{"tasks": 5}'))  # malformed: dropped, the last one kept
+    ros.spin_for(0.2)
+    assert master.sim_tasks[2][1].get('has_tea')
+
+
+def test_task_meaning_problem_without_definitions_is_no_objection():
+    policy = TinyPolicy(2, (2,))
+    meanings = sim_task_meanings({'tasks': {'make_tea': {'id': 2, 'goal': {'has_tea': True}}}})
+    assert meanings == {2: ('make_tea', {'has_tea': True})}
+    assert task_meaning_problem(meanings, policy, 2) is None  # an older checkpoint
+    policy.task_definitions = {'make_tea': {'id': 2, 'goal': {'has_tea': False}}}
+    assert 'another goal' in task_meaning_problem(meanings, policy, 2)
+    assert task_meaning_problem({}, policy, 2) is None
+    with pytest.raises(ValueError, match='malformed task definitions'):
+        sim_task_meanings({'tasks': {'x': {'goal': {}}}})

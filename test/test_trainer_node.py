@@ -198,3 +198,48 @@ def test_a_step_cap_beyond_the_sets_budget_is_said(ros, tmp_path):
     assert answer.success
     assert 'budget of the set, 400 steps' in json.loads(answer.message)['note']  # smoke: 4 x 100
     assert ros.spin_until(lambda: events(progress, 'done'), timeout=60.0)
+
+
+def test_task_files_and_a_new_task_continue_from_the_last_checkpoint(ros, tmp_path):
+    trainer, _, progress, _, call, built = start(ros, tmp_path, tasks=['make_tea'],
+                                                 max_steps=20)
+    assert call('train').success
+    assert ros.spin_until(lambda: events(progress, 'done'))
+    first = events(progress, 'done')[0]['checkpoint']
+    assert built[0].kwargs['init_checkpoint'] is None and built[0].kwargs['extra_tasks'] == []
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('tasks:\n  brew:\n    id: 13\n    goal: {has_coffee: true}\n')
+    refused = trainer.set_parameters([Parameter('task_files', Parameter.Type.STRING_ARRAY,
+                                                [str(broken)])])[0]
+    assert not refused.successful and f'task file {broken}: task brew' in refused.reason
+    assert trainer.trainer is built[0]  # nothing changed
+    assert all(r.successful for r in trainer.set_parameters([
+        Parameter('task_files', Parameter.Type.STRING_ARRAY, ['make_boiled_water']),
+        Parameter('new_task', value='make_boiled_water')]))
+    assert call('train').success
+    assert ros.spin_until(lambda: len(events(progress, 'done')) == 2)
+    assert built[1].kwargs['init_checkpoint'] == first
+    assert built[1].kwargs['extra_tasks'] == ['make_boiled_water']
+    assert built[1].kwargs['new_task'] == 'make_boiled_water'
+
+
+def test_a_running_graph_learns_a_chore_it_was_not_built_with(ros, tmp_path):
+    trainer, _, progress, _, call, _ = start(
+        ros, tmp_path, factory=None, hparams='smoke', tasks=['make_tea'], max_steps=100)
+    master = ros.add(MasterNode(context=ros.context))
+    assert call('train').success
+    assert ros.spin_until(lambda: events(progress, 'done'), timeout=60.0)
+    assert ros.spin_until(lambda: master.policy is not None)
+    assert master.policy.task_ids == [2]
+    assert all(r.successful for r in trainer.set_parameters([
+        Parameter('task_files', Parameter.Type.STRING_ARRAY, ['make_boiled_water']),
+        Parameter('new_task', value='make_boiled_water')]))
+    assert call('train').success
+    assert ros.spin_until(lambda: len(events(progress, 'done')) == 2
+                          or events(progress, 'error'), timeout=60.0)
+    assert not events(progress, 'error'), events(progress, 'error')
+    assert ros.spin_until(lambda: master.policy.task_ids == [2, 7])  # algorithm 3: a master
+    assert master.policy.task_definitions['make_boiled_water']['id'] == 7
+    status = json.loads(call('status').message)['trainer']
+    assert status['tasks'] == ['make_tea', 'make_boiled_water']
+    assert status['new_task'] == 'make_boiled_water'

@@ -192,9 +192,7 @@ def _check_inputs(args):
     except (OSError, ValueError, TypeError, KeyError, yaml.YAMLError) as error:
         raise UsageError(f'bad hyperparameter set {args.hparams!r}: {error}') from None
     if files:
-        extra = tuple(dict.fromkeys(hparams.env.extra_tasks + tuple(files)))
-        hparams = dataclasses.replace(hparams, env=dataclasses.replace(hparams.env,
-                                                                       extra_tasks=extra))
+        hparams = config.with_extra_tasks(hparams, files)
     if args.torch_threads is not None and hasattr(hparams, 'torch_threads'):
         hparams = dataclasses.replace(hparams, torch_threads=args.torch_threads)
     if args.layout is not None:

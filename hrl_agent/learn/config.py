@@ -337,6 +337,12 @@ CONFIG_CLASSES = {'hrl': HRLConfig, 'dqn': DQNConfig, 'hrl_table': TableHRLConfi
                   'dqn_table': TableDQNConfig}
 
 
+def with_extra_tasks(config, task_files):
+    """``config`` with ``task_files`` appended to ``env.extra_tasks`` (each once, in order)."""
+    files = tuple(dict.fromkeys(config.env.extra_tasks + tuple(map(str, task_files))))
+    return dataclasses.replace(config, env=dataclasses.replace(config.env, extra_tasks=files))
+
+
 def load_hparams(source, agent: str | None = None):
     """Load an agent's config (``CONFIG_CLASSES``) from a YAML path, a set name or a mapping.
 

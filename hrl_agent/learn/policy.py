@@ -26,11 +26,14 @@ def task_id_of(obs) -> int:
 class HierarchicalPolicy:
     """Per-task masters and K sub-policies, all greedy."""
 
-    def __init__(self, agent: str, masters: dict, subpolicies: list, task_registry: dict):
+    def __init__(self, agent: str, masters: dict, subpolicies: list, task_registry: dict,
+                 task_definitions=None):
         self.agent = agent
         self.masters = masters          # task id -> NumpyQNetwork over K outputs
         self.subpolicies = subpolicies  # k -> NumpyQNetwork over the primitive actions
         self.task_registry = dict(task_registry)
+        # name -> {id, goal, ...} as trained (Recipes.task_definitions); None: older files
+        self.task_definitions = task_definitions
 
     @property
     def num_subpolicies(self) -> int:
@@ -111,7 +114,8 @@ def load_policy(path) -> HierarchicalPolicy:
             raise ValueError(f'unknown agent kind {state["agent"]!r}')
     except KeyError as error:
         raise ValueError(f'checkpoint {path}: missing key {error}') from None
-    return HierarchicalPolicy(state['agent'], masters, subpolicies, state['task_registry'])
+    return HierarchicalPolicy(state['agent'], masters, subpolicies, state['task_registry'],
+                              state.get('task_definitions'))
 
 
 def _check(obs) -> np.ndarray:

@@ -272,6 +272,7 @@ class Trainer:
             'num_actions': NUM_ACTIONS,
             'task_registry': self.task_registry(),
             'task_goals': self.task_goals(),
+            'task_definitions': self.world.recipes.task_definitions()['tasks'],
             'old_tasks': [t.name for t in self.old_tasks],
             'new_task': self.new_task.name if self.new_task else None,
             'seed': self.seed,

@@ -3,7 +3,7 @@
 The one entry point the command line, the ROS trainer node and the experiment runner use.
 """
 
-from hrl_agent.learn.config import load_hparams
+from hrl_agent.learn.config import load_hparams, with_extra_tasks
 from hrl_agent.learn.dqn_trainer import DQNTrainer
 from hrl_agent.learn.hrl_trainer import HRLTrainer
 from hrl_agent.learn.table_trainers import TableDQNTrainer, TableHRLTrainer
@@ -15,7 +15,7 @@ TRAINERS = {'hrl': HRLTrainer, 'dqn': DQNTrainer, 'hrl_table': TableHRLTrainer,
 
 def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_dir=None,
                   seed: int = 0, init_checkpoint=None, world: World | None = None,
-                  resume: bool = False):
+                  resume: bool = False, extra_tasks=()):
     """Build a trainer.
 
     :param agent: 'hrl' (algorithms 2/3), 'dqn' (algorithm 4), or their tabular references
@@ -30,9 +30,13 @@ def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_d
         buffers for HRL; model and buffer for DQN).
     :param world: the world to train in (default: loaded from the config's layout).
     :param resume: continue from ``out_dir``'s checkpoint if there is one.
+    :param extra_tasks: task files added to the set's ``env.extra_tasks`` (kept in the
+        run's resolved config, so a resume finds them).
     """
     if agent not in TRAINERS:
         raise ValueError(f'agent must be one of {sorted(TRAINERS)}, got {agent!r}')
     config = load_hparams(hparams, agent)
+    if extra_tasks:
+        config = with_extra_tasks(config, extra_tasks)
     return TRAINERS[agent](config, tasks, new_task=new_task, out_dir=out_dir, seed=seed,
                            init_checkpoint=init_checkpoint, world=world, resume=resume)

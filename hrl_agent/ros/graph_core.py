@@ -72,3 +72,33 @@ def load_checked(path: str, loader=None):
     except Exception as error:  # a corrupt or foreign file: report, do not crash the node
         raise ValueError(f'cannot load checkpoint {path!r}: {type(error).__name__}: '
                          f'{error}') from None
+
+
+def sim_task_meanings(payload: dict) -> dict:
+    """Task id -> (name, goal facts) from the simulator's ``tasks`` message.
+
+    :raises ValueError: a payload without well-formed task definitions
+    """
+    try:
+        return {int(spec['id']): (name, dict(spec['goal']))
+                for name, spec in payload['tasks'].items()}
+    except (KeyError, TypeError, ValueError, AttributeError) as error:
+        raise ValueError(f'malformed task definitions: {error!r}') from None
+
+
+def task_meaning_problem(sim_meanings: dict, policy, task_id: int) -> str | None:
+    """Why ``policy`` must not act on ``task_id`` in this simulator, or None.
+
+    A policy acts only on a task id that means what it meant in training: the same name and
+    goal in the simulator's definitions as in the checkpoint's. Either side unknown (no
+    definitions yet, an older checkpoint) is no objection.
+    """
+    definitions = getattr(policy, 'task_definitions', None) or {}
+    trained = {int(spec['id']): (name, dict(spec['goal'])) for name, spec in definitions.items()}
+    if task_id not in sim_meanings or task_id not in trained:
+        return None
+    if sim_meanings[task_id] != trained[task_id]:
+        return (f'task id {task_id} is {sim_meanings[task_id][0]!r} in the simulator but was '
+                f'{trained[task_id][0]!r} with another goal when the checkpoint was trained: '
+                'not acting on it')
+    return None

@@ -9,9 +9,11 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from kitchen_sim.ros import protocol as ri
+from kitchen_sim.rules import Recipes
 
 # Parameters that define the trainer: changing one builds a new trainer at the next verb.
-_BUILD_PARAMS = ('agent', 'hparams', 'tasks', 'new_task', 'out_dir', 'seed', 'checkpoint')
+_BUILD_PARAMS = ('agent', 'hparams', 'tasks', 'new_task', 'out_dir', 'seed', 'checkpoint',
+                 'task_files')
 
 
 class TrainerNode(Node):
@@ -22,6 +24,10 @@ class TrainerNode(Node):
     Training and remind run on a worker thread (the executor keeps serving ``~/status`` and
     ``~/stop``) and publish JSON progress on ``training/progress``; every save is announced
     on ``checkpoint_updated``, from which the master and executors reload.
+
+    A new chore at run time: set ``task_files`` (and the simulator's), then ``new_task``;
+    ``~/train`` learns it with algorithm 3 (HRL) or on all tasks (DQN) from the node's last
+    checkpoint when ``checkpoint`` is empty, keeping what the node learnt so far.
 
     :param trainer_factory: ``build_trainer``-like callable (tests inject a small one)
     """
@@ -43,7 +49,11 @@ class TrainerNode(Node):
         self.declare_parameter('seed', 0, ri.descriptor(
             'Seed of the trainer.', integer_range=(0, 2**31 - 1)))
         self.declare_parameter('checkpoint', '', ri.descriptor(
-            'Checkpoint to start from; empty starts from scratch.'))
+            'Checkpoint to start from; empty starts from scratch, or, with new_task set, '
+            'from the last checkpoint this node saved.'))
+        ri.declare_string_array(self, 'task_files', (
+            "Task files (names in config/tasks or paths) added to the set's tasks; a file "
+            'that does not load is refused and nothing changes.'))
         self.declare_parameter('max_steps', 0, ri.descriptor(
             "Environment steps per ~/train call; 0 uses the hyperparameter set's budget.",
             integer_range=(0, 2**31 - 1)))
@@ -81,6 +91,12 @@ class TrainerNode(Node):
             if p.name in ('hparams', 'out_dir') and not p.value:
                 return SetParametersResult(successful=False,
                                            reason=f'{p.name} must not be empty')
+            if p.name == 'task_files':
+                try:
+                    Recipes.load(extra_tasks=list(p.value))
+                except ValueError as error:
+                    return SetParametersResult(
+                        successful=False, reason=f'task_files refused, nothing changed: {error}')
         return SetParametersResult(successful=True)
 
     def _apply_callback(self, params):
@@ -93,11 +109,14 @@ class TrainerNode(Node):
             if factory is None:
                 from hrl_agent.learn.trainers import build_trainer as factory
             value = self.get_parameter
+            new_task = value('new_task').value or None
+            start = value('checkpoint').value or (self.last_checkpoint if new_task else '')
             self.trainer = factory(
                 agent=value('agent').value, hparams=value('hparams').value,
-                tasks=list(value('tasks').value), new_task=value('new_task').value or None,
+                tasks=list(value('tasks').value), new_task=new_task,
                 out_dir=value('out_dir').value, seed=value('seed').value,
-                init_checkpoint=value('checkpoint').value or None)
+                init_checkpoint=start or None,
+                extra_tasks=ri.string_array(self, 'task_files'))
         return self.trainer
 
     # --- work on the worker thread --------------------------------------------------
