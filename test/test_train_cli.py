@@ -227,3 +227,19 @@ def test_a_new_chore_as_a_file_trains_and_resumes(tmp_path):
         assert yaml.safe_load(handle)['env']['extra_tasks'] == ['make_boiled_water', chore]
     assert train.main(['--resume', '--out', run_dir, '--max-steps', '3e5', '--progress',
                        'off', '--eval-episodes', '0']) == 0
+
+
+@pytest.mark.timeout(120)
+def test_a_new_chore_as_a_file_is_learnt_on_top_of_a_checkpoint(tmp_path):
+    chore = _write(tmp_path / 'chore.yaml', CHORE)
+    first, second = str(tmp_path / 'stove'), str(tmp_path / 'chore')
+    common = ['--agent', 'hrl_table', '--stop-at-threshold', '--max-steps', '3e5',
+              '--progress', 'off', '--eval-episodes', '2']
+    assert train.main(common + ['--tasks', 'clean_stove', '--out', first]) == 0
+    assert train.main(common + ['--tasks', 'clean_stove', '--new-task', 'boil_water_again',
+                                '--task-file', chore, '--init-checkpoint', first,
+                                '--out', second]) == 0  # algorithm 3: remind, then the chore
+    with open(os.path.join(second, 'summary.json')) as handle:
+        summary = json.load(handle)
+    assert summary['new_task'] == 'boil_water_again' and summary['threshold_reached']
+    assert summary['accuracy'] == {'clean_stove': 1.0, 'boil_water_again': 1.0}
