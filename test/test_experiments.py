@@ -4,6 +4,7 @@ import dataclasses
 import json
 
 import pytest
+import yaml
 
 from hrl_agent.lab import experiments
 from hrl_agent.lab import stages as curriculum
@@ -207,3 +208,43 @@ def test_a_finished_stage_with_other_hyperparameters_is_not_reused(tmp_path):
                                     'q': {'gamma': 0.5}}
     with pytest.raises(StageError, match=r'finished with other hyperparameters \(q\)'):
         StageRunner(profile, 'dqn_table', 0, STAGES['4.1.1'], tmp_path).run()
+
+
+CHORE = """tasks:
+  fetch_tea:
+    id: 12
+    goal: {all_of: [safe_kitchen], has_tea: true}
+    canonical: [[cabinet, [open_door, get_tea, close_door]]]
+"""
+
+
+@pytest.mark.timeout(300)
+def test_a_task_file_adds_a_chore_stage_after_the_curriculum(tmp_path, capsys):
+    from hrl_agent.lab.report import write_report
+    chore = tmp_path / 'chore.yaml'
+    chore.write_text(CHORE)
+    profile = tmp_path / 'profile.yaml'
+    profile.write_text(yaml.safe_dump({
+        'name': 'chores', 'seeds': [0], 'agents': ['hrl_table', 'dqn_table'],
+        'stages': ['4.1.1'], 'hparams': {'hrl_table': 'hrl_table', 'dqn_table': 'dqn_table'},
+        'max_steps': {'hrl_table': 200000, 'dqn_table': 200000}, 'eval_episodes': 2,
+        'usage_episodes': 2}))
+    out = tmp_path / 'run'
+    assert experiments.main(['--profile', str(profile), '--task-file', str(chore),
+                             '--out', str(out), '--workers', '1']) == 0
+    assert 'stages 4.1.1,new.fetch_tea' in capsys.readouterr().out
+    for agent in ('hrl_table', 'dqn_table'):
+        result = curriculum.read_result(out / agent / 'seed0' / 'new.fetch_tea')
+        assert result['reached_threshold'] and result['accuracy'] == 100, agent
+        assert set(result['evaluation']) == {'make_pancakes', 'fetch_tea'}
+        assert result['retention'] == [1, 1], agent  # make_pancakes kept
+    hparams = yaml.safe_load((out / 'hrl_table' / 'seed0' / '4.1.1' / 'train' / 'hparams.yaml')
+                             .read_text())
+    assert hparams['env']['extra_tasks'] == []  # the curriculum's stages stay as they were
+    text = write_report(out).read_text(encoding='utf-8')
+    section = text.split('## New chores from task files')[1].split('## ')[0]
+    assert '| fetch_tea | 4.1.1 | HRL (tables) |' in section
+    with pytest.raises(ValueError, match='bad task_files: task file .*broken.yaml'):
+        broken = tmp_path / 'broken.yaml'
+        broken.write_text('tasks: {brew: {id: 13, goal: {has_coffee: true}}}\n')
+        Profile.from_dict(dict(yaml.safe_load(profile.read_text()), task_files=[str(broken)]))

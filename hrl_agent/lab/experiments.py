@@ -31,9 +31,9 @@ import time
 import numpy as np
 import yaml
 
-from hrl_agent.lab.stages import AGENTS, old_tasks, PROGRESS_FILE, proposed_tasks, \
-    read_progress, read_result, RESULT_FILE, seen_tasks, Stage, stage_dir, StageError, STAGES, \
-    to_plain, USAGE_FIGURES, with_parents, write_json
+from hrl_agent.lab.stages import AGENTS, chore_stages, old_tasks, PROGRESS_FILE, \
+    proposed_tasks, read_progress, read_result, RESULT_FILE, seen_tasks, Stage, stage_dir, \
+    StageError, STAGES, to_plain, USAGE_FIGURES, with_parents, write_json
 from kitchen_sim.paths import resolve_config_file
 from kitchen_sim.yaml_files import read_yaml
 
@@ -57,6 +57,7 @@ class Profile:
     usage_random_start: bool = True
     retrain_master_cycles: int = 1  # figure 4.8b: cycles of re-training the master
     layout: str | None = None      # house layout for every stage; None: each set's env.layout
+    task_files: list = dataclasses.field(default_factory=list)  # a stage per chore in them
     description: str = ''
 
     @classmethod
@@ -95,6 +96,17 @@ class Profile:
             if name in values and not isinstance(values[name], bool):
                 raise ValueError(f'{source}: {name} must be true or false, got '
                                  f'{values[name]!r}')
+        files = values.get('task_files') or []
+        if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+            raise ValueError(f'{source}: task_files must be a list of task file names or '
+                             f'paths, got {files!r}')
+        values['task_files'] = files
+        if files:
+            from kitchen_sim.rules import Recipes
+            try:
+                Recipes.load(extra_tasks=files)
+            except (OSError, ValueError) as error:
+                raise ValueError(f'{source}: bad task_files: {error}') from None
         if values.get('layout') is not None:
             from kitchen_sim.world import World
             values['layout'] = str(values['layout'])
@@ -115,14 +127,34 @@ class Profile:
                                  f'{config.success_threshold}')
         return profile
 
-    def agent_hparams(self, agent: str):
-        """The agent's hyperparameter set, on the profile's layout when it names one."""
-        from hrl_agent.learn.config import load_hparams
+    def agent_hparams(self, agent: str, stage: Stage | None = None):
+        """The agent's hyperparameter set, on the profile's layout when it names one.
+
+        A chore stage's set also knows the profile's task files (the curriculum's stages
+        stay as they were, so adding a chore to a finished run reruns nothing).
+        """
+        from hrl_agent.learn.config import load_hparams, with_extra_tasks
         config = load_hparams(self.hparams[agent], agent)
+        if stage is not None and stage.known is not None:
+            config = with_extra_tasks(config, self.task_files)
         if self.layout is None:
             return config
         return dataclasses.replace(config, env=dataclasses.replace(config.env,
                                                                    layout=self.layout))
+
+    def chores(self) -> list:
+        """The tasks the task files define, in file order (each gets a stage)."""
+        if not self.task_files:
+            return []
+        from kitchen_sim.rules import Recipes
+        shipped = {task.name for task in Recipes.load().tasks}
+        return [task.name for task in Recipes.load(extra_tasks=self.task_files).tasks
+                if task.name not in shipped]
+
+    def stage_list(self) -> list:
+        """The stages to run in order: the curriculum's, then one per chore."""
+        stages = [STAGES[name] for name in self.stages]
+        return stages + list(chore_stages(self.stages[-1], self.chores()))
 
 
 def _integer(source, name, value) -> int:
@@ -224,7 +256,7 @@ class StageRunner:
         if not path.is_file():
             return []
         stored = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
-        wanted = to_dict(self.profile.agent_hparams(self.agent))
+        wanted = to_dict(self.profile.agent_hparams(self.agent, self.stage))
         return sorted(k for k in wanted if k not in RESUMABLE_CHANGES
                       and k in stored and stored[k] != wanted[k])
 
@@ -255,7 +287,8 @@ class StageRunner:
         tasks = list(old_tasks(stage) if stage.lifelong else stage.tasks)
         try:
             trainer = build_trainer(
-                agent=self.agent, hparams=self.profile.agent_hparams(self.agent), tasks=tasks,
+                agent=self.agent, hparams=self.profile.agent_hparams(self.agent, stage),
+                tasks=tasks,
                 new_task=stage.new_task, out_dir=str(train_dir), seed=self.seed,
                 init_checkpoint=None if init is None else str(init), resume=self.resume)
         except ValueError as error:
@@ -361,14 +394,14 @@ def run_chain(profile: Profile, agent: str, seed: int, out, resume=False, stop_e
               log=print) -> dict:
     """Run the profile's stages for one (agent, seed) in curriculum order."""
     results = {}
-    for name in profile.stages:
+    for stage in profile.stage_list():
         if stop_event is not None and stop_event.is_set():
             break
-        runner = StageRunner(profile, agent, seed, STAGES[name], out, resume, stop_event, log)
+        runner = StageRunner(profile, agent, seed, stage, out, resume, stop_event, log)
         result = runner.run()
         if result is None:
             break
-        results[name] = result
+        results[stage.name] = result
     return results
 
 
@@ -440,6 +473,10 @@ def parse_args(argv=None):
                         '(the stages they start from are added)')
     parser.add_argument('--layout', help='house layout for every stage: a name in '
                         "config/layouts or a YAML file (default: the profile's)")
+    parser.add_argument('--task-file', action='append', default=[], metavar='FILE',
+                        help='a task file (name in config/tasks or path) added to the '
+                        "profile's task_files: each chore in it gets a lifelong stage after "
+                        'the curriculum; repeatable')
     parser.add_argument('--out', help='run folder (default runs/experiments/<profile>)')
     parser.add_argument('--workers', type=int, help='parallel (agent, seed) chains '
                         '(default: the number of cores)')
@@ -460,11 +497,12 @@ def main(argv=None) -> int:
         profile = Profile.load(args.profile)
         if args.seeds:
             profile.seeds = _csv(args.seeds, int)
-        if args.agents or args.layout:
+        if args.agents or args.layout or args.task_file:
             profile = Profile.from_dict(dict(
                 dataclasses.asdict(profile),
                 agents=_csv(args.agents) if args.agents else profile.agents,
-                layout=args.layout or profile.layout))
+                layout=args.layout or profile.layout,
+                task_files=list(dict.fromkeys(profile.task_files + args.task_file))))
         if args.stages:
             profile.stages = with_parents(_csv(args.stages))
         if args.workers is not None and args.workers < 1:
@@ -475,13 +513,14 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out or pathlib.Path('runs') / 'experiments' / profile.name)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / 'profile.json', 'w', encoding='utf-8') as stream:
-        json.dump(to_plain(dataclasses.asdict(profile)), stream, indent=1)
+        json.dump(to_plain(dict(dataclasses.asdict(profile), chores=profile.chores())), stream,
+                  indent=1)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
+    stages = ','.join(stage.name for stage in profile.stage_list())
     print(f'hrl_experiments: profile {profile.name}, agents {",".join(profile.agents)}, seeds '
-          f'{",".join(map(str, profile.seeds))}, stages {",".join(profile.stages)} -> {out}',
-          flush=True)
+          f'{",".join(map(str, profile.seeds))}, stages {stages} -> {out}', flush=True)
     errors = run_profile(profile, out, args.workers, args.resume, stop,
                          log=lambda line: print(line, flush=True))
     if not args.no_report:

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 import yaml
 
-from hrl_agent.lab.stages import AGENT_LABELS, AGENTS, CURRICULUM, proposed_tasks, \
+from hrl_agent.lab.stages import AGENT_LABELS, AGENTS, chore_stages, CURRICULUM, proposed_tasks, \
     read_progress, read_result, seen_tasks, STAGES, to_plain, USAGE_FIGURES
 from kitchen_sim.paths import config_dir
 
@@ -29,14 +29,21 @@ LIFELONG_CHAIN = ('4.1.2', '4.1.4', '4.1.5', '4.1.6')
 
 
 # --- reading a run ---------------------------------------------------------------------------
-def collect(run_dir) -> dict:
+def run_stages(profile: dict | None) -> tuple:
+    """The curriculum, then the chore stages of a run's ``profile.json`` (if it has any)."""
+    if not profile or not profile.get('chores'):
+        return CURRICULUM
+    return CURRICULUM + chore_stages(profile['stages'][-1], profile['chores'])
+
+
+def collect(run_dir, stages=CURRICULUM) -> dict:
     """Every stage folder of a run: {(agent, seed, stage): {'result', 'progress'}}."""
     run_dir = pathlib.Path(run_dir)
     found = {}
     for agent in AGENTS:
         for seed_dir in sorted((run_dir / agent).glob('seed*')):
             seed = int(seed_dir.name[4:])
-            for stage in CURRICULUM:
+            for stage in stages:
                 folder = seed_dir / stage.name
                 if not folder.is_dir():
                     continue
@@ -103,6 +110,30 @@ def stage_row(results: list) -> dict:
             _retention_cell(retention),
             f'{len(reached)}/{len(results)}'],
     }
+
+
+def chore_lines(stages, found, agents, summary) -> list:
+    """The table of the chore stages (new tasks from the profile's task files), if any ran."""
+    rows = []
+    for stage in stages:
+        if stage.known is None:
+            continue
+        for agent in agents:
+            results = [run['result'] for (a, _, st), run in sorted(found.items())
+                       if a == agent and st == stage.name and run['result']]
+            if results:
+                row = stage_row(results)
+                summary['stages'].setdefault(stage.name, {})[agent] = {
+                    k: v for k, v in row.items() if k != 'cells'}
+                rows.append([stage.new_task, stage.parent, AGENT_LABELS[agent]] + row['cells'])
+    if not rows:
+        return []
+    return ['## New chores from task files', '',
+            'Each chore is learnt on top of the stage before it (the HRL with algorithm 3, '
+            'the DQN on every task so far). Accuracy: greedy successes on the chore; '
+            'Retention: the tasks known before it, at or above the threshold.', ''] + _table(
+        ['Chore', 'after', 'Agent', 'Time', 'Steps', 'Accuracy', 'Retention', 'reached'],
+        rows) + ['']
 
 
 def _retention_cell(retention) -> str:
@@ -355,12 +386,13 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
     run_dir = pathlib.Path(run_dir)
     out = pathlib.Path(out) if out is not None else run_dir / 'report'
     out.mkdir(parents=True, exist_ok=True)
-    found = collect(run_dir)
     reference = load_reference(reference_path)
     profile = None
     if (run_dir / 'profile.json').is_file():
         with open(run_dir / 'profile.json', encoding='utf-8') as stream:
             profile = json.load(stream)
+    stages = run_stages(profile)
+    found = collect(run_dir, stages)
     state = _run_state(found)
     summary = {'run_dir': str(run_dir), 'profile': profile, 'stages': {}, 'metrics': {}}
     # the profile's agents (without a profile the thesis's two), a 'not run' row for one
@@ -442,6 +474,7 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
         if runs and plot_curves(stage, runs, out / png):
             lines += ['', f'Figure {figure_index} (training curves): ![{png}]({png})']
         lines.append('')
+    lines += chore_lines(stages, found, agents, summary)
     lines += ['## Figures 4.7 and 4.8: sub-policy selection', '']
     usage_found = False
     for figure_name, stage_name, task, retrained in USAGE_FIGURES:

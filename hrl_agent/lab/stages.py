@@ -28,6 +28,7 @@ class Stage:
     tasks: tuple            # tasks trained from scratch (4.1.1-4.1.3)
     new_task: str = None    # the new task (4.1.4-4.1.6)
     parent: str = None      # the stage whose model this one starts from
+    known: tuple = None     # a chore stage: the tasks its parent's model knows
 
     @property
     def lifelong(self) -> bool:
@@ -56,8 +57,27 @@ USAGE_FIGURES = (
 )
 
 
+CHORE_STAGE_PREFIX = 'new.'
+
+
+def chore_stages(parent: str, chores) -> tuple:
+    """One lifelong stage per new chore, each after the one before, the first after ``parent``.
+
+    A chore is a task of the profile's task files; its stage ``new.<task>`` learns it on top
+    of everything the chain knows (algorithm 3 for the HRL, all tasks for the DQN).
+    """
+    stages, known = [], seen_tasks(STAGES[parent])
+    for task in chores:
+        stages.append(Stage(f'{CHORE_STAGE_PREFIX}{task}', 'Learning a new chore from a task '
+                            'file', (), task, parent, known))
+        parent, known = stages[-1].name, known + (task,)
+    return tuple(stages)
+
+
 def old_tasks(stage: Stage) -> tuple:
     """Tasks the stage's starting model already knows."""
+    if stage.known is not None:
+        return stage.known
     if stage.parent is None:
         return ()
     return seen_tasks(STAGES[stage.parent])
