@@ -2,10 +2,14 @@
 
 Run ``kitchen_bench`` or ``python -m kitchen_sim.bench``. Every loop runs on one core with
 actions drawn in advance; the engine loop also checks the task goal after each step, as an
-agent's episode loop must.
+agent's episode loop must. ``--composites`` times the planner on every goal that combines
+two shipped tasks (``all_of``) instead.
 """
 
 import argparse
+import itertools
+import json
+import pathlib
 import platform
 import sys
 import time
@@ -14,7 +18,9 @@ import gymnasium
 import numpy as np
 
 from kitchen_sim.env import KitchenEnv
+from kitchen_sim.layout import Layout
 from kitchen_sim.planner import Planner
+from kitchen_sim.rules import Recipes
 from kitchen_sim.vocabulary import MAX_EPISODE_STEPS, NUM_ACTIONS
 from kitchen_sim.world import World
 
@@ -53,6 +59,35 @@ def planner_seconds(world: World) -> dict:
         planner.plan(world.initial_state(), task)
         times[task.name] = time.perf_counter() - began
     return times
+
+
+def composite_planning(layout: str, repeats: int = 3) -> list:
+    """Per pair of shipped tasks, the plan of ``all_of: [a, b]`` from the start, timed.
+
+    :returns: records with the pair, the plan's length and non-move actions and the
+        fastest of ``repeats`` plans by a fresh planner in ms; a pair whose goals contradict
+        each other records the loader's reason instead; length None: no plan exists
+    """
+    shipped = [task.name for task in Recipes.load().tasks]
+    records = []
+    for first, second in itertools.combinations(shipped, 2):
+        name = f'{first}_and_{second}'
+        definitions = {'tasks': {name: {'id': 31, 'goal': {'all_of': [first, second]}}}}
+        try:
+            world = World(Layout.load(layout), Recipes.load(extra_tasks=[definitions]))
+        except ValueError as error:
+            records.append({'goal': [first, second], 'refused': str(error).split(': ', 3)[-1]})
+            continue
+        times, plan = [], None
+        for _ in range(repeats):
+            planner = Planner(world)
+            began = time.perf_counter()
+            plan = planner.plan(world.initial_state(), name)
+            times.append(time.perf_counter() - began)
+        records.append({'goal': [first, second], 'length': plan and len(plan),
+                        'non_move_actions': plan and len(plan.non_move_actions),
+                        'ms': round(1000 * min(times), 1)})
+    return records
 
 
 def run(layout: str, task: str, steps: int, seed: int) -> list:
@@ -94,9 +129,30 @@ def main(argv=None) -> int:
                         help='random actions per loop (default %(default)s)')
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--markdown', action='store_true', help='print a Markdown table')
+    parser.add_argument('--composites', action='store_true',
+                        help='time the planner on every two-task all_of goal instead')
+    parser.add_argument('--out', help='with --composites: write the records to this JSON file')
     args = parser.parse_args(argv)
     if args.steps < 1:
         parser.error('--steps must be >= 1')
+    if args.composites:
+        records = composite_planning(args.layout)
+        for record in records:
+            goal = ' + '.join(record['goal'])
+            if 'refused' in record:
+                print(f'{goal:32} refused: {record["refused"]}')
+            elif record['length'] is None:
+                print(f'{goal:32} unreachable (searched in {record["ms"]:.1f} ms)')
+            else:
+                print(f'{goal:32} {record["length"]:3} steps, {record["non_move_actions"]:2} '
+                      f'non-move, {record["ms"]:7.1f} ms')
+        if args.out:
+            pathlib.Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            pathlib.Path(args.out).write_text(json.dumps({
+                'command': 'kitchen_bench --composites --layout ' + args.layout,
+                'layout': args.layout, 'python': platform.python_version(),
+                'machine': platform.machine(), 'records': records}, indent=1) + '\n')
+        return 0
     try:
         rows = run(args.layout, args.task, args.steps, args.seed)
     except (ValueError, FileNotFoundError) as error:

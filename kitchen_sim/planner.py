@@ -11,11 +11,20 @@ Two facts keep the search small and exact:
   deleting such a variant's step from a plan leaves every later useful step applicable and
   the goal reached, so the plan was not shortest. The test suite checks the planner against
   a plain breadth-first search over primitive actions.
+
+A composite goal (``all_of`` several tasks) multiplies the facts the search goes through, one
+part's progress times the other's. Its search is an A* whose heuristic stays exact-safe
+(admissible and consistent): the walk to the nearest cell where a useful action applies, plus
+a sum of pattern databases, one per part, over the facts that part touches, in which each
+useful non-move action's cost is split among the parts it is useful to (cost partitioning:
+the parts' shares add up to at most the action's cost, so the sum is a lower bound).
 """
 
+import collections
 import dataclasses
 import functools
 import heapq
+import math
 
 from kitchen_sim.rules import MOVE_ACTIONS
 from kitchen_sim.vocabulary import MOVE_DELTAS, NUM_ACTIONS
@@ -41,10 +50,15 @@ class Plan:
 
 
 class Planner:
-    """Shortest plans for the tasks of one world."""
+    """Shortest plans for the tasks of one world.
 
-    def __init__(self, world: World):
+    :param composite_heuristic: search composite goals with A* (off: uniform-cost, as every
+        other goal; the same plans' lengths, slower; the tests compare the two)
+    """
+
+    def __init__(self, world: World, composite_heuristic: bool = True):
         self.world = world
+        self.composite_heuristic = composite_heuristic
         layout = world.layout
         used = world.recipes.appliances_used
         self.work_cells = tuple(sorted(c for c, near in layout.adjacent.items() if near & used))
@@ -55,6 +69,7 @@ class Planner:
                 a for a in range(NUM_ACTIONS)
                 if any(v.appliance in near for v in world.recipes.variants[a]))
         self._walks = {cell: layout.shortest_moves(cell) for cell in self.work_cells}
+        self._variants = [v for per_action in world.recipes.variants for v in per_action]
 
     def walk(self, source, target) -> list:
         """Move actions of one shortest walk from ``source`` to ``target``."""
@@ -68,7 +83,6 @@ class Planner:
             cell = nxt
         return moves
 
-    @functools.lru_cache(maxsize=4096)
     def useful_variants(self, task_id: int, bits: int) -> frozenset:
         """Ids of the rule variants that can appear in a shortest plan from facts ``bits``.
 
@@ -77,8 +91,12 @@ class Planner:
         frying-pan rules out of a tea plan.
         """
         task = self.world.recipes.task(task_id)
-        variants = [v for per_action in self.world.recipes.variants for v in per_action]
-        goal = set(_literals(task.goal_mask, task.goal_value))
+        return self._useful_for_goal(task.goal_mask, task.goal_value, bits)
+
+    @functools.lru_cache(maxsize=4096)
+    def _useful_for_goal(self, goal_mask: int, goal_value: int, bits: int) -> frozenset:
+        variants = self._variants
+        goal = set(_literals(goal_mask, goal_value))
         chosen = set()
         while True:
             written = set().union(*(v.writes() for v in variants if id(v) in chosen))
@@ -128,42 +146,51 @@ class Planner:
         if task.holds(start_bits):
             return Plan((), (state,))
         useful = self.useful_variants(task.id, start_bits)
+        steps_for = _UsefulSteps(self, useful)
+        heuristic = _CompositeHeuristic(self, task, start_bits, useful) \
+            if self.composite_heuristic and len(task.parts) > 1 else None
+        scale = heuristic.scale if heuristic else 1
         start_walks = self._walks.get(start_cell) or world.layout.shortest_moves(start_cell)
         best = {}
         parent = {}
         frontier = []
         counter = 0
-        for cell in self.work_cells:
+
+        def push(node, cost):
+            nonlocal counter
+            estimate = heuristic(*node) if heuristic else 0
+            if estimate is not None:  # None: the goal cannot be reached from there
+                # among equal bounds the deepest first: the last layer is searched least
+                heapq.heappush(frontier, (cost * scale + estimate, -cost, counter, node))
+                counter += 1
+
+        for cell in steps_for(start_bits):  # a walk only ever ends where something is done
             if cell in start_walks:
                 node = (cell, start_bits)
                 cost = start_walks[cell][0]
                 if cost < best.get(node, 1 << 30):
                     best[node] = cost
                     parent[node] = None
-                    heapq.heappush(frontier, (cost, counter, node))
-                    counter += 1
+                    push(node, cost)
         while frontier:
-            cost, _, node = heapq.heappop(frontier)
+            _, negative_cost, _, node = heapq.heappop(frontier)
+            cost = -negative_cost
             if cost > best[node]:
                 continue
             cell, bits = node
             if task.holds(bits):
                 return self._rebuild(state, node, parent)
-            successors = []
-            for action in self._actions_at[cell]:
-                new_bits = self._useful_step(cell, bits, action, useful)
-                if new_bits is not None:
-                    successors.append(((cell, new_bits), cost + 1, action))
+            steps = steps_for(bits)
+            successors = [((cell, new_bits), cost + 1, action)
+                          for action, new_bits in steps.get(cell, ())]
             walks = self._walks[cell]
-            for other in self.work_cells:
-                if other != cell:
-                    successors.append(((other, bits), cost + walks[other][0], None))
+            successors += [((other, bits), cost + walks[other][0], None)
+                           for other in steps if other != cell]
             for nxt, nxt_cost, action in successors:
                 if nxt_cost < best.get(nxt, 1 << 30):
                     best[nxt] = nxt_cost
                     parent[nxt] = (node, action)
-                    heapq.heappush(frontier, (nxt_cost, counter, nxt))
-                    counter += 1
+                    push(nxt, nxt_cost)
         return None
 
     def _rebuild(self, state, node, parent):
@@ -197,6 +224,153 @@ class Planner:
             if adequate and self.distance(nxt, task_id) == here - 1:
                 result.add(action)
         return frozenset(result)
+
+
+class _UsefulSteps:
+    """Facts -> {work cell: [(action, new facts), ...]} of the useful steps, memoised.
+
+    Variants of one action that could both match at one cell exclude each other (the loader
+    and ``World`` check it), so a matching useful variant is the one that applies at every
+    work cell next to its appliance.
+    """
+
+    def __init__(self, planner: 'Planner', useful: frozenset):
+        cells_at = collections.defaultdict(list)
+        for cell in planner.work_cells:
+            for appliance in planner.world.layout.adjacent[cell]:
+                cells_at[appliance].append(cell)
+        self._steps = [(action, variant, cells_at[variant.appliance])
+                       for action, per_action in enumerate(planner.world.recipes.variants)
+                       for variant in per_action if id(variant) in useful]
+        self._memo = {}
+
+    def __call__(self, bits: int) -> dict:
+        steps = self._memo.get(bits)
+        if steps is None:
+            steps = {}
+            for action, variant, cells in self._steps:
+                if variant.matches(bits):
+                    new_bits = variant.apply(bits)
+                    if new_bits != bits:
+                        for cell in cells:
+                            steps.setdefault(cell, []).append((action, new_bits))
+            self._memo[bits] = steps
+        return steps
+
+
+class _CompositeHeuristic:
+    """A consistent lower bound on the cost to a composite goal, in units of ``1/scale``.
+
+    ``h(cell, bits)`` = the walk to the nearest work cell where a useful action applies now
+    (moves) + the sum over parts of a pattern database (non-move actions, cost-partitioned).
+    Each database is the exact cost, with moves free and each action costing its share,
+    to reach the goal's literals on the part's facts when only those facts are kept and the
+    rest may be anything (preconditions on dropped facts hold, blocks on them do not).
+    """
+
+    def __init__(self, planner: 'Planner', task, start_bits: int, useful: frozenset):
+        self.planner = planner
+        self.task = task
+        variants = [v for v in planner._variants if id(v) in useful]
+        self._variants = variants
+        parts = task.parts
+        useful_to = [planner._useful_for_goal(mask, value, start_bits) for mask, value in parts]
+        self.scale = math.lcm(*range(1, len(parts) + 1))
+        self._move_share = self.scale // len(parts)
+        self._cell_index = {cell: i for i, cell in enumerate(planner.work_cells)}
+        self._tables = []
+        for i, (mask, value) in enumerate(parts):
+            shares = {}
+            pattern = mask
+            for variant in variants:
+                owners = [j for j, ids in enumerate(useful_to) if id(variant) in ids] \
+                    or [0]
+                shares[id(variant)] = self.scale // len(owners) if i in owners else 0
+                if i in owners:
+                    pattern |= (variant.require_mask | variant.any_mask | variant.set_mask
+                                | sum(s | d for s, d in variant.transfers))
+            self._tables.append((pattern, self._database(pattern, shares, start_bits)))
+
+    def _database(self, pattern: int, shares: dict, start_bits: int) -> dict:
+        """Projected facts -> exact partitioned cost to the goal on ``pattern``, per work cell.
+
+        Moves cost ``move_share`` each, non-move actions their part's share.
+        """
+        planner = self.planner
+        into = collections.defaultdict(list)  # facts -> [(facts before, cost, appliance)]
+        start = start_bits & pattern
+        seen, queue = {start}, [start]
+        while queue:
+            bits = queue.pop()
+            for variant in self._variants:
+                for nxt in _projected_outcomes(variant, bits, pattern):
+                    if nxt != bits:
+                        into[nxt].append((bits, shares[id(variant)], variant.appliance))
+                        if nxt not in seen:
+                            seen.add(nxt)
+                            queue.append(nxt)
+        cells = planner.work_cells
+        count = len(cells)
+        near = [planner.world.layout.adjacent[cell] for cell in cells]
+        walk = [[planner._walks[target][cell][0] * self._move_share for target in cells]
+                for cell in cells]  # walk[target][source]
+        goal_mask, goal_value = self.task.goal_mask & pattern, self.task.goal_value & pattern
+        distance = {b: [math.inf] * count for b in seen}  # facts -> cost per work cell
+        frontier = []
+        for bits, row in distance.items():
+            if bits & goal_mask == goal_value:
+                row[:] = [0] * count
+                frontier += [(0, c, bits) for c in range(count)]
+        while frontier:
+            cost, c, bits = heapq.heappop(frontier)
+            row = distance[bits]
+            if cost > row[c]:
+                continue
+            for source, step in enumerate(walk[c]):
+                if cost + step < row[source]:
+                    row[source] = cost + step
+                    heapq.heappush(frontier, (cost + step, source, bits))
+            for previous, step, appliance in into[bits]:
+                before = distance[previous]
+                if cost + step < before[c] and appliance in near[c]:
+                    before[c] = cost + step
+                    heapq.heappush(frontier, (cost + step, c, previous))
+        return distance
+
+    def __call__(self, cell, bits: int):
+        """The bound for a search node, or None where the goal is out of reach."""
+        if self.task.holds(bits):
+            return 0
+        total, c = 0, self._cell_index[cell]
+        for pattern, table in self._tables:
+            row = table.get(bits & pattern)
+            if row is None or row[c] == math.inf:
+                return None
+            total += row[c]
+        return total
+
+
+def _projected_outcomes(variant, bits: int, pattern: int) -> tuple:
+    """Facts on ``pattern`` after ``variant``, if it may apply when only those are known."""
+    required = variant.require_mask & pattern
+    if bits & required != variant.require_value & pattern:
+        return ()
+    if variant.any_mask and variant.any_mask & ~pattern == 0 and not bits & variant.any_mask:
+        return ()
+    if variant.unless_mask and variant.unless_mask & ~pattern == 0 \
+            and bits & variant.unless_mask == variant.unless_value:
+        return ()
+    outcomes = [bits]
+    for src, dst in variant.transfers:
+        moved = []
+        for b in outcomes:
+            if src & pattern:
+                moved.append((b & ~src) | (dst & pattern) if b & src else b)
+            else:  # the source is unknown: the transfer may or may not happen
+                moved += [b, b | (dst & pattern)]
+        outcomes = moved
+    return tuple({(b & ~(variant.set_mask & pattern)) | (variant.set_value & pattern)
+                  for b in outcomes})
 
 
 def _literals(mask: int, value: int):

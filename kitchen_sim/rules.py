@@ -88,6 +88,9 @@ class Task:
     goal_value: int
     canonical: tuple  # ((appliance, (action, ...)), ...)
     description: str = ''
+    # a composite goal's parts as (mask, value): one per `all_of` entry, then its own facts;
+    # empty for a plain goal. How it was written, not what it means: not compared.
+    parts: tuple = dataclasses.field(default=(), compare=False)
 
     def holds(self, bits: int) -> bool:
         """Whether the goal holds for these facts."""
@@ -292,7 +295,7 @@ class Recipes:
             canonical = _canonical_steps(spec.get('canonical'), task_fail)
             _check_canonical(canonical, variants, goal_mask, goal_value, facts, task_fail)
             tasks.append(Task(name, task_id, goal_mask, goal_value, canonical,
-                              str(spec.get('description', ''))))
+                              str(spec.get('description', '')), goals.task_parts(name)))
         for name in fragments:
             goals.fragment_goal(name)  # a fragment no task uses is still checked
         tasks.sort(key=lambda t: t.id)
@@ -392,6 +395,18 @@ class _GoalResolver:
     def task_goal(self, name) -> tuple:
         """(mask, value) of a task's goal."""
         return self._mask_value(self._literals(('tasks', name), ()))
+
+    def task_parts(self, name) -> tuple:
+        """(mask, value) of each ``all_of`` entry of a task's goal and of its own facts."""
+        spec = self._specs['tasks', name]
+        parts = [self._mask_value(self._literals(found, ()))
+                 for part in spec.get('all_of', [])
+                 for found in [('tasks', part) if ('tasks', part) in self._specs
+                               else ('fragments', part)]]
+        own = {f: (v, '') for f, v in spec.items() if f != 'all_of'}
+        if parts and own:
+            parts.append(self._mask_value(own))
+        return tuple(parts)
 
     def fragment_goal(self, name) -> tuple:
         """(mask, value) of a fragment."""

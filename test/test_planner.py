@@ -138,3 +138,48 @@ def test_a_blocking_unless_is_lifted_by_the_plan():
     distance, firsts = breadth_first(world, state, task, 5)
     assert distance == 3 == planner.distance(state, task.id)
     assert firsts == planner.optimal_actions(state, task.id) == {int(Action.HEAT_UP)}
+
+
+COMPOSITES = {'tea_and_stove': ['make_tea', 'clean_stove'],
+              'soup_and_stove': ['make_soup', 'clean_stove'],
+              'omelette_and_stove': ['make_omelette', 'clean_stove'],
+              'soup_and_omelette': ['make_soup', 'make_omelette'],
+              'pancakes_and_stove': ['make_pancakes', 'clean_stove'],
+              'soup_and_pasta': ['make_soup', 'make_pasta']}  # consistent, but no plan
+
+
+@pytest.fixture(scope='module')
+def composite_world():
+    definitions = {'tasks': {name: {'id': 20 + i, 'goal': {'all_of': parts}}
+                             for i, (name, parts) in enumerate(COMPOSITES.items())}}
+    return World.load(extra_tasks=[definitions])
+
+
+@pytest.mark.timeout(300)
+def test_composite_goals_a_star_finds_the_uniform_cost_plans_length(composite_world):
+    world = composite_world
+    fast, plain = Planner(world), Planner(world, composite_heuristic=False)
+    cells = world.layout.kitchen_cells()
+    for name in COMPOSITES:
+        for cell in (cells[0], cells[len(cells) // 2], cells[-1]):
+            state = world.initial_state(cell)
+            plan = fast.plan(state, name)
+            expected = plain.plan(state, name)
+            assert (plan is None) == (expected is None) == (name == 'soup_and_pasta'), name
+            if plan is not None:
+                assert len(plan) == len(expected), (name, cell)
+                assert world.recipes.task(name).holds(world.facts(plan.states[-1]))
+
+
+@pytest.mark.timeout(300)
+def test_composite_goals_no_shorter_plan_from_mid_plan_states(composite_world):
+    world = composite_world
+    planner = Planner(world)
+    for name in ['tea_and_stove', 'soup_and_omelette', 'pancakes_and_stove']:
+        task = world.recipes.task(name)
+        plan = planner.plan(world.initial_state(), task)
+        for remaining in (4, 8):
+            state = plan.states[len(plan) - remaining]
+            distance, firsts = breadth_first(world, state, task, remaining + 1)
+            assert distance == remaining == planner.distance(state, task.id), name
+            assert firsts == planner.optimal_actions(state, task.id), (name, remaining)

@@ -104,3 +104,20 @@ def test_ablation_table_matches_its_records():
             reached, _, steps = cell.partition(', ')
             assert reached == f"{entry['threshold_reached']}/{entry['seeds']}"
             assert number(steps) == entry['median_threshold_steps']
+
+
+def test_composite_planning_table_matches_its_records():
+    records = json.loads((REPO / 'results/bench/composite_planning.json').read_text())['records']
+    rows = table_after('<!-- composites: results/bench/composite_planning.json -->')
+    assert len(rows) == len(records)
+    for (goal, length, non_move, ms), record in zip(rows, records):
+        assert goal == ' + '.join(record['goal'])
+        if 'refused' in record:
+            assert length == f'refused: {record["refused"]}'
+        elif record['length'] is None:
+            assert length == 'no plan exists' and number(ms) == record['ms']
+        else:
+            assert (number(length), number(non_move), number(ms)) == (
+                record['length'], record['non_move_actions'], record['ms'])
+    within = [r for r in records if (r.get('non_move_actions') or 99) <= 20]
+    assert max(r['ms'] for r in within) <= 200  # the README says every such goal met it
