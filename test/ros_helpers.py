@@ -137,10 +137,12 @@ class BackgroundSpin:
         self.thread.join(5.0)
 
 
-def plain_rollout(policy, task, episodes, seed=0, max_episode_steps=1000, random_start=False):
+def plain_rollout(policy, task, episodes, seed=0, max_episode_steps=1000, random_start=False,
+                  extra_tasks=None):
     """Reference trajectories: ``policy.act`` on a plain ``KitchenEnv`` loop (no graph code)."""
     from kitchen_sim.env import KitchenEnv
-    env = KitchenEnv(task=task, max_episode_steps=max_episode_steps, random_start=random_start)
+    env = KitchenEnv(task=task, max_episode_steps=max_episode_steps, random_start=random_start,
+                     extra_tasks=extra_tasks)
     runs = []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed if episode == 0 else None)

@@ -20,7 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from ros_helpers import domain_id, Inbox, plain_rollout, smoke_checkpoint
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from hrl_agent.learn.policy import load_policy
@@ -211,3 +211,44 @@ def test_rollout_executable_with_processes(user_env, tmp_path_factory):
     bad = subprocess.run([str(BIN / 'rollout'), '--checkpoint', 'missing.pt'],
                          env=user_env, capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "checkpoint 'missing.pt' not found" in bad.stderr
+
+
+def set_parameters(graph, node, **values):
+    """``ros2 param set`` through the node's parameter services; the results."""
+    client = AsyncParameterClient(graph.driver, f'/kitchen/{node}')
+    assert graph.spin_until(client.services_are_ready)
+    future = client.set_parameters([
+        Parameter(k, Parameter.Type.STRING_ARRAY if isinstance(v, list) else None, v)
+        for k, v in values.items()])
+    assert graph.spin_until(future.done)
+    return future.result().results
+
+
+def test_a_running_graph_learns_a_chore_from_a_file(graph, tmp_path):
+    progress = Inbox(graph.driver, String, ri.PROGRESS_TOPIC, ri.EVENT_QOS)
+    graph.start('trainer', 'trainer_node', {'out_dir': str(tmp_path), 'tasks': '[make_tea]',
+                                            'max_steps': 100})
+
+    def train():
+        done = len([m for m in progress.messages if '"done"' in m.data])
+        assert graph.call('/kitchen/trainer_node/train').success
+        assert graph.spin_until(lambda: len([m for m in progress.messages
+                                             if '"done"' in m.data]) > done, 60.0)
+        return json.loads(progress.messages[-1].data)['checkpoint']
+    train()  # make_tea, then the chore on top of it, from the node's own checkpoint
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('tasks: {brew: {id: 13, goal: {has_coffee: true}}}\n')
+    for node in ('sim_node', 'trainer_node'):
+        refused = set_parameters(graph, node, task_files=[str(broken)])[0]
+        assert not refused.successful and "unknown fact 'has_coffee'" in refused.reason
+        assert set_parameters(graph, node, task_files=['make_boiled_water'])[0].successful
+    assert set_parameters(graph, 'trainer_node', new_task='make_boiled_water')[0].successful
+    checkpoint = train()
+    assert load_policy(checkpoint).task_ids == [2, 7]
+    assert set_parameters(graph, 'sim_node', task='make_boiled_water')[0].successful
+    graph.spin_until(lambda: False, 1.0)  # master and executor reload the announced checkpoint
+    end = run_episode(graph, timeout=60.0)
+    assert end['task'] == 'make_boiled_water'
+    reference = plain_rollout(load_policy(checkpoint), 'make_boiled_water', 1,
+                              max_episode_steps=STEPS, extra_tasks=['make_boiled_water'])
+    assert end['actions'] == reference[0]['actions']
