@@ -12,6 +12,9 @@ def test_measure_records_threshold_and_greedy_competence():
     assert record['greedy_length_ratio'] >= 1.0
     assert record['evaluations'][-1][1] == 1.0
     assert record['steps'] <= 60000 + 1000  # an episode may overshoot a chunk
+    curve = record['success_curve']  # training success over the last 100, at each evaluation
+    assert [s for s, _ in curve] == [s for s, _ in record['evaluations']]
+    assert curve[-1][1] >= 0.75 and all(0 <= rate <= 1 for _, rate in curve)
 
 
 def test_main_resumes_and_summarizes(tmp_path, capsys):

@@ -28,7 +28,7 @@ def test_rows_and_summary(tmp_path):
     assert found == [('4.1.4', 0, 0.25), ('4.1.4', 1, None)]
     (summary,) = transfer.summarize(rows)
     assert summary['ratios'] == [0.25] and summary['retained'] == [3, 4]
-    assert '| dqn_table | 4.1.4 | make_soup | 2 | 100 | 400 | 0.250 | 3/4 | - |' in \
+    assert '| dqn_table | 4.1.4 | make_soup | 2 | 100 | 400 | 0.250 | - | 3/4 | - |' in \
         transfer.markdown([summary])
 
 
@@ -46,3 +46,29 @@ def test_missing_files_are_a_clear_error(tmp_path, capsys):
     assert transfer.main(['--run', str(tmp_path / 'none'), '--competence',
                           str(tmp_path / 'none.json'), '--out', str(tmp_path / 'o.json')]) == 2
     assert 'cannot read' in capsys.readouterr().err
+
+
+def test_normalised_auc_and_its_forward_transfer():
+    # a rate of 1 from step 100 on, over 200 steps: a ramp to 100, then flat
+    assert transfer.normalised_auc([[100, 1.0]], 200) == 0.75
+    assert transfer.normalised_auc([[100, 0.5], [200, 0.5]], 200) == 0.375
+    after, alone = [[100, 1.0]], [[100, 0.0], [200, 1.0]]  # alone: 0.25 over 200 steps
+    with_old, scratch, gain = transfer.auc_forward_transfer(after, alone)
+    assert (with_old, scratch) == (0.75, 0.25) and gain == (0.75 - 0.25) / 0.75
+    _, _, none = transfer.auc_forward_transfer(alone, alone)
+    assert none == 0
+    assert transfer.auc_forward_transfer(alone, after)[2] < 0  # slower after the old tasks
+    assert transfer.auc_forward_transfer([], alone) == (None, None, None)
+
+
+def test_rows_carry_the_auc_transfer_from_progress_and_competence_curves(tmp_path):
+    competence = write_run(tmp_path)
+    folder = stage_dir(tmp_path, 'dqn_table', 0, '4.1.4')
+    (folder / 'progress.jsonl').write_text(''.join(
+        json.dumps({'steps': s, 'success_rate': {'make_soup': p}}) + '\n'
+        for s, p in ((50, 0.5), (100, 1.0))))
+    competence['records'][0]['success_curve'] = [[200, 0.5], [400, 1.0]]
+    row = transfer.transfer_rows(tmp_path, competence)[0]
+    assert row['auc_after_old_tasks'] == transfer.normalised_auc([[50, 0.5], [100, 1.0]], 400)
+    assert row['auc_alone'] == transfer.normalised_auc([[200, 0.5], [400, 1.0]], 400)
+    assert 0 < row['auc_forward_transfer'] < 1

@@ -5,7 +5,9 @@ r"""Time to competence: steps and seconds per learner and task, to the threshold
 ``hrl_competence`` trains every (learner, task, seed) from scratch on one task, evaluates the
 greedy policy every ``--eval-every`` steps, and records the first step (and training seconds)
 at which the 75-of-100 threshold was met and at which greedy accuracy reached 100%, with the
-greedy length over the planner's optimum there. Records are appended to ``--out`` (JSON) as
+greedy length over the planner's optimum there, and the training success curve (the success
+rate over the task's last 100 training episodes at every evaluation) that ``hrl_transfer``
+integrates for the normalised-AUC forward transfer. Records are appended to ``--out`` (JSON) as
 they finish, so an interrupted run continues where it stopped; ``--markdown`` prints the
 summary table. Runs go to ``--workers`` processes, one torch thread each.
 
@@ -49,13 +51,15 @@ def measure(learner: str, hparams, task: str, seed: int, layout: str | None, max
     trainer = build_trainer(learner, config, [task], seed=seed)
     record = {'learner': learner, 'hparams': str(hparams), 'task': task, 'seed': seed,
               'layout': config.env.layout, 'greedy_steps': None, 'greedy_time_s': None,
-              'greedy_length_ratio': None, 'evaluations': []}
+              'greedy_length_ratio': None, 'evaluations': [], 'success_curve': []}
+    task_id = trainer.world.recipes.task(task).id
     started = time.perf_counter()
     while trainer.steps < max_steps:
         trainer.run(max_steps=min(max_steps, trainer.steps + eval_every))
         evaluation = trainer.evaluate(episodes=eval_episodes)
         accuracy = evaluation['accuracy'][task]
         record['evaluations'].append([trainer.steps, accuracy])
+        record['success_curve'].append([trainer.steps, trainer.tracker.success_rate(task_id)])
         if accuracy >= 1.0 and record['greedy_steps'] is None:
             record.update(greedy_steps=trainer.steps, greedy_time_s=trainer.elapsed_s,
                           greedy_length_ratio=evaluation['length_ratio'][task])
