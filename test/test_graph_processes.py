@@ -38,6 +38,11 @@ STEPS = 150
 @pytest.fixture(scope='module')
 def user_env():
     """The environment after ``export AMENT_PREFIX_PATH=$VIRTUAL_ENV; . install/setup.bash``."""
+    return installed_env(DOMAIN)
+
+
+def installed_env(domain):
+    """The users' environment for the installed executables, on ROS domain ``domain``."""
     if not (BIN / 'sim_node').exists():
         pytest.skip('install/ is missing: run colcon build (scripts/run-tests does) first')
     venv = str(pathlib.Path(sys.executable).parents[1])
@@ -45,7 +50,7 @@ def user_env():
               f'. {REPO}/install/setup.bash; env -0')
     raw = subprocess.run(['bash', '-c', script], check=True, capture_output=True).stdout
     env = dict(item.split('=', 1) for item in raw.decode().split('\0') if '=' in item)
-    env.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return env
 
 

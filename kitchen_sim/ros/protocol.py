@@ -6,8 +6,11 @@ field for a header before the data); the payload follows. A receiver drops a mes
 is malformed, stale or a duplicate by looking at those two numbers.
 """
 
+import fcntl
 import json
 import os
+import pathlib
+import time
 
 from geometry_msgs.msg import Pose2D
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
@@ -36,13 +39,53 @@ def localhost_unless_widened(environ=None) -> str:
     return environ.setdefault(DISCOVERY_RANGE_VARIABLE, 'LOCALHOST')
 
 
+SHARED_MEMORY_DIR = pathlib.Path('/dev/shm')
+
+
+def remove_dead_shared_memory(folder=SHARED_MEMORY_DIR, min_age_s: float = 10.0) -> list:
+    """Delete the Fast DDS shared-memory files whose owning process has died; their names.
+
+    Fast DDS keeps each segment and port next to a lock file (``<name>_el`` or ``_sl``) that
+    its owner holds while alive. A SIGKILLed process cannot remove them, so they pile up; a
+    lock file nobody holds marks such leftovers. Lock files younger than ``min_age_s`` are
+    left alone: a process starting beside this one may not have taken its lock yet. Every
+    executable calls this at start-up.
+    """
+    removed = []
+    try:
+        locks = sorted(p for p in folder.glob('fastrtps_*') if p.name[-3:] in ('_el', '_sl'))
+    except OSError:
+        return removed
+    now = time.time()
+    for lock in locks:
+        try:
+            if now - lock.stat().st_mtime < min_age_s:
+                continue
+            with open(lock, 'ab') as stream:
+                fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)  # fails while the owner lives
+        except OSError:
+            continue
+        segment = lock.with_name(lock.name[:-3])
+        for path in (lock, segment, folder / f'sem.{segment.name}_mutex'):
+            try:
+                path.unlink()
+                removed.append(path.name)
+            except FileNotFoundError:
+                pass
+            except OSError:
+                break
+    return removed
+
+
 def spin_node(make_node, args=None):
     """The ``main`` of every node executable.
 
-    Discovery kept on localhost unless widened, ``rclpy.init``, ``make_node()`` spun until
-    Ctrl-C or shutdown, then the node destroyed and rclpy shut down.
+    Discovery kept on localhost unless widened, the shared memory of dead Fast DDS processes
+    removed, ``rclpy.init``, ``make_node()`` spun until Ctrl-C or shutdown, then the node
+    destroyed and rclpy shut down.
     """
     localhost_unless_widened()
+    remove_dead_shared_memory()
     rclpy.init(args=args)
     node = None
     try:
