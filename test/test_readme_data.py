@@ -85,9 +85,10 @@ def test_transfer_table_matches_its_summary():
         assert number(row[4]) == entry['median_steps_after']
         assert number(row[5]) == entry['median_steps_alone']
         assert row[6] == ', '.join(f'{r:.3f}' for r in entry['ratios'])
-        assert row[7] == f"{entry['retained'][0]}/{entry['retained'][1]}"
+        assert row[7] == ', '.join(f'{t:.2f}' for t in entry['auc_forward_transfers'])
+        assert row[8] == f"{entry['retained'][0]}/{entry['retained'][1]}"
         again = entry['retained_with_new_masters']
-        assert row[8] == ('-' if again is None else f'{again[0]}/{again[1]}')
+        assert row[9] == ('-' if again is None else f'{again[0]}/{again[1]}')
 
 
 def test_ablation_table_matches_its_records():
