@@ -51,7 +51,7 @@ class TinyPolicy:
             net.load_state_dict({n: state[f'sub.{k}.{n}'] for n in ('weight', 'bias')})
         return policy
 
-    def master_action(self, obs):
+    def master_action(self, obs, step=None):
         """Greedy sub-policy index for the task named by the observation's task bits."""
         bits = np.asarray(obs[OBS_TASK_START:], dtype=np.int64)
         task_id = int(bits.dot(1 << np.arange(len(bits))[::-1]))
@@ -65,7 +65,7 @@ class TinyPolicy:
         with torch.no_grad():
             return int(self.subpolicies[k](torch.as_tensor(obs)).argmax())
 
-    def act(self, obs):
+    def act(self, obs, step=None):
         """``(k, action)``."""
         k = self.master_action(obs)
         return k, self.subpolicy_action(k, obs)

@@ -33,8 +33,9 @@ def checkpoints(tmp_path):
     return paths
 
 
-def start(ros, checkpoint):
-    master = ros.add(MasterNode(TinyPolicy.load, context=ros.context, parameter_overrides=[
+def start(ros, checkpoint, loader=TinyPolicy.load):
+    """A master node (``loader`` None: the package's own) and a probe."""
+    master = ros.add(MasterNode(loader, context=ros.context, parameter_overrides=[
         Parameter('checkpoint', value=checkpoint)]))
     probe = ros.add(Node('probe', namespace=ri.NAMESPACE, context=ros.context))
     choices = Inbox(probe, Int32MultiArray, ri.SUBPOLICY_TOPIC, ri.LOCKSTEP_QOS)
@@ -201,3 +202,21 @@ def test_task_meaning_problem_without_definitions_is_no_objection():
     assert task_meaning_problem({}, policy, 2) is None
     with pytest.raises(ValueError, match='malformed task definitions'):
         sim_task_meanings({'tasks': {'x': {'goal': {}}}})
+
+
+def test_a_committing_master_holds_its_choice_by_the_messages_steps(ros, tmp_path):
+    from hrl_agent.learn.tabular import observation_key
+    from hrl_agent.learn.trainers import build_trainer
+    trainer = build_trainer('hrl_table', {'agent': 'hrl_table', 'master_commit_steps': 3,
+                                          'cycles': 1, 'collect_steps': 200}, ['make_tea'])
+    trainer.run()
+    tea = observations('make_tea')
+    for obs, k in ((tea[0], 0), (tea[1], 2), (tea[2], 2), (tea[3], 1)):
+        for choice in range(3):
+            trainer.masters[2].update(observation_key(obs), choice,
+                                      50.0 if choice == k else -50.0, 1.0)
+    path = str(trainer.save(tmp_path / 'commit.pt'))
+    master, _, choices, obs_pub = start(ros, path, loader=None)
+    for step in range(4):
+        assert ask(ros, obs_pub, choices, 1, step, tea[step])
+    assert [c[2] for c in choices.data()] == [0, 0, 0, 1]  # chosen at steps 0 and 3

@@ -38,7 +38,7 @@ def test_optimal_policy_scores_accuracy_one_and_ratio_one(world, planner):
 
     plan = planner.plan(world.initial_state(), tea)
     steps = iter(plan.actions)
-    result = evaluate_policy(world, lambda obs: (0, next(steps)), [tea], episodes=100,
+    result = evaluate_policy(world, lambda obs, step: (0, next(steps)), [tea], episodes=100,
                              planner=planner)
     assert result['accuracy']['make_tea'] == 1.0
     assert result['length_ratio']['make_tea'] == pytest.approx(1.0)
@@ -48,14 +48,14 @@ def test_optimal_policy_scores_accuracy_one_and_ratio_one(world, planner):
 
 def test_failing_policy_and_random_starts(world, planner):
     tea = world.recipes.task('make_tea')
-    result = evaluate_policy(world, lambda obs: (1, 0), [tea], episodes=4, max_steps=30,
+    result = evaluate_policy(world, lambda obs, step: (1, 0), [tea], episodes=4, max_steps=30,
                              random_start=True, rng=np.random.default_rng(0),
                              num_subpolicies=2, optimality=False)
     assert result['accuracy']['make_tea'] == 0.0 and result['length_ratio']['make_tea'] is None
     assert result['optimal_length']['make_tea'] is None
     assert result['distinct_episodes'] == 4 and result['subpolicy_usage']['make_tea'] == [0, 120]
     with pytest.raises(ValueError):
-        evaluate_policy(world, lambda obs: (0, 0), [tea], episodes=0, planner=planner)
+        evaluate_policy(world, lambda obs, step: (0, 0), [tea], episodes=0, planner=planner)
 
 
 def test_retention():

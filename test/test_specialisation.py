@@ -33,7 +33,7 @@ class ScriptedPolicy:
         self._phases = {world.observe(state, task.id).tobytes(): state for state in plan.states}
         self.num_subpolicies = 3
 
-    def master_action(self, obs):
+    def master_action(self, obs, step=None):
         if not self.by_phase:
             return 0
         state = self._phases[obs.tobytes()]

@@ -167,3 +167,44 @@ def test_a_retrained_master_on_frozen_subpolicies_solves_the_task():
     assert report['cycles'] == 1 and trainer.masters[trainer.old_tasks[0].id] is not old_master
     assert all(t.state_dict()['values'].equal(b) for t, b in zip(trainer.subpolicies, before))
     assert trainer.evaluate(episodes=1)['accuracy']['make_pancakes'] == 1.0
+
+
+def test_master_commitment_holds_a_choice_for_its_span():
+    from hrl_agent.learn.policy import MasterCommitment
+    fresh = iter(range(100))
+    commitment = MasterCommitment(3)
+    ks = [commitment.choice(step, 2, lambda: next(fresh)) for step in range(7)]
+    assert ks == [0, 0, 0, 1, 1, 1, 2]                     # new choices at 0, 3, 6
+    assert commitment.choice(0, 2, lambda: next(fresh)) == 3  # a new episode
+    assert commitment.choice(4, 2, lambda: next(fresh)) == 4  # mid-span, nothing held
+    assert commitment.choice(5, 2, lambda: next(fresh)) == 4
+    assert commitment.choice(5, 6, lambda: next(fresh)) == 5  # another task's span
+    every_step = MasterCommitment(1)
+    assert [every_step.choice(s, 2, lambda: next(fresh)) for s in range(2)] == [6, 7]
+
+
+@pytest.mark.timeout(120)
+def test_a_committing_master_learns_and_its_checkpoint_keeps_the_commitment(tmp_path):
+    from hrl_agent.learn.metrics import greedy_episode
+    from hrl_agent.learn.policy import load_policy
+    trainer = build_trainer('hrl_table', 'hrl_table_commit', ['make_pancakes'],
+                            out_dir=tmp_path, seed=0)
+    trainer.run(max_steps=400000, stop_at_threshold=True)
+    assert trainer.status()['threshold_reached']
+    world, task = trainer.world, trainer.world.recipes.task('make_pancakes')
+    solved, length, ks, _ = greedy_episode(world, task, trainer.greedy_act(),
+                                           world.initial_state(), 1000)
+    assert all(k == ks[i - i % 5] for i, k in enumerate(ks))  # k changes only at 0, 5, 10...
+    # two observations whose masters prefer different sub-policies: held within a span
+    first, second = (world.observe(world.initial_state(cell), task.id)
+                     for cell in world.layout.kitchen_cells()[:2])
+    master = trainer.masters[task.id]
+    for obs, k in ((first, 0), (second, 2)):
+        for choice in range(3):
+            master.update(observation_key(obs), choice, 50.0 if choice == k else -50.0, 1.0)
+    act = trainer.greedy_act()
+    assert [act(first, 0)[0], act(second, 1)[0], act(second, 5)[0]] == [0, 0, 2]
+    policy = load_policy(trainer.save())
+    assert policy.commitment.steps == 5
+    again = greedy_episode(world, task, policy.act, world.initial_state(), 1000)
+    assert again[:3] == (solved, length, ks)

@@ -29,7 +29,7 @@ def episode_frames(world, policy, task, max_steps=200, scale=0.5):
     frames, solved = [], False
     for step in range(max_steps + 1):
         obs = world.observe(state, task.id)
-        k = policy.master_action(obs)
+        k = policy.master_action(obs, step)
         rgb = render_rgb(world, state)
         x, y = world.cell(state)
         disc = rgb[y * CELL_PIXELS:(y + 1) * CELL_PIXELS, x * CELL_PIXELS:(x + 1) * CELL_PIXELS]

@@ -309,6 +309,11 @@ class TableHRLConfig:
     subpolicy_batch_by_k: bool = True
     """Sub-policy k learns only from the steps it took (else every sub-policy learns from
     every step, and the K tables become one)."""
+    master_commit_steps: int = 1
+    """The master chooses at steps 0, M, 2M, ... of an episode and keeps its choice in
+    between (MLSH-style commitment), learning one semi-Markov update per span: the span's
+    discounted reward plus gamma^M times the best value after it. 1: it chooses every step,
+    as in the thesis."""
     relabel: bool = True
     """Every sub-policy transition also trains the other tasks of the run (rewards by rules)."""
     replay_size: int = 100000
@@ -329,6 +334,8 @@ class TableHRLConfig:
         _require(self.remind_every >= 1, 'remind_every', self.remind_every, '>= 1')
         _require(self.num_subpolicies >= 1, 'num_subpolicies', self.num_subpolicies, '>= 1')
         _require(self.replay_size >= 1, 'replay_size', self.replay_size, '>= 1')
+        _require(self.master_commit_steps >= 1, 'master_commit_steps',
+                 self.master_commit_steps, '>= 1')
         _require(self.master_init in ('optimistic', 'subpolicies'), 'master_init',
                  self.master_init, "'optimistic' or 'subpolicies'")
 

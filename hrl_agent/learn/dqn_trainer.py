@@ -163,9 +163,9 @@ class DQNTrainer(Trainer):
         return True
 
     def greedy_act(self):
-        """The current greedy policy as ``act(obs) -> (0, a)``."""
+        """The current greedy policy as ``act(obs, step) -> (0, a)``."""
         learner = self.agent.q
-        return lambda obs: (0, learner.greedy(torch.from_numpy(obs).unsqueeze(0)))
+        return lambda obs, step=None: (0, learner.greedy(torch.from_numpy(obs).unsqueeze(0)))
 
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()

@@ -221,11 +221,11 @@ class HRLTrainer(Trainer):
         return task_id in self.agent.masters
 
     def greedy_act(self):
-        """The current greedy policy as ``act(obs) -> (k, a)`` (ValueError for untrained tasks)."""
+        """The greedy policy as ``act(obs, step) -> (k, a)`` (ValueError for untrained tasks)."""
         masters = self.agent.masters
         subpolicies = self.agent.subpolicies
 
-        def act(obs):
+        def act(obs, step=None):  # the neural master chooses every step
             task_id = task_id_of(obs)
             master = masters.get(task_id)
             if master is None:

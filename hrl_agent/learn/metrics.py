@@ -75,12 +75,15 @@ class SuccessTracker:
 
 
 def greedy_episode(world, task, act, start_state: int, max_steps: int):
-    """Run one episode with ``act(obs) -> (k, a)``; returns (solved, length, ks, reward)."""
+    """Run one episode with ``act(obs, step) -> (k, a)``; returns (solved, length, ks, reward).
+
+    ``step`` is the number of actions taken so far (a committing master needs it).
+    """
     state = start_state
     ks = []
     total = 0.0
     for length in range(1, max_steps + 1):
-        k, action = act(world.observe(state, task.id))
+        k, action = act(world.observe(state, task.id), length - 1)
         ks.append(k)
         state, reward, _ = world.step(state, action)
         total += reward
@@ -98,7 +101,7 @@ def evaluate_policy(world, act, tasks, episodes: int = 100, max_steps: int = 100
     of the ``episodes`` episodes is the same: it is run once and counted ``episodes`` times
     (``distinct_episodes`` says how many ran).
 
-    :param act: ``act(obs) -> (k, a)``.
+    :param act: ``act(obs, step) -> (k, a)``.
     :param tasks: ``Task`` objects.
     :param planner: a ``kitchen_sim.Planner`` for the optimal lengths (built if None).
     :param optimality: False skips the planner (``optimal_length``, ``length_ratio`` None).
@@ -155,7 +158,7 @@ def subpolicy_usage(world, act, num_subpolicies, task, episodes, retrained=False
     """Share of greedy episodes choosing each sub-policy k at each timestep (figs 4.7, 4.8).
 
     :param world: the world the policy acts in.
-    :param act: the greedy policy, ``act(obs) -> (k, action)``.
+    :param act: the greedy policy, ``act(obs, step) -> (k, action)``.
     :param num_subpolicies: K.
     :param task: the task name the episodes run.
     :param episodes: number of greedy (epsilon 0) episodes.

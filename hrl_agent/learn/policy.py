@@ -23,12 +23,41 @@ def task_id_of(obs) -> int:
     return int(np.rint(bits).astype(np.int64) @ _BIT_WEIGHTS)
 
 
+class MasterCommitment:
+    """The master's choice held for ``steps`` steps of an episode (MLSH-style commitment).
+
+    A new choice is made at steps 0, N, 2N, ... of an episode (``step`` counts the episode's
+    actions so far); in between, the held one is returned. Without a held choice for the
+    current span (a node restarted mid-span), it chooses anew and holds that. ``steps`` 1,
+    or no ``step``, re-chooses every step (the thesis's master).
+    """
+
+    def __init__(self, steps: int = 1):
+        self.steps = int(steps)
+        self._held = None  # (first step of the span, task id, k)
+
+    def choice(self, step, task_id: int, choose) -> int:
+        """The k for this step; ``choose()`` makes a new choice."""
+        if self.steps <= 1 or step is None:
+            return choose()
+        start = step - step % self.steps
+        if step != start and self._held is not None and self._held[:2] == (start, task_id):
+            return self._held[2]
+        k = choose()
+        self._held = (start, task_id, k)
+        return k
+
+
 class HierarchicalPolicy:
-    """Per-task masters and K sub-policies, all greedy."""
+    """Per-task masters and K sub-policies, all greedy.
+
+    :param commit_steps: the master re-chooses every this many steps (needs ``step``)
+    """
 
     def __init__(self, agent: str, masters: dict, subpolicies: list, task_registry: dict,
-                 task_definitions=None):
+                 task_definitions=None, commit_steps: int = 1):
         self.agent = agent
+        self.commitment = MasterCommitment(commit_steps)
         self.masters = masters          # task id -> NumpyQNetwork over K outputs
         self.subpolicies = subpolicies  # k -> NumpyQNetwork over the primitive actions
         self.task_registry = dict(task_registry)
@@ -45,13 +74,18 @@ class HierarchicalPolicy:
         """Ids of the tasks this policy can drive (those with a master; DQN: trained ones)."""
         return sorted(self.masters)
 
-    def master_action(self, obs) -> int:
+    def master_action(self, obs, step=None) -> int:
         """Greedy k of the master of the task encoded in ``obs``.
 
+        :param step: the episode's actions so far; with ``commit_steps`` > 1 the master
+            keeps its choice between its choice points
         :raises ValueError: the checkpoint has no master for that task.
         """
         obs = _check(obs)
         task_id = task_id_of(obs)
+        return self.commitment.choice(step, task_id, lambda: self._choose(obs, task_id))
+
+    def _choose(self, obs, task_id: int) -> int:
         master = self.masters.get(task_id)
         if master is None:
             names = {v: k for k, v in self.task_registry.items()}
@@ -68,9 +102,9 @@ class HierarchicalPolicy:
             raise ValueError(f'sub-policy {k} outside 0..{self.num_subpolicies - 1}')
         return int(np.argmax(self.subpolicies[int(k)](_check(obs))))
 
-    def act(self, obs) -> tuple:
+    def act(self, obs, step=None) -> tuple:
         """(k, a): the master's choice and that sub-policy's action."""
-        k = self.master_action(obs)
+        k = self.master_action(obs, step)
         return k, self.subpolicy_action(k, obs)
 
 
@@ -115,7 +149,8 @@ def load_policy(path) -> HierarchicalPolicy:
     except KeyError as error:
         raise ValueError(f'checkpoint {path}: missing key {error}') from None
     return HierarchicalPolicy(state['agent'], masters, subpolicies, state['task_registry'],
-                              state.get('task_definitions'))
+                              state.get('task_definitions'),
+                              int(state['config'].get('master_commit_steps', 1)))
 
 
 def _check(obs) -> np.ndarray:

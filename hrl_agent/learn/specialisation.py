@@ -60,9 +60,9 @@ def specialisation(world, policy, tasks, episodes: int = 20, max_steps: int = 10
             state = world.initial_state(start)
             previous = None
             run = []
-            for _ in range(max_steps):
+            for step in range(max_steps):
                 obs = world.observe(state, task.id)
-                k = policy.master_action(obs)
+                k = policy.master_action(obs, step)
                 phase = phase_of(world, task, state)
                 run.append((phase, k))
                 if previous is not None and previous[0] == phase:

@@ -10,6 +10,7 @@ reward and end computed by the rules).
 import time
 
 from hrl_agent.learn import checkpoint
+from hrl_agent.learn.policy import MasterCommitment
 from hrl_agent.learn.tabular import observation_key, QTable, subpolicy_prior, TransitionRing
 from hrl_agent.learn.trainer import locked, Trainer
 from kitchen_sim.vocabulary import NUM_ACTIONS, REWARD_TASK_DONE
@@ -54,13 +55,15 @@ class TableTrainer(Trainer):
         target = reward if terminal else reward + cfg.gamma * table.max_value(next_key)
         table.update(key, choice, target, cfg.learning_rate)
 
-    def _run_episode(self, task, step_budget, choose, on_step, learn):
+    def _run_episode(self, task, step_budget, choose, on_step, learn, end=None):
         """Act from the start until the goal, the length cap or ``step_budget`` steps.
 
-        :param choose: ``(state) -> (k, action)``
-        :param on_step: ``(state, action, k, base reward, next state)``, after each step
+        :param choose: ``(state, step) -> (k, action)``, ``step`` the episode's steps so far
+        :param on_step: ``(state, action, k, base reward, next state, step)``, after each
+            step (``step``: its index in the episode)
         :param learn: the same signature, called over the whole episode from the last step
             back when the episode ends (the backward sweep; a cut episode is swept too)
+        :param end: ``(steps)`` with the episode's list of those tuples, at its end
         :returns: (solved, length, total reward, finished: False if cut by the budget)
         """
         state = self._start_state()
@@ -68,11 +71,11 @@ class TableTrainer(Trainer):
         total = 0.0
         solved = False
         while len(episode) < self.config.env.max_episode_steps and len(episode) < step_budget:
-            k, action = choose(state)
+            k, action = choose(state, len(episode))
             next_state, base_reward, _ = self.world.step(state, action)
             step = (state, action, k, base_reward, next_state)
             episode.append(step)
-            on_step(*step)
+            on_step(*step, len(episode) - 1)
             self.steps += 1
             solved = task.holds(next_state & self._fact_mask)
             total += base_reward + (REWARD_TASK_DONE if solved else 0.0)
@@ -80,8 +83,10 @@ class TableTrainer(Trainer):
                 break
             state = next_state
         if self._sweeps():
-            for step in reversed(episode):
-                learn(*step)
+            for index in range(len(episode) - 1, -1, -1):
+                learn(*episode[index], index)
+        if end is not None:
+            end(episode)
         finished = solved or len(episode) >= self.config.env.max_episode_steps
         return solved, len(episode), total, finished
 
@@ -123,12 +128,12 @@ class TableDQNTrainer(TableTrainer):
         table = self.table
         learning = self._learning_tasks(task)
 
-        def choose(state):
+        def choose(state, step):
             if cfg.eps and rng.random() < cfg.eps:
                 return 0, int(rng.integers(NUM_ACTIONS))
             return 0, table.choose(self._key(state, task.id), rng)
 
-        def learn(state, action, k, base_reward, next_state):
+        def learn(state, action, k, base_reward, next_state, step):
             for _, key, reward, next_key, done in self._relabelled(learning, state, base_reward,
                                                                    next_state):
                 self._learn(table, cfg, key, action, reward, next_key, done)
@@ -147,9 +152,9 @@ class TableDQNTrainer(TableTrainer):
         return status
 
     def greedy_act(self):
-        """The greedy policy as ``act(obs) -> (0, a)``."""
+        """The greedy policy as ``act(obs, step) -> (0, a)``."""
         table = self.table
-        return lambda obs: (0, table.greedy(observation_key(obs)))
+        return lambda obs, step=None: (0, table.greedy(observation_key(obs)))
 
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()
@@ -244,12 +249,66 @@ class TableHRLTrainer(TableTrainer):
                                                                next_state):
             self._learn(master, self.config.master, key, k, reward, next_key, done)
 
-    def _learn_subpolicies(self, tasks, state, action, k, base_reward, next_state):
+    def _learn_master_span(self, master, task, steps):
+        """The semi-Markov update of a committing master for one span.
+
+        A span is the steps one choice held; its target is the discounted sum of its rewards
+        plus gamma^length times the best value after it (nothing after the goal).
+        """
+        cfg = self.config.master
+        ret, discount, done = 0.0, 1.0, False
+        for _, _, _, base_reward, next_state in steps:
+            done = task.holds(next_state & self._fact_mask)
+            ret += discount * (base_reward + (REWARD_TASK_DONE if done else 0.0))
+            discount *= cfg.gamma
+        target = ret if done else \
+            ret + discount * master.max_value(self._key(steps[-1][4], task.id))
+        master.update(self._key(steps[0][0], task.id), steps[0][2], target, cfg.learning_rate)
+
+    def _master_learning(self, master, task) -> tuple:
+        """A master's (online update, backward-sweep update, end-of-episode update).
+
+        The first two take a step's (state, action, k, base reward, next state, step
+        index), the last the episode's list of steps. A committing master learns each span
+        online as it closes, and every span again, the last first, when the episode ends.
+        """
+        span = self.config.master_commit_steps
+        if span <= 1:
+            def each_step(state, action, k, base_reward, next_state, step):
+                self._learn_master(master, task, state, k, base_reward, next_state)
+            return each_step, each_step, None
+        current = []
+
+        def online(*step):
+            current.append(step[:5])
+            if (step[5] + 1) % span == 0 or task.holds(step[4] & self._fact_mask):
+                self._learn_master_span(master, task, current)
+                current.clear()
+
+        def at_end(episode):
+            current.clear()
+            for start in reversed(range(0, len(episode), span)):
+                self._learn_master_span(master, task, episode[start:start + span])
+        return online, (lambda *step: None), at_end
+
+    def _held_after(self, step: int) -> bool:
+        """Whether a committing master keeps its choice for the step after ``step``."""
+        span = self.config.master_commit_steps
+        return span > 1 and (step + 1) % span != 0
+
+    def _learn_subpolicies(self, tasks, state, action, k, base_reward, next_state, held=False):
+        """Sub-policy updates of one step, bootstrapped from what follows it.
+
+        :param held: the master keeps k for the next step (commitment), so the value after
+            it is k's own; otherwise the best of the sub-policies (the master may switch)
+        """
         cfg = self.config.subpolicy
         tables = [self.subpolicies[k]] if self.config.subpolicy_batch_by_k else self.subpolicies
         for _, key, reward, next_key, done in self._relabelled(tasks, state, base_reward,
                                                                next_state):
-            target = reward if done else reward + cfg.gamma * self.continuation_value(next_key)
+            after = self.subpolicies[k].max_value(next_key) if held else \
+                self.continuation_value(next_key)
+            target = reward if done else reward + cfg.gamma * after
             for table in tables:
                 table.update(key, action, target, cfg.learning_rate)
 
@@ -268,23 +327,30 @@ class TableHRLTrainer(TableTrainer):
         remind = None
         if self.algorithm == 3 and self.old_tasks and self.cycle % cfg.remind_every == 0:
             remind = self.remind()  # first, so that cycle 0 starts from the old experience
+        commitment = MasterCommitment(cfg.master_commit_steps)
+        master_online, master_sweep, master_at_end = self._master_learning(master, task)
 
-        def choose(state):
-            key = self._key(state, task.id)
+        def choose_k(key):
             if cfg.master.eps and rng.random() < cfg.master.eps:
-                k = int(rng.integers(self.num_subpolicies))
-            else:
-                k = master.choose(key, rng)
+                return int(rng.integers(self.num_subpolicies))
+            return master.choose(key, rng)
+
+        def choose(state, step):
+            key = self._key(state, task.id)
+            k = commitment.choice(step, task.id, lambda: choose_k(key))
             if cfg.subpolicy.eps and rng.random() < cfg.subpolicy.eps:
                 return k, int(rng.integers(NUM_ACTIONS))
             return k, self.subpolicies[k].choose(key, rng)
 
-        def learn(state, action, k, base_reward, next_state):
-            self._learn_master(master, task, state, k, base_reward, next_state)
-            self._learn_subpolicies(learning, state, action, k, base_reward, next_state)
+        def learn(state, action, k, base_reward, next_state, step):
+            master_sweep(state, action, k, base_reward, next_state, step)
+            self._learn_subpolicies(learning, state, action, k, base_reward, next_state,
+                                    self._held_after(step))
 
-        def learn_and_store(state, action, k, base_reward, next_state):
-            learn(state, action, k, base_reward, next_state)
+        def learn_and_store(state, action, k, base_reward, next_state, step):
+            master_online(state, action, k, base_reward, next_state, step)
+            self._learn_subpolicies(learning, state, action, k, base_reward, next_state,
+                                    self._held_after(step))
             ring.add(state, action, k, base_reward, next_state)
             usage[k] += 1
 
@@ -292,7 +358,8 @@ class TableHRLTrainer(TableTrainer):
         collected = 0
         while collected < cfg.collect_steps:
             solved, length, total, finished = self._run_episode(
-                task, cfg.collect_steps - collected, choose, learn_and_store, learn)
+                task, cfg.collect_steps - collected, choose, learn_and_store, learn,
+                master_at_end)
             collected += length
             if finished:
                 self._finish_episode(task, solved)
@@ -317,28 +384,31 @@ class TableHRLTrainer(TableTrainer):
         task = self.world.recipes.task(task)
         cfg, rng = self.config, self.rng
         master = self._new_master()
+        commitment = MasterCommitment(cfg.master_commit_steps)
+        online, sweep, at_end = self._master_learning(master, task)
 
-        def choose(state):
+        def choose(state, step):
             key = self._key(state, task.id)
-            k = master.choose(key, rng)
+            k = commitment.choice(step, task.id, lambda: master.choose(key, rng))
             return k, self.subpolicies[k].choose(key, rng)
-
-        def learn(state, action, k, base_reward, next_state):
-            self._learn_master(master, task, state, k, base_reward, next_state)
 
         solved_episodes = 0
         for _ in range(cycles):
             collected = 0
             while collected < cfg.collect_steps:
                 solved, length, _, _ = self._run_episode(task, cfg.collect_steps - collected,
-                                                         choose, learn, learn)
+                                                         choose, online, sweep, at_end)
                 collected += length
                 solved_episodes += solved
         self.masters[task.id] = master
         return {'task': task.name, 'cycles': cycles, 'solved_episodes': solved_episodes}
 
     def remind(self) -> dict:
-        """Replay each old task's buffer (newest first) into the sub-policies."""
+        """Replay each old task's buffer (newest first) into the sub-policies.
+
+        A replayed step bootstraps as at a master's choice point (the buffer keeps no step
+        index, so a committing master's spans are not known here).
+        """
         started = time.perf_counter()
         replayed = {}
         for task in self.old_tasks:
@@ -361,13 +431,18 @@ class TableHRLTrainer(TableTrainer):
         return status
 
     def greedy_act(self):
-        """The greedy policy as ``act(obs) -> (k, a)`` (the task is read from the bits)."""
+        """The greedy policy as ``act(obs, step) -> (k, a)`` (the task is read from the bits).
+
+        The master keeps its choice between its choice points when it commits
+        (``master_commit_steps``); ``step`` counts the episode's actions so far.
+        """
         from hrl_agent.learn.policy import task_id_of
         masters, subpolicies = self.masters, self.subpolicies
+        commitment = MasterCommitment(self.config.master_commit_steps)
 
-        def act(obs):
-            key = observation_key(obs)
-            k = masters[task_id_of(obs)].greedy(key)
+        def act(obs, step=None):
+            key, task_id = observation_key(obs), task_id_of(obs)
+            k = commitment.choice(step, task_id, lambda: masters[task_id].greedy(key))
             return k, subpolicies[k].greedy(key)
         return act
 

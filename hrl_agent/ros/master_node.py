@@ -56,7 +56,7 @@ class MasterNode(CheckpointedNode):
             problem = task_meaning_problem(self.sim_tasks, self.policy, task_id_of(obs))
             if problem is not None:
                 raise ValueError(problem)
-            k = self.policy.master_action(obs)
+            k = self.policy.master_action(obs, step)  # step: a committing master holds k
         except ValueError as error:
             self.get_logger().error(f'episode {episode} step {step}: {error}',
                                     throttle_duration_sec=1.0)

@@ -153,7 +153,7 @@ def reference_rollout(policy, task, episodes, seed=0, random_start=False, env=No
     for _ in range(episodes):
         sim.start_episode()
         while sim.pending:
-            _, action = policy.act(sim.obs)
+            _, action = policy.act(sim.obs, sim.step)
             result = sim.apply(action)
         ends.append(result.end)
     return ends
