@@ -134,7 +134,10 @@ def test_run_and_report(tmp_path, which):
 
 
 @pytest.mark.timeout(180)
-def test_resume_after_interruption(tmp_path, monkeypatch):
+@pytest.mark.parametrize('continued', [
+    pytest.param({'resume': True}, id='resume'),
+    pytest.param({'resume_stages': ('4.1.4',)}, id='retry-of-the-interrupted-stage')])
+def test_resume_after_interruption(tmp_path, monkeypatch, continued):
     profile = tiny_profile(agents=['hrl'], stages=['4.1.2', '4.1.4'])
     finished = StageRunner(profile, 'hrl', 0, STAGES['4.1.2'], tmp_path).run()
     marker = tmp_path / 'hrl' / 'seed0' / '4.1.2' / curriculum.RESULT_FILE
@@ -158,7 +161,7 @@ def test_resume_after_interruption(tmp_path, monkeypatch):
     with pytest.raises(StageError, match='--resume'):
         run_chain(profile, 'hrl', 0, tmp_path, log=lambda line: None)
     lines.clear()
-    results = run_chain(profile, 'hrl', 0, tmp_path, resume=True, log=lines.append)
+    results = run_chain(profile, 'hrl', 0, tmp_path, log=lines.append, **continued)
     assert marker.stat().st_mtime_ns == mtime
     assert results['4.1.2'] == finished
     assert any('4.1.2] already finished' in line for line in lines)

@@ -361,18 +361,28 @@ class StageRunner:
 
 
 def run_chain(profile: Profile, agent: str, seed: int, out, resume=False, stop_event=None,
-              log=print) -> dict:
-    """Run the profile's stages for one (agent, seed) in curriculum order."""
+              log=print, resume_stages=()) -> dict:
+    """Run the profile's stages for one (agent, seed) in curriculum order.
+
+    ``resume_stages`` continue from their checkpoints even without ``resume`` (the stage a
+    retried chain was in when its worker died).
+    """
     results = {}
     for name in profile.stages:
         if stop_event is not None and stop_event.is_set():
             break
-        runner = StageRunner(profile, agent, seed, STAGES[name], out, resume, stop_event, log)
+        runner = StageRunner(profile, agent, seed, STAGES[name], out,
+                             resume or name in resume_stages, stop_event, log)
         result = runner.run()
         if result is None:
             break
         results[name] = result
     return results
+
+
+def chains(profile: Profile) -> list:
+    """The (agent, seed) chains of a profile, in the order they are started."""
+    return [(agent, seed) for seed in profile.seeds for agent in profile.agents]
 
 
 _STOP = None
@@ -400,8 +410,7 @@ def _chain_job(job):
 def run_profile(profile: Profile, out, workers=None, resume=False, stop_event=None,
                 log=print) -> list:
     """Run every (agent, seed) chain; returns the errors (empty when all went well)."""
-    jobs = [(profile, agent, seed, str(out), resume)
-            for seed in profile.seeds for agent in profile.agents]
+    jobs = [(profile, agent, seed, str(out), resume) for agent, seed in chains(profile)]
     workers = max(1, min(len(jobs), workers or os.cpu_count() or 1))
     errors = []
     if workers == 1:
