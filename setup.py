@@ -33,7 +33,8 @@ setup(
     maintainer_email='maintainers@kitchen-sim.org',
     description='Lifelong hierarchical RL for a household robot, as a ROS 2 node suite.',
     license='Apache-2.0',
-    extras_require={'test': ['pytest']},
+    # ray: the Ray backend of hrl_experiments (requirements-ray.txt pins its dependencies too)
+    extras_require={'test': ['pytest'], 'ray': ['ray==2.53.0']},
     entry_points={
         'console_scripts': [
             'sim_node = kitchen_sim.ros.sim_node:main',
