@@ -18,6 +18,7 @@ rerun; ``--resume`` continues an interrupted stage from its trainer's checkpoint
 import argparse
 import concurrent.futures
 import dataclasses
+import functools
 import json
 import math
 import multiprocessing
@@ -408,8 +409,16 @@ def _chain_job(job):
 
 
 def run_profile(profile: Profile, out, workers=None, resume=False, stop_event=None,
-                log=print) -> list:
-    """Run every (agent, seed) chain; returns the errors (empty when all went well)."""
+                log=print, backend='local', ray_address=None) -> list:
+    """Run every (agent, seed) chain; returns the errors (empty when all went well).
+
+    ``backend`` ``local``: ``workers`` processes on this machine; ``ray``: a Ray task per
+    chain on the cluster at ``ray_address`` (see :mod:`hrl_agent.lab.ray_backend`).
+    """
+    if backend == 'ray':
+        from hrl_agent.lab import ray_backend
+        return ray_backend.run_grid(run_chain, chains(profile), profile, out, ray_address,
+                                    resume, stop_event, log)
     jobs = [(profile, agent, seed, str(out), resume) for agent, seed in chains(profile)]
     workers = max(1, min(len(jobs), workers or os.cpu_count() or 1))
     errors = []
@@ -455,6 +464,12 @@ def parse_args(argv=None):
     parser.add_argument('--out', help='run folder (default runs/experiments/<profile>)')
     parser.add_argument('--workers', type=int, help='parallel (agent, seed) chains '
                         '(default: the number of cores)')
+    parser.add_argument('--backend', choices=('local', 'ray'), default='local',
+                        help='local: parallel processes on this machine (default); ray: '
+                        'one Ray task per chain (pip install .[ray])')
+    parser.add_argument('--ray-address', help='the Ray cluster to join with --backend ray: '
+                        'auto (the one this machine belongs to) or HOST:PORT; default a '
+                        'private Ray instance on this machine')
     parser.add_argument('--resume', action='store_true',
                         help='continue interrupted stages from their checkpoints')
     parser.add_argument('--no-report', action='store_true', help='train only')
@@ -481,6 +496,16 @@ def main(argv=None) -> int:
             profile.stages = with_parents(_csv(args.stages))
         if args.workers is not None and args.workers < 1:
             raise ValueError('--workers must be at least 1')
+        if args.backend == 'ray':
+            from hrl_agent.lab import ray_backend
+            if args.workers is not None:
+                raise ValueError('--workers is for the local backend; on Ray the chains run '
+                                 "as the cluster's CPUs allow")
+            missing = ray_backend.ray_missing()
+            if missing:
+                raise ValueError(missing)
+        elif args.ray_address:
+            raise ValueError('--ray-address needs --backend ray')
     except ValueError as error:
         print(f'hrl_experiments: {error}', file=sys.stderr)
         return 2
@@ -494,8 +519,13 @@ def main(argv=None) -> int:
     print(f'hrl_experiments: profile {profile.name}, agents {",".join(profile.agents)}, seeds '
           f'{",".join(map(str, profile.seeds))}, stages {",".join(profile.stages)} -> {out}',
           flush=True)
-    errors = run_profile(profile, out, args.workers, args.resume, stop,
-                         log=lambda line: print(line, flush=True))
+    try:
+        errors = run_profile(profile, out, args.workers, args.resume, stop,
+                             functools.partial(print, flush=True), args.backend,
+                             args.ray_address)
+    except ConnectionError as error:  # the Ray backend cannot reach its cluster
+        print(f'hrl_experiments: {error}', file=sys.stderr)
+        return 2
     if not args.no_report:
         from hrl_agent.lab.report import write_report
         report = write_report(out)
