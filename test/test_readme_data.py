@@ -104,3 +104,35 @@ def test_ablation_table_matches_its_records():
             reached, _, steps = cell.partition(', ')
             assert reached == f"{entry['threshold_reached']}/{entry['seeds']}"
             assert number(steps) == entry['median_threshold_steps']
+
+
+def test_grid_cost_table_follows_the_thesis_steps_and_the_throughput_table():
+    import yaml
+
+    from hrl_agent.learn.config import load_hparams
+    measured = {row[0]: number(row[1]) for row in table_after('### Throughput')}
+    rate = {'HRL': measured['HRL, `--torch-threads 1`, two update threads'],
+            'DQN': measured['DQN, `--torch-threads 1` (with the HRL and SB3)']}
+    thesis = yaml.safe_load((REPO / 'config/experiments/thesis_reference.yaml').read_text())
+    hrl, dqn = load_hparams('thesis_hrl', 'hrl'), load_hparams('thesis_dqn', 'dqn')
+    budget = {'HRL': hrl.cycles * hrl.collect_steps,
+              'DQN': dqn.episodes * dqn.env.max_episode_steps}
+    rows = table_after('<!-- grid cost: config/experiments/thesis_reference.yaml')
+    cpus, hours, cap_hours = 0, 0, 0
+    for label, chain_cpus, steps_s, steps, cost, cap, cap_cost in rows[:2]:
+        thesis_steps = sum(float(stage[label.lower()]['steps'][0])
+                           if stage[label.lower()]['steps'] else budget[label]
+                           for stage in thesis['tables'].values())
+        per_cpu_hour = rate[label] * 3600 / number(chain_cpus)  # steps per CPU-hour
+        assert number(steps_s) == rate[label]
+        assert number(steps) == thesis_steps
+        assert number(cap) == 6 * budget[label]
+        assert number(cost) == round(3 * thesis_steps / per_cpu_hour)
+        assert number(cap_cost) == round(3 * 6 * budget[label] / per_cpu_hour)
+        cpus += 3 * number(chain_cpus)
+        hours += 3 * thesis_steps / per_cpu_hour
+        cap_hours += 3 * 6 * budget[label] / per_cpu_hour
+    grid = rows[2]
+    assert grid[0] == 'grid'
+    assert [number(grid[1]), number(grid[4]), number(grid[6])] == [
+        cpus, round(hours), round(cap_hours)]
