@@ -132,8 +132,8 @@ class WorkerKiller:
         self.pid = None
         self.killed_at_cycle = None
         self.lines = []
-        self._thread = threading.Thread(target=self._watch, daemon=True)
-        self._thread.start()
+        self.done = threading.Event()
+        threading.Thread(target=self._watch, daemon=True).start()
 
     def log(self, line):
         self.lines.append(line)
@@ -143,13 +143,13 @@ class WorkerKiller:
 
     def _watch(self):
         checkpoint = self.folder / 'train' / 'checkpoint.pt'
-        while self.killed_at_cycle is None:
+        while self.killed_at_cycle is None and not self.done.is_set():
             cycles = len(curriculum.read_progress(self.folder))
             if self.pid and cycles >= KILL_AFTER_CYCLES and checkpoint.is_file() and not (
                     self.folder / curriculum.RESULT_FILE).is_file():
                 os.kill(self.pid, signal.SIGKILL)
                 self.killed_at_cycle = cycles
-            time.sleep(0.05)
+            self.done.wait(0.05)
 
 
 @pytest.mark.slow
@@ -161,14 +161,15 @@ def test_grid_on_a_local_ray_cluster_equals_the_local_backend(tmp_path):
     assert experiments.run_profile(profile, tmp_path / 'local', workers=2,
                                    log=lambda line: None) == []
     local_s = time.monotonic() - begin
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address='local', num_cpus=2, include_dashboard=False, log_to_driver=False)
+    killer = WorkerKiller(tmp_path / 'ray', 'hrl', 0, '4.1.4')
     try:
         begin = time.monotonic()
-        killer = WorkerKiller(tmp_path / 'ray', 'hrl', 0, '4.1.4')
         assert experiments.run_profile(profile, tmp_path / 'ray', log=killer.log,
                                        backend='ray') == []
         ray_s = time.monotonic() - begin
     finally:
+        killer.done.set()
         ray.shutdown()
     assert killer.killed_at_cycle is not None and killer.killed_at_cycle < SMOKE_CYCLES
     lines = killer.lines
@@ -177,6 +178,8 @@ def test_grid_on_a_local_ray_cluster_equals_the_local_backend(tmp_path):
         'its last checkpoint (attempt 2 of 3)' in lines
     resumed = [line for line in lines if line.startswith('[hrl seed0 4.1.4] resumed at step')]
     assert len(resumed) == 1, lines
+    step = int(re.search(r'resumed at step (\d+) ', resumed[0])[1])
+    assert step >= KILL_AFTER_CYCLES * profile.agent_hparams('hrl').collect_steps
     assert '[hrl seed0 4.1.2] already finished, kept' in lines
     assert sum(' worker lost ' in line for line in lines) == 1
     local, on_ray = run_files(tmp_path / 'local'), run_files(tmp_path / 'ray')
@@ -198,19 +201,25 @@ def test_cli_on_ray_stops_on_sigint_and_resumes(tmp_path):
     (tmp_path / 'profile.yaml').write_text(yaml.safe_dump(profile))
     out = tmp_path / 'run'
     command = [sys.executable, '-m', 'hrl_agent.lab.experiments', '--backend', 'ray',
-               '--profile', str(tmp_path / 'profile.yaml'), '--agents', 'dqn', '--seeds', '0',
-               '--stages', '4.1.1', '--out', str(out), '--no-report']
+               '--ray-address', 'local', '--profile', str(tmp_path / 'profile.yaml'),
+               '--agents', 'dqn', '--seeds', '0', '--stages', '4.1.1', '--out', str(out),
+               '--no-report']
     log = tmp_path / 'first.log'
     with open(log, 'w', encoding='utf-8') as stream:
         # its own session, so that the SIGINT reaches the whole group, as Ctrl-C would
         process = subprocess.Popen(command, cwd=REPO, stdout=stream, stderr=subprocess.STDOUT,
                                    start_new_session=True)
-        deadline = time.monotonic() + 120
-        while '[dqn seed0 4.1.1] start' not in log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        time.sleep(1.0)
-        os.killpg(process.pid, signal.SIGINT)
-        assert process.wait(timeout=120) == 130, log.read_text()
+        try:
+            deadline = time.monotonic() + 120
+            while '[dqn seed0 4.1.1] start' not in log.read_text() and \
+                    time.monotonic() < deadline:
+                time.sleep(0.2)
+            time.sleep(1.0)
+            os.killpg(process.pid, signal.SIGINT)
+            assert process.wait(timeout=120) == 130, log.read_text()
+        finally:
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGKILL)
     first = log.read_text()
     assert re.search(r'\[dqn seed0 4\.1\.1\] stopped at step \d+; checkpoint ', first), first
     assert f'hrl_experiments: stopped; continue with --resume --out {out}' in first

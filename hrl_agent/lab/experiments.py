@@ -468,8 +468,9 @@ def parse_args(argv=None):
                         help='local: parallel processes on this machine (default); ray: '
                         'one Ray task per chain (pip install .[ray])')
     parser.add_argument('--ray-address', help='the Ray cluster to join with --backend ray: '
-                        'auto (the one this machine belongs to) or HOST:PORT; default a '
-                        'private Ray instance on this machine')
+                        'HOST:PORT, auto (the one started on this machine) or local (a '
+                        'private Ray instance); default $RAY_ADDRESS, else the cluster '
+                        'started here with ray start, else a private instance')
     parser.add_argument('--resume', action='store_true',
                         help='continue interrupted stages from their checkpoints')
     parser.add_argument('--no-report', action='store_true', help='train only')

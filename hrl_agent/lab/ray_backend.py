@@ -131,9 +131,11 @@ def run_grid(run_chain, jobs, profile, out, address=None, resume=False, stop_eve
              log=print) -> list:
     """Run the (agent, seed) ``jobs`` as Ray tasks; returns the errors (empty when all went well).
 
-    ``run_chain`` is the local backend's chain runner, called on the workers. Joins the
-    cluster at ``address`` (``auto``: the one this machine belongs to; None: a private Ray
-    instance on this machine) unless Ray is already initialised.
+    ``run_chain`` is the local backend's chain runner, called on the workers. Unless Ray is
+    already initialised, joins the cluster at ``address`` as ``ray.init`` does: ``HOST:PORT``;
+    ``local``, a private Ray instance on this machine; ``auto`` or None, ``$RAY_ADDRESS``,
+    else the cluster last started on this machine with ``ray start`` (None: else a private
+    instance).
     """
     import ray
     started_here = not ray.is_initialized()
