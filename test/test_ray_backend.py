@@ -20,7 +20,7 @@ from hrl_agent.lab import stages as curriculum
 from hrl_agent.lab.experiments import Profile
 from hrl_agent.learn.config import load_hparams
 
-# Long enough stages that a worker is killed mid-stage, after the stage's first checkpoint.
+# Stages long enough that a worker is killed mid-stage, a few checkpoints into it.
 SMOKE_CYCLES = 30
 SMOKE_EPISODES = 30
 KILL_AFTER_CYCLES = 3

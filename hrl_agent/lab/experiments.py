@@ -8,7 +8,8 @@ Stages (section 4.1), each for the HRL agent and the multi-task DQN baseline:
   4.1.5 (HRL: algorithm 3 from the previous stage's checkpoint, reminded of the old tasks;
   DQN: algorithm 4 in lifelong mode, the previous model trained on old plus new tasks).
 
-One process runs one (agent, seed) chain of stages; chains run in parallel (``--workers``).
+One process runs one (agent, seed) chain of stages; chains run in parallel (``--workers``), or
+as Ray tasks on a cluster (``--backend ray``, :mod:`hrl_agent.lab.ray_backend`).
 Every stage lives in ``<out>/<agent>/seed<N>/<stage>/``: the trainer's own folder
 (``train/``, its checkpoints), ``progress.jsonl`` (one line per cycle or episode) and, once
 the stage is finished, ``result.json`` (the stage-done marker). A finished stage is never
