@@ -8,7 +8,8 @@ Stages (section 4.1), each for the HRL agent and the multi-task DQN baseline:
   4.1.5 (HRL: algorithm 3 from the previous stage's checkpoint, reminded of the old tasks;
   DQN: algorithm 4 in lifelong mode, the previous model trained on old plus new tasks).
 
-One process runs one (agent, seed) chain of stages; chains run in parallel (``--workers``).
+One process runs one (agent, seed) chain of stages; chains run in parallel (``--workers``), or
+as Ray tasks on a cluster (``--backend ray``, :mod:`hrl_agent.lab.ray_backend`).
 Every stage lives in ``<out>/<agent>/seed<N>/<stage>/``: the trainer's own folder
 (``train/``, its checkpoints), ``progress.jsonl`` (one line per cycle or episode) and, once
 the stage is finished, ``result.json`` (the stage-done marker). A finished stage is never
@@ -18,6 +19,7 @@ rerun; ``--resume`` continues an interrupted stage from its trainer's checkpoint
 import argparse
 import concurrent.futures
 import dataclasses
+import functools
 import json
 import math
 import multiprocessing
@@ -391,18 +393,28 @@ class StageRunner:
 
 
 def run_chain(profile: Profile, agent: str, seed: int, out, resume=False, stop_event=None,
-              log=print) -> dict:
-    """Run the profile's stages for one (agent, seed) in curriculum order."""
+              log=print, resume_stages=()) -> dict:
+    """Run the profile's stages for one (agent, seed) in curriculum order.
+
+    ``resume_stages`` continue from their checkpoints even without ``resume`` (the stage a
+    retried chain was in when its worker died).
+    """
     results = {}
     for stage in profile.stage_list():
         if stop_event is not None and stop_event.is_set():
             break
-        runner = StageRunner(profile, agent, seed, stage, out, resume, stop_event, log)
+        runner = StageRunner(profile, agent, seed, stage, out,
+                             resume or stage.name in resume_stages, stop_event, log)
         result = runner.run()
         if result is None:
             break
         results[stage.name] = result
     return results
+
+
+def chains(profile: Profile) -> list:
+    """The (agent, seed) chains of a profile, in the order they are started."""
+    return [(agent, seed) for seed in profile.seeds for agent in profile.agents]
 
 
 _STOP = None
@@ -428,10 +440,17 @@ def _chain_job(job):
 
 
 def run_profile(profile: Profile, out, workers=None, resume=False, stop_event=None,
-                log=print) -> list:
-    """Run every (agent, seed) chain; returns the errors (empty when all went well)."""
-    jobs = [(profile, agent, seed, str(out), resume)
-            for seed in profile.seeds for agent in profile.agents]
+                log=print, backend='local', ray_address=None) -> list:
+    """Run every (agent, seed) chain; returns the errors (empty when all went well).
+
+    ``backend`` ``local``: ``workers`` processes on this machine; ``ray``: a Ray task per
+    chain on the cluster at ``ray_address`` (see :mod:`hrl_agent.lab.ray_backend`).
+    """
+    if backend == 'ray':
+        from hrl_agent.lab import ray_backend
+        return ray_backend.run_grid(run_chain, chains(profile), profile, out, ray_address,
+                                    resume, stop_event, log)
+    jobs = [(profile, agent, seed, str(out), resume) for agent, seed in chains(profile)]
     workers = max(1, min(len(jobs), workers or os.cpu_count() or 1))
     errors = []
     if workers == 1:
@@ -480,6 +499,13 @@ def parse_args(argv=None):
     parser.add_argument('--out', help='run folder (default runs/experiments/<profile>)')
     parser.add_argument('--workers', type=int, help='parallel (agent, seed) chains '
                         '(default: the number of cores)')
+    parser.add_argument('--backend', choices=('local', 'ray'), default='local',
+                        help='local: parallel processes on this machine (default); ray: '
+                        'one Ray task per chain (pip install .[ray])')
+    parser.add_argument('--ray-address', help='the Ray cluster to join with --backend ray: '
+                        'HOST:PORT, auto (the one started on this machine) or local (a '
+                        'private Ray instance); default $RAY_ADDRESS, else the cluster '
+                        'started here with ray start, else a private instance')
     parser.add_argument('--resume', action='store_true',
                         help='continue interrupted stages from their checkpoints')
     parser.add_argument('--no-report', action='store_true', help='train only')
@@ -507,6 +533,16 @@ def main(argv=None) -> int:
             profile.stages = with_parents(_csv(args.stages))
         if args.workers is not None and args.workers < 1:
             raise ValueError('--workers must be at least 1')
+        if args.backend == 'ray':
+            from hrl_agent.lab import ray_backend
+            if args.workers is not None:
+                raise ValueError('--workers is for the local backend; on Ray the chains run '
+                                 "as the cluster's CPUs allow")
+            missing = ray_backend.ray_missing()
+            if missing:
+                raise ValueError(missing)
+        elif args.ray_address:
+            raise ValueError('--ray-address needs --backend ray')
     except ValueError as error:
         print(f'hrl_experiments: {error}', file=sys.stderr)
         return 2
@@ -521,8 +557,13 @@ def main(argv=None) -> int:
     stages = ','.join(stage.name for stage in profile.stage_list())
     print(f'hrl_experiments: profile {profile.name}, agents {",".join(profile.agents)}, seeds '
           f'{",".join(map(str, profile.seeds))}, stages {stages} -> {out}', flush=True)
-    errors = run_profile(profile, out, args.workers, args.resume, stop,
-                         log=lambda line: print(line, flush=True))
+    try:
+        errors = run_profile(profile, out, args.workers, args.resume, stop,
+                             functools.partial(print, flush=True), args.backend,
+                             args.ray_address)
+    except ConnectionError as error:  # the Ray backend cannot reach its cluster
+        print(f'hrl_experiments: {error}', file=sys.stderr)
+        return 2
     if not args.no_report:
         from hrl_agent.lab.report import write_report
         report = write_report(out)
