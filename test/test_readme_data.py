@@ -154,3 +154,12 @@ def test_grid_cost_table_follows_the_thesis_steps_and_the_throughput_table():
     assert grid[0] == 'grid'
     assert [number(grid[1]), number(grid[4]), number(grid[6])] == [
         cpus, round(hours), round(cap_hours)]
+
+
+def test_committing_master_steps_match_their_run_summaries():
+    folder = REPO / 'results/specialisation/hrl_table_commit'
+    steps = {path.stem: json.loads(path.read_text())['steps_to_threshold']
+             for path in folder.glob('*.json')}
+    for stage in ('pancakes', 'teapasta'):
+        quoted = ' / '.join(f'{steps[f"hrl_table_commit_{stage}_seed{s}"]:,}' for s in range(3))
+        assert quoted in README.replace('\n', ' ')
