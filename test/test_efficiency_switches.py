@@ -152,3 +152,159 @@ def test_table_behaviour_collects_and_the_network_learns_from_it(tmp_path):
     assert trainer.agent.q.updates > 0 and len(trainer.agent.buffer) == trainer.steps
     state = checkpoint.load(trainer.save())
     assert len(state['novelty']['values']) == len(trainer.novelty)
+
+
+def test_one_hot_encodings_give_each_column_row_or_cell_its_input():
+    from hrl_agent.learn.networks import encode, encoded_size
+    obs = np.zeros((2, 29), np.uint8)
+    obs[0, :3] = [3, 5, 1]
+    obs[1, :3] = [19, 0, 0]
+    assert torch.equal(encode(obs, 'raw'), torch.from_numpy(obs))
+    xy = encode(obs, 'one_hot_xy').numpy()
+    assert xy.shape == (2, encoded_size('one_hot_xy', 29)) == (2, 67)
+    assert np.flatnonzero(xy[0]).tolist() == [3, 20 + 5, 40]
+    cell = encode(obs, 'one_hot_cell').numpy()
+    assert cell.shape == (2, encoded_size('one_hot_cell', 29)) == (2, 427)
+    assert np.flatnonzero(cell[0]).tolist() == [5 * 20 + 3, 400]
+    assert np.flatnonzero(cell[1]).tolist() == [19]
+    np.testing.assert_array_equal(cell[:, 400:], obs[:, 2:])
+
+
+def test_an_encoded_learner_runs_its_network_on_the_encoding():
+    config = dataclasses.replace(BASE, input_encoding='one_hot_cell')
+    q = QLearner(config, 29, 3, torch.Generator().manual_seed(0))
+    assert q.online[0].in_features == 427
+    obs = np.zeros((4, 29), np.uint8)
+    obs[:, 0] = [1, 2, 3, 4]
+    data = Batch(obs, np.array([0, 1, 2, 0], np.uint8), np.zeros(4, np.uint8),
+                 np.ones(4, np.float32), obs[::-1].copy(), np.zeros(4, np.bool_))
+    with torch.no_grad():
+        next_max = q.target(q.inputs(data.next_obs)).max(dim=1).values.numpy()
+    np.testing.assert_allclose(q.td_target(data).numpy(), 1.0 + 0.5 * next_max, rtol=1e-6)
+    one = torch.from_numpy(obs[:1].astype(np.float32))
+    with torch.no_grad():
+        assert q.greedy(one) == int(q.online(q.inputs(obs[:1])).argmax())
+    q.update(data)  # the written-out backward pass takes the encoded width
+
+
+def test_output_bias_starts_every_q_at_the_optimistic_value():
+    q = learner(output_bias=5.0)
+    assert torch.equal(q.online[-1].bias, torch.full((3,), 5.0))
+    assert torch.equal(q.target[-1].bias, torch.full((3,), 5.0))
+    assert not torch.equal(learner().online[-1].bias, torch.full((3,), 5.0))
+    config = load_hparams({'agent': 'dqn', 'q': {'output_bias': None}})
+    assert config.q.output_bias is None
+    with pytest.raises(ValueError, match='input_encoding'):
+        QLearnerConfig(input_encoding='one_hot')
+
+
+def favour(q, action):
+    with torch.no_grad():  # the untrained output of `action` is far above the others
+        q.online[-1].bias[action] = 1e3
+
+
+def test_mask_untried_greedy_takes_only_tried_actions():
+    obs = np.array([1, 0, 0, 1], np.uint8)
+    obs_t = torch.from_numpy(obs).float().unsqueeze(0)
+    for mask in (False, True):
+        q = learner(mask_untried=mask)
+        favour(q, 2)
+        q.mark_tried(obs, 0)
+        q.mark_tried(obs, 1)
+        tried_best = int(q.values_one(obs_t)[:2].argmax())
+        assert q.greedy(obs_t) == (tried_best if mask else 2)
+        # where nothing was tried, everything may be taken
+        assert q.greedy(torch.tensor([[0.0, 1.0, 1.0, 0.0]])) == 2
+
+
+def test_mask_self_loops_drops_costly_no_ops_from_acting_and_the_target():
+    from hrl_agent.learn.dqn import DQNAgent
+    config = dataclasses.replace(BASE, mask_self_loops=True, count_optimism=True,
+                                 untried_value=-1e6)
+    agent = DQNAgent(config, 4, 3, torch.Generator().manual_seed(0))
+    favour(agent.q, 2)
+    obs = np.array([1, 0, 0, 1], np.uint8)
+    moved = np.array([0, 1, 0, 1], np.uint8)
+    agent.store(obs, 2, -3.0, obs.copy(), False)  # a bump: nothing changed
+    agent.store(obs, 1, -0.1, moved, False)
+    agent.store(obs, 0, 0.0, obs.copy(), False)  # free: not a costly no-op
+    assert agent.q.loops(obs[None]).tolist() == [[False, False, True]]
+    rng = np.random.default_rng(0)
+    obs_t = torch.from_numpy(obs).float().unsqueeze(0)
+    assert agent.act(obs_t, 0.0, rng, obs) != 2
+    assert agent.q.greedy(obs_t) != 2
+    rows = np.stack([obs, obs, moved, obs])
+    data = Batch(rows, np.zeros(4, np.uint8), np.zeros(4, np.uint8), np.zeros(4, np.float32),
+                 rows, np.zeros(4, np.bool_))
+    with torch.no_grad():
+        values = agent.q.target(torch.from_numpy(rows).float()).numpy()
+    target = agent.q.td_target(data).numpy()
+    assert target[0] == pytest.approx(0.5 * values[0, :2].max())  # the bump is not the max
+    assert target[2] == pytest.approx(0.5 * -1e6)  # nothing tried at `moved`
+    restored = DQNAgent(config, 4, 3, torch.Generator().manual_seed(1))
+    restored.q.load_state_dict(agent.q.state_dict())
+    assert restored.q.loops(obs[None]).tolist() == [[False, False, True]]
+
+
+def test_unique_replay_stores_each_observation_action_once():
+    from hrl_agent.learn.dqn import DQNAgent
+    config = dataclasses.replace(BASE, unique_replay=True, batch_size=1, buffer_size=3,
+                                 learning_starts=1)
+    agent = DQNAgent(config, 4, 3, torch.Generator().manual_seed(0))
+    a, b, c, d = (np.array(row, np.uint8) for row in
+                  ([1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]))
+    agent.store(a, 0, -0.1, b, False)
+    agent.store(a, 0, -0.1, b, False, bound=7.0)  # the same transition: its bound raised
+    agent.store(a, 1, -0.1, c, False)
+    assert len(agent.buffer) == 2 and agent.buffer.bound[0] == 7.0
+    agent.store(b, 0, -0.1, c, False)
+    agent.store(c, 0, -0.1, d, False)  # full: overwrites (a, 0), which leaves the index
+    assert len(agent.buffer) == 3 and agent.buffer.added == 4
+    agent.store(a, 0, -0.1, b, False)  # so it is stored anew
+    assert agent.buffer.added == 5
+    slots = dict(agent.slots)
+    agent.index_buffer()
+    assert agent.slots == slots
+    plain = DQNAgent(BASE, 4, 3, torch.Generator().manual_seed(0))
+    plain.store(a, 0, -0.1, b, False)
+    plain.store(a, 0, -0.1, b, False)
+    assert len(plain.buffer) == 2
+
+
+def table_like_dqn():
+    config = dataclasses.replace(efficient_dqn(), novelty_bonus=False)
+    return dataclasses.replace(config, q=dataclasses.replace(
+        config.q, double_q=False, input_encoding='one_hot_xy', mask_untried=True,
+        mask_self_loops=True, unique_replay=True, output_bias=0.5))
+
+
+def test_table_like_dqn_resumes_bit_identically(tmp_path):
+    config = table_like_dqn()
+    whole = build_trainer('dqn', config, ['make_tea'], seed=1, out_dir=tmp_path / 'w')
+    whole.run(max_steps=2500)
+    part = build_trainer('dqn', config, ['make_tea'], seed=1, out_dir=tmp_path / 'p')
+    part.run(max_steps=1200)
+    part.save()
+    resumed = build_trainer('dqn', config, ['make_tea'], seed=1, out_dir=tmp_path / 'p',
+                            resume=True)
+    assert resumed.agent.slots == part.agent.slots  # the unique index, rebuilt
+    resumed.run(max_steps=2500)
+    assert len(whole.agent.buffer) < whole.agent.buffer.added + 1 <= whole.steps + 1
+    a = checkpoint.load(whole.save(tmp_path / 'a.pt'))
+    b = checkpoint.load(resumed.save(tmp_path / 'b.pt'))
+    assert a['steps'] == b['steps']
+    for name, tensor in a['q']['online'].items():
+        assert torch.equal(tensor, b['q']['online'][name]), name
+    np.testing.assert_array_equal(a['q']['self_loops']['keys'], b['q']['self_loops']['keys'])
+    assert len(a['q']['self_loops']['keys']) > 0
+
+
+def test_dqn_fast_learns_make_pancakes():
+    # what hrl_competence measured (seed 0): the threshold at 9234 steps and a greedy
+    # policy that solves the task at the evaluation after 10000
+    trainer = build_trainer('dqn', load_hparams('dqn_fast', 'dqn'), ['make_pancakes'], seed=0)
+    trainer.run(max_steps=5000)
+    assert trainer.evaluate(episodes=1)['accuracy']['make_pancakes'] == 0.0
+    trainer.run(max_steps=10000)
+    assert trainer.tracker.reached
+    assert trainer.evaluate(episodes=1)['accuracy']['make_pancakes'] == 1.0

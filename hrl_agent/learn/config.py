@@ -15,6 +15,8 @@ import yaml
 
 from kitchen_sim import paths
 
+ENCODINGS = ('raw', 'one_hot_xy', 'one_hot_cell')  # QLearnerConfig.input_encoding
+
 
 def _require(condition, name, value, expected):
     if not condition:
@@ -65,6 +67,27 @@ class QLearnerConfig:
     """The TD target is at least the best return the transition's own episode shows from it
     (loops the episode wandered through cut out; a lower bound of Q in a deterministic
     world): the goal's reward reaches the whole episode at once, the neural backward sweep."""
+    input_encoding: str = 'raw'
+    """Network input: 'raw' (the 29 numbers), 'one_hot_xy' (x and y each one-hot over the
+    20 columns / rows, flags and task bits as they are) or 'one_hot_cell' (one one-hot over
+    the 400 cells): a one-hot position gives each cell its own first-layer weights."""
+    output_bias: float = None
+    """If set, the output layer's biases start at this value (optimistic initialisation of
+    every Q, the network's Q0); unset keeps the layer's random range."""
+    mask_untried: bool = False
+    """The greedy policy (evaluation, the ROS-free ``greedy``) takes no action never tried
+    at an observation where some were tried: those outputs were never trained, so their
+    arg-max means nothing (an exact table of tried pairs, kept with the learner)."""
+    mask_self_loops: bool = False
+    """Acting, evaluation and the TD target's max never take an action seen to leave the
+    observation unchanged at a negative reward (a bump or an inadequate action): in a
+    deterministic world such an action is never optimal, as r + gamma V(s) < V(s) whenever
+    V(s) > r / (1 - gamma). An exact table over the discrete observation, kept with the
+    learner."""
+    unique_replay: bool = False
+    """(DQN) the buffer keeps each distinct (observation, action) once: the world is
+    deterministic, so a repeat is the same transition; every tried pair is then sampled
+    equally often, a rare bump as often as the common moves (a table's sweep does the same)."""
 
     def __post_init__(self):
         _require(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),
@@ -82,6 +105,10 @@ class QLearnerConfig:
                  self.learning_starts, '>= batch_size')
         _require(self.loss in ('mse', 'huber'), 'loss', self.loss, "'mse' or 'huber'")
         _require(self.optimizer == 'adam', 'optimizer', self.optimizer, "'adam'")
+        _require(self.input_encoding in ENCODINGS, 'input_encoding', self.input_encoding,
+                 f'one of {ENCODINGS}')
+        _require(self.output_bias is None or math.isfinite(self.output_bias), 'output_bias',
+                 self.output_bias, 'finite or unset')
 
 
 NAMES = typing.Tuple[str, ...]  # a list of strings in YAML (may be empty)
@@ -389,7 +416,9 @@ def from_dict(cls, data, where='<mapping>'):
     for name, raw in data.items():
         key = f'{where}:{name}' if where.startswith('<') else f'{where}: {name}'
         kind = hints[name]
-        if dataclasses.is_dataclass(kind):
+        if raw is None and _default(cls, name) is None:  # an optional field left unset
+            values[name] = None
+        elif dataclasses.is_dataclass(kind):
             values[name] = from_dict(kind, raw, key)
         else:
             values[name] = _cast(kind, raw, key)
@@ -422,6 +451,11 @@ def field_docs(cls) -> dict:
                 and isinstance(following.value, ast.Constant):
             docs[node.target.id] = ' '.join(following.value.value.split())
     return docs
+
+
+def _default(cls, name):
+    field = next(f for f in dataclasses.fields(cls) if f.name == name)
+    return field.default
 
 
 def _cast(kind, raw, key):

@@ -22,7 +22,8 @@ from torch import nn
 
 from hrl_agent.learn.config import QLearnerConfig
 from hrl_agent.learn.float_mode import set_flush_denormal
-from hrl_agent.learn.networks import init_network, MLPBackprop, q_network
+from hrl_agent.learn.networks import encode, encoded_size, init_network, MLPBackprop, \
+    q_network
 from hrl_agent.learn.replay import Batch, ReplayBuffer
 
 
@@ -37,8 +38,9 @@ class TargetMaxCache:
     to continue bit for bit.
     """
 
-    def __init__(self, obs_size: int):
+    def __init__(self, obs_size: int, encoding: str = 'raw'):
         self.obs_size = obs_size
+        self.encoding = encoding
         self.lookups = 0  # rows looked up (counters of this process, not saved)
         self.computed = 0  # rows that went through the target network
         self.passes = 0  # target network passes (lookups with at least one new row)
@@ -67,7 +69,9 @@ class TargetMaxCache:
                     new[key] = len(slots) + len(new)
             obs = np.frombuffer(bytearray(b''.join(new)), np.uint8).reshape(len(new), size)
             with torch.no_grad():
-                values = target(torch.from_numpy(obs).float()).max(dim=1).values.numpy()
+                inputs = torch.from_numpy(obs).float() if self.encoding == 'raw' else \
+                    encode(obs, self.encoding)
+                values = target(inputs).max(dim=1).values.numpy()
             self._store(new, values)
             rows = [slots[key] for key in keys]
             self.computed += len(new)
@@ -177,18 +181,27 @@ class QLearner:
         self.config = config
         self.obs_size = obs_size
         self.num_actions = num_actions
-        self.online = q_network(obs_size, config.hidden_sizes, num_actions)
-        self.target = q_network(obs_size, config.hidden_sizes, num_actions)
+        self.in_size = encoded_size(config.input_encoding, obs_size)
+        self.online = q_network(self.in_size, config.hidden_sizes, num_actions)
+        self.target = q_network(self.in_size, config.hidden_sizes, num_actions)
         self.target.requires_grad_(False)
-        self.target_cache = TargetMaxCache(obs_size)
+        self.target_cache = TargetMaxCache(obs_size, config.input_encoding)
         self.backprop = MLPBackprop(self.online)
         self.adam_step = FusedAdamStep()
         self.tried = {}  # observation bytes -> actions tried there (count_optimism)
+        self.self_loops = {}  # observation bytes -> costly no-ops seen (mask_self_loops)
         self.reinitialise(generator)
 
     def reinitialise(self, generator: torch.Generator):
-        """Fresh random weights from ``generator``, target = online, a fresh optimiser."""
+        """Fresh random weights from ``generator``, target = online, a fresh optimiser.
+
+        With ``output_bias`` set, the output layer's biases start at that value (optimistic
+        initialisation, the network's Q0).
+        """
         init_network(self.online, generator)
+        if self.config.output_bias is not None:
+            with torch.no_grad():
+                self.online[-1].bias.fill_(self.config.output_bias)
         self.sync_target()
         self.optimizer = _adam(self.online, self.config.learning_rate)
         self.updates = 0
@@ -197,7 +210,7 @@ class QLearner:
         """Swap in a new online network (e.g. grown outputs); target copied, optimiser fresh."""
         self.online = net
         self.num_actions = net[-1].out_features
-        self.target = q_network(self.obs_size, self.config.hidden_sizes, self.num_actions)
+        self.target = q_network(self.in_size, self.config.hidden_sizes, self.num_actions)
         self.target.requires_grad_(False)
         self.backprop = MLPBackprop(self.online)
         self.sync_target()
@@ -210,9 +223,68 @@ class QLearner:
             target.copy_(online)
         self.target_cache.clear()
 
+    def inputs(self, obs) -> torch.Tensor:
+        """The network input of observations (``input_encoding``; 'raw' passes them on)."""
+        return encode(obs, self.config.input_encoding)
+
+    def values_one(self, obs: torch.Tensor) -> torch.Tensor:
+        """Q-values (1-D) of one observation tensor of shape (1, obs_size)."""
+        if self.config.input_encoding != 'raw':
+            obs = self.inputs(obs)
+        return self.backprop.forward_one(obs)
+
     def greedy(self, obs: torch.Tensor) -> int:
-        """Arg-max action of one float observation tensor of shape (1, obs_size)."""
-        return int(self.backprop.forward_one(obs).argmax())
+        """Arg-max action of one float observation tensor of shape (1, obs_size).
+
+        With ``mask_untried`` or ``mask_self_loops`` the arg-max is over the actions
+        ``allowed`` keeps.
+        """
+        values = self.values_one(obs)
+        if not (self.config.mask_untried or self.config.mask_self_loops):
+            return int(values.argmax())
+        values = values.numpy().reshape(-1).astype(np.float64)
+        allowed = self.allowed(np.asarray(obs, np.float32).reshape(1, -1).astype(np.uint8))[0]
+        values[~allowed] = -np.inf
+        return int(values.argmax())
+
+    def allowed(self, obs_rows: np.ndarray) -> np.ndarray:
+        """(rows, actions): the actions the greedy policy may take.
+
+        With ``mask_self_loops`` an action known to leave the observation unchanged with a
+        negative reward (a bump, an inadequate action) is left out; with ``mask_untried``,
+        where any action has been tried, an untried one (its output was never trained). A
+        row where nothing is allowed allows everything.
+        """
+        cfg = self.config
+        mask = np.ones((len(obs_rows), self.num_actions), np.bool_)
+        for i, row in enumerate(obs_rows):
+            key = row.tobytes()
+            tried = self.tried.get(key) if cfg.mask_untried else None
+            if tried is not None:
+                mask[i] = tried
+            loops = self.self_loops.get(key) if cfg.mask_self_loops else None
+            if loops is not None:
+                mask[i] &= ~loops
+            if not mask[i].any():
+                mask[i] = True
+        return mask
+
+    def loops(self, obs_rows: np.ndarray) -> np.ndarray:
+        """(rows, actions) mask of the actions known to change nothing at a negative cost."""
+        mask = np.zeros((len(obs_rows), self.num_actions), np.bool_)
+        for i, row in enumerate(obs_rows):
+            loops = self.self_loops.get(row.tobytes())
+            if loops is not None:
+                mask[i] = loops
+        return mask
+
+    def mark_self_loop(self, obs: np.ndarray, action: int):
+        """Record that ``action`` at ``obs`` changed nothing and cost (``mask_self_loops``)."""
+        key = obs.tobytes()
+        loops = self.self_loops.get(key)
+        if loops is None:
+            loops = self.self_loops[key] = np.zeros(self.num_actions, np.bool_)
+        loops[action] = True
 
     def mark_tried(self, obs: np.ndarray, action: int):
         """Count ``action`` as tried at ``obs`` (uint8 observation), for ``count_optimism``."""
@@ -233,8 +305,12 @@ class QLearner:
 
     def optimistic_greedy(self, obs: np.ndarray, obs_t: torch.Tensor, rng) -> int:
         """The greedy action with untried actions at ``untried_value`` (random among ties)."""
-        values = self.backprop.forward_one(obs_t).numpy().reshape(-1).copy()
+        values = self.values_one(obs_t).numpy().reshape(-1).copy()
         values[self.untried(obs[None])[0]] = self.config.untried_value
+        if self.config.mask_self_loops:
+            loops = self.self_loops.get(obs.tobytes())
+            if loops is not None:
+                values[loops] = -np.inf
         best = np.flatnonzero(values == values.max())
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
@@ -242,12 +318,12 @@ class QLearner:
         """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of every row.
 
         With ``double_q`` the online network picks a'; with ``count_optimism`` untried
-        (s', a') are worth ``untried_value``; with ``return_bound`` the target is at least
-        the row's known return.
+        (s', a') are worth ``untried_value``; with ``mask_self_loops`` known self-loops are not
+        picked; with ``return_bound`` the target is at least the row's known return.
         """
         cfg = self.config
-        if cfg.double_q or cfg.count_optimism:
-            next_obs = torch.from_numpy(batch.next_obs.astype(np.float32))
+        if cfg.double_q or cfg.count_optimism or cfg.mask_self_loops:
+            next_obs = self.inputs(batch.next_obs.astype(np.float32))
             with torch.no_grad():
                 values = self.target(next_obs).numpy()
                 choice = self.online(next_obs).numpy() if cfg.double_q else values
@@ -255,6 +331,10 @@ class QLearner:
                 untried = self.untried(batch.next_obs)
                 values = np.where(untried, np.float32(cfg.untried_value), values)
                 choice = np.where(untried, np.float32(cfg.untried_value), choice)
+            if cfg.mask_self_loops:  # a known self-loop is never the arg-max of the true Q
+                loops = self.loops(batch.next_obs)
+                loops &= ~loops.all(axis=1, keepdims=True)
+                choice = np.where(loops, -np.inf, choice)
             next_q = values[np.arange(len(values)), choice.argmax(axis=1)]
         else:
             next_q = self.target_cache.lookup(self.target, batch.next_obs).numpy()
@@ -267,7 +347,7 @@ class QLearner:
     # fraction of the time a torch operation takes to dispatch on a small tensor.
     def forward(self, batch: Batch, target: torch.Tensor):
         """Q of the taken actions, the actions (int64) and the TD loss (a float); no graph."""
-        q_all = self.backprop.forward(torch.from_numpy(batch.obs)).numpy()
+        q_all = self.backprop.forward(self.inputs(batch.obs)).numpy()
         actions = batch.action.astype(np.int64)
         q = q_all[np.arange(len(actions)), actions]
         diff = q - target.numpy()
@@ -313,7 +393,14 @@ class QLearner:
         state = {'online': self.online.state_dict(), 'target': self.target.state_dict(),
                  'optimizer': self.optimizer.state_dict(), 'updates': self.updates,
                  'target_cache': self.target_cache.state_dict()}
-        if self.config.count_optimism:
+        if self.config.mask_self_loops:
+            keys = sorted(self.self_loops)
+            rows = np.frombuffer(b''.join(keys), np.uint8).copy()
+            state['self_loops'] = {
+                'keys': rows.reshape(len(keys), self.obs_size),
+                'actions': np.array([self.self_loops[k] for k in keys], np.bool_).reshape(
+                    len(keys), self.num_actions)}
+        if self.config.count_optimism or self.config.mask_untried:
             keys = sorted(self.tried)
             rows = np.frombuffer(b''.join(keys), np.uint8).copy()
             state['tried'] = {
@@ -331,10 +418,17 @@ class QLearner:
         """
         out = state['online'][f'{len(self.config.hidden_sizes) * 2}.weight'].shape[0]
         if out != self.num_actions:
-            self.replace_online(q_network(self.obs_size, self.config.hidden_sizes, out))
+            self.replace_online(q_network(self.in_size, self.config.hidden_sizes, out))
         _load_weights(self.online, state['online'])
         self.updates = int(state['updates'])
         self.tried = {}
+        self.self_loops = {}
+        if 'self_loops' in state:
+            keys = np.asarray(state['self_loops']['keys'])
+            for key, row in zip(keys, np.asarray(state['self_loops']['actions'])):
+                loops = np.zeros(self.num_actions, np.bool_)
+                loops[:len(row)] = row
+                self.self_loops[key.tobytes()] = loops
         if 'tried' in state:
             keys = np.asarray(state['tried']['keys'])
             for key, row in zip(keys, np.asarray(state['tried']['actions'])):
@@ -474,6 +568,7 @@ class DQNAgent:
         self.config = config
         self.q = QLearner(config, obs_size, num_actions, generator)
         self.buffer = ReplayBuffer(config.buffer_size, obs_size)
+        self.slots = {}  # (observation, action) bytes -> buffer slot (unique_replay)
 
     def act(self, obs: torch.Tensor, eps: float, rng: np.random.Generator,
             obs_uint8: np.ndarray | None = None) -> int:
@@ -488,10 +583,35 @@ class DQNAgent:
         return self.q.greedy(obs)
 
     def store(self, obs, action, reward, next_obs, terminated, bound=-np.inf):
-        """Add one transition to the buffer (and count it as tried)."""
-        self.buffer.add(obs, action, reward, next_obs, terminated, bound=bound)
-        if self.config.count_optimism:
+        """Add one transition to the buffer (and count it as tried).
+
+        With ``unique_replay`` an (observation, action) already stored is not stored again
+        (the world is deterministic: the same transition), only its bound raised.
+        """
+        cfg = self.config
+        if cfg.count_optimism or cfg.mask_untried:
             self.q.mark_tried(obs, action)
+        if cfg.mask_self_loops and reward < 0 and np.array_equal(obs, next_obs):
+            self.q.mark_self_loop(obs, action)
+        if not cfg.unique_replay:
+            self.buffer.add(obs, action, reward, next_obs, terminated, bound=bound)
+            return
+        buffer = self.buffer
+        key = obs.tobytes() + bytes([action])
+        slot = self.slots.get(key)
+        if slot is not None:
+            buffer.bound[slot] = max(buffer.bound[slot], bound)
+            return
+        if buffer.full:  # the slot about to be overwritten leaves the index
+            old = buffer.pos
+            self.slots.pop(buffer.obs[old].tobytes() + bytes([int(buffer.action[old])]), None)
+        self.slots[key] = buffer.add(obs, action, reward, next_obs, terminated, bound=bound)
+
+    def index_buffer(self):
+        """Rebuild the ``unique_replay`` index from the buffer (after a restore)."""
+        buffer = self.buffer
+        self.slots = {buffer.obs[i].tobytes() + bytes([int(buffer.action[i])]): i
+                      for i in range(len(buffer))} if self.config.unique_replay else {}
 
     def update(self, rng: np.random.Generator):
         """One minibatch update once the buffer holds ``learning_starts``; the loss or None."""

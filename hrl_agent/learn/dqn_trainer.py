@@ -123,7 +123,7 @@ class DQNTrainer(Trainer):
         if self.config.table_behaviour:
             return self.novelty.choose(self._explorer_key(obs), rng)
         learner = self.agent.q
-        values = learner.backprop.forward_one(obs_t).numpy().reshape(-1).astype(np.float64)
+        values = learner.values_one(obs_t).numpy().reshape(-1).astype(np.float64)
         if learner.config.count_optimism:  # untried outputs were never trained: not trusted
             values[learner.untried(obs[None])[0]] = learner.config.untried_value
         row = self.novelty.index.get(self._explorer_key(obs))
@@ -208,6 +208,7 @@ class DQNTrainer(Trainer):
         buffer = self.agent.buffer
         if 'replay' in state:
             buffer.load_state_dict(state['replay'])
+            self.agent.index_buffer()
             return
         checkpoint.require(state, 'replay_files', where=where)
         refs = state['replay_files']
@@ -219,6 +220,7 @@ class DQNTrainer(Trainer):
         if buffer.added != refs['added']:
             raise ValueError(f'{where}: replay files hold {buffer.added} transitions, the '
                              f'checkpoint expects {refs["added"]}')
+        self.agent.index_buffer()
         if resume and pathlib.Path(path).parent == self.out_dir:
             self._replay_files = {'snapshot': refs['snapshot'], 'chunks': list(refs['chunks']),
                                   'saved_added': refs['added'], 'saves': refs['saves']}

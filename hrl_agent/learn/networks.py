@@ -55,6 +55,42 @@ def grow_output(net: nn.Sequential, extra: int, generator: torch.Generator) -> n
     return nn.Sequential(*layers[:-1], new)
 
 
+GRID_SIZE = 20  # x and y are 0..19 (shared/design/kitchen.md)
+
+
+def encoded_size(encoding: str, obs_size: int) -> int:
+    """Width of the network input that ``encode`` makes of an ``obs_size`` observation."""
+    if encoding == 'one_hot_xy':
+        return obs_size - 2 + 2 * GRID_SIZE
+    if encoding == 'one_hot_cell':
+        return obs_size - 2 + GRID_SIZE * GRID_SIZE
+    return obs_size
+
+
+def encode(obs, encoding: str) -> torch.Tensor:
+    """The network input of a batch of observations (rows, obs_size), float32.
+
+    'raw' is the observation as numbers; 'one_hot_xy' replaces x and y (indices 0 and 1)
+    by a one-hot of each (20 + 20 inputs); 'one_hot_cell' by one one-hot of the cell
+    (400 inputs). The flags and task bits follow as they are. A one-hot position lets the
+    first layer give every column, row or cell its own weights, as a table does.
+    """
+    if encoding == 'raw':
+        return obs if isinstance(obs, torch.Tensor) else torch.from_numpy(np.asarray(obs))
+    rows = np.asarray(obs.numpy() if isinstance(obs, torch.Tensor) else obs)
+    rows = rows.reshape(-1, rows.shape[-1])
+    x = rows[:, 0].astype(np.int64)
+    y = rows[:, 1].astype(np.int64)
+    if encoding == 'one_hot_xy':
+        position = np.zeros((len(rows), 2 * GRID_SIZE), np.float32)
+        position[np.arange(len(rows)), x] = 1.0
+        position[np.arange(len(rows)), GRID_SIZE + y] = 1.0
+    else:
+        position = np.zeros((len(rows), GRID_SIZE * GRID_SIZE), np.float32)
+        position[np.arange(len(rows)), y * GRID_SIZE + x] = 1.0
+    return torch.from_numpy(np.concatenate([position, rows[:, 2:].astype(np.float32)], 1))
+
+
 class NumpyQNetwork:
     """A numpy copy of a ReLU MLP for single-observation inference (no autograd, no torch)."""
 
