@@ -308,3 +308,15 @@ def test_dqn_fast_learns_make_pancakes():
     trainer.run(max_steps=10000)
     assert trainer.tracker.reached
     assert trainer.evaluate(episodes=1)['accuracy']['make_pancakes'] == 1.0
+
+
+def test_a_table_like_checkpoint_acts_in_load_policy_as_its_trainer(tmp_path):
+    from hrl_agent.learn.policy import load_policy
+    trainer = build_trainer('dqn', table_like_dqn(), ['make_tea'], seed=0, out_dir=tmp_path)
+    trainer.run(max_steps=1500)
+    policy = load_policy(trainer.save())
+    act = trainer.greedy_act()
+    seen = np.unique(trainer.agent.buffer.obs[:len(trainer.agent.buffer)], axis=0)
+    assert len(seen) > 10
+    for obs in seen:
+        assert policy.act(obs.astype(np.float32)) == act(obs.astype(np.float32))

@@ -10,7 +10,7 @@ import pathlib
 import numpy as np
 
 from hrl_agent.learn import checkpoint
-from hrl_agent.learn.networks import NumpyQNetwork
+from hrl_agent.learn.networks import encode, NumpyQNetwork
 from hrl_agent.learn.tabular import subpolicy_prior, TableFunction
 from kitchen_sim.vocabulary import OBS_SIZE, OBS_TASK_START, TASK_BITS
 
@@ -74,6 +74,47 @@ class HierarchicalPolicy:
 _DQN_MASTER = object()
 
 
+class MaskedQFunction:
+    """A DQN's greedy values as its trainer's ``greedy`` ranks them.
+
+    The network runs on the encoded observation (``input_encoding``); with ``mask_untried``
+    the untried actions of an observation where some were tried, and with
+    ``mask_self_loops`` the costly no-ops seen, are worth -inf (a row where nothing is left
+    keeps every value), from the tables the checkpoint holds.
+    """
+
+    def __init__(self, q_state: dict, q_config: dict):
+        self.net = NumpyQNetwork(q_state['online'])
+        self.encoding = q_config.get('input_encoding', 'raw')
+        self.masks = []
+        for name, switch in (('tried', 'mask_untried'), ('self_loops', 'mask_self_loops')):
+            if q_config.get(switch) and name in q_state:
+                rows = {key.tobytes(): actions for key, actions in
+                        zip(np.asarray(q_state[name]['keys']),
+                            np.asarray(q_state[name]['actions']))}
+                self.masks.append((name, rows))
+
+    @property
+    def out_size(self) -> int:
+        """Number of outputs."""
+        return self.net.out_size
+
+    def __call__(self, obs) -> np.ndarray:
+        """Q-values of one observation (1-D), masked."""
+        row = np.asarray(obs, np.float32).reshape(1, -1)
+        inputs = row if self.encoding == 'raw' else encode(row, self.encoding).numpy()
+        values = self.net(inputs)[0].astype(np.float64)
+        key = row.astype(np.uint8).tobytes()
+        allowed = np.ones(len(values), np.bool_)
+        for name, rows in self.masks:
+            actions = rows.get(key)
+            if actions is not None:
+                allowed &= actions if name == 'tried' else ~actions
+        if allowed.any():
+            values[~allowed] = -np.inf
+        return values
+
+
 def load_policy(path) -> HierarchicalPolicy:
     """Load the greedy policy of a checkpoint file (or of a run folder's checkpoint.pt)."""
     path = pathlib.Path(path)
@@ -102,8 +143,14 @@ def load_policy(path) -> HierarchicalPolicy:
                     raise ValueError(f'master of task {task_id} has {master.out_size} outputs '
                                      f'for {len(subpolicies)} sub-policies')
         elif state['agent'] in ('dqn', 'dqn_table'):
-            subpolicies = [NumpyQNetwork(state['q']['online']) if state['agent'] == 'dqn'
-                           else TableFunction(state['q'])]
+            if state['agent'] == 'dqn_table':
+                subpolicies = [TableFunction(state['q'])]
+            else:
+                q_config = state.get('config', {}).get('q', {})
+                table_like = q_config.get('input_encoding', 'raw') != 'raw' or \
+                    q_config.get('mask_untried') or q_config.get('mask_self_loops')
+                subpolicies = [MaskedQFunction(state['q'], q_config) if table_like
+                               else NumpyQNetwork(state['q']['online'])]
             registry = state['task_registry']
             names = state['old_tasks'] + ([state['new_task']] if state['new_task'] else [])
             masters = {registry[name]: _DQN_MASTER for name in names}
