@@ -320,3 +320,22 @@ def test_a_table_like_checkpoint_acts_in_load_policy_as_its_trainer(tmp_path):
     assert len(seen) > 10
     for obs in seen:
         assert policy.act(obs.astype(np.float32)) == act(obs.astype(np.float32))
+
+
+def test_explore_until_goal_acts_on_novelty_alone_until_the_first_success(tmp_path):
+    config = dataclasses.replace(table_like_dqn(), explore_until_goal=True,
+                                 env=dataclasses.replace(load_hparams('quick', 'dqn').env,
+                                                         max_episode_steps=300))
+    trainer = build_trainer('dqn', config, ['make_tea'], seed=0, out_dir=tmp_path)
+    task = trainer.train_tasks[0]
+    network_acts = []
+    act = trainer.agent.act
+    trainer.agent.act = lambda *args: network_acts.append(1) or act(*args)
+    trainer.run(max_steps=600)
+    assert not trainer.goals_seen and not network_acts  # the novelty table chose
+    assert len(trainer.novelty) > 10
+    trainer.goals_seen.add(task.id)
+    trainer.run(max_steps=900)
+    assert len(network_acts) == 300
+    state = checkpoint.load(trainer.save())
+    assert state['goals_seen'] == [task.id]

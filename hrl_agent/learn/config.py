@@ -238,6 +238,12 @@ class DQNConfig:
     at ``novelty_value``, discount ``novelty_gamma``, an update per step and a backward sweep
     per episode); the network learns off-policy from what it collects, and is the policy
     greedy evaluation and the ROS nodes use."""
+    explore_until_goal: bool = False
+    """Until an episode of the task first reaches its goal, act on the novelty values alone
+    (exact, reward-free: every untried (world state, action) at ``novelty_value``, an
+    update per step and a backward sweep per episode, so the agent heads for the nearest
+    untried action, as an optimistic table does before any reward); from then on the network
+    acts. The network learns from every step either way."""
     novelty_value: float = 1.0
     """Novelty of an untried (state, action); with ``table_behaviour`` the table's Q0."""
     novelty_gamma: float = 0.99

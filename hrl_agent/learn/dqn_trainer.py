@@ -30,6 +30,7 @@ class DQNTrainer(Trainer):
             int(np.random.SeedSequence([self.seed, 3]).generate_state(1)[0]))
         self.agent = DQNAgent(self.config.q, OBS_SIZE, NUM_ACTIONS, generator)
         self.novelty = QTable(NUM_ACTIONS, self.config.novelty_value)
+        self.goals_seen = set()  # ids of the tasks an episode has solved (explore_until_goal)
         self._replay_files = {'snapshot': None, 'chunks': [], 'saved_added': 0, 'saves': 0}
 
     def _units_done(self):
@@ -57,11 +58,12 @@ class DQNTrainer(Trainer):
         length = 0
         at_episode_end = cfg.relabel or q_cfg.return_bound
         episode = []
+        novelty_alone = cfg.explore_until_goal and task.id not in self.goals_seen
+        explore = cfg.novelty_bonus or cfg.table_behaviour or novelty_alone
         while True:
             eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
-            explore = cfg.novelty_bonus or cfg.table_behaviour
             if explore and not (eps > 0 and rng.random() < eps):
-                action = self._explorer_choice(obs, obs_t, rng)
+                action = self._explorer_choice(obs, obs_t, rng, novelty_alone)
             else:
                 action = agent.act(obs_t, eps, rng, obs)
             next_state, reward, terminated = self._env_step(state, action, task)
@@ -82,13 +84,15 @@ class DQNTrainer(Trainer):
             if terminated or length >= cfg.env.max_episode_steps:
                 break
             state, obs, obs_t = next_state, next_obs, next_obs_t
-        if cfg.novelty_bonus or cfg.table_behaviour:
+        if explore:
             for state, action, next_state in reversed(episode):
                 _, reward, done = self._env_step(state, action, task)
                 self._learn_explorer(self._observe(state, task.id)[1], action, reward,
                                      self._observe(next_state, task.id)[1], done)
         if at_episode_end:
             self._store_episode(task, episode)
+        if terminated:
+            self.goals_seen.add(task.id)
         self._finish_episode(task, terminated)
         return {'episodes': self.episodes, 'steps': self.steps, 'task': task.name,
                 'episode_rewards': [total], 'episode_lengths': [length],
@@ -115,12 +119,12 @@ class DQNTrainer(Trainer):
             target = cfg.novelty_gamma * self.novelty.max_value(next_key)
         self.novelty.update(key, action, target, 1.0)
 
-    def _explorer_choice(self, obs, obs_t, rng) -> int:
+    def _explorer_choice(self, obs, obs_t, rng, novelty_alone=False) -> int:
         """The behaviour table's greedy action, or the network's plus the novelty values.
 
-        Ties are broken at random.
+        With ``novelty_alone`` the novelty values' greedy action. Ties are broken at random.
         """
-        if self.config.table_behaviour:
+        if self.config.table_behaviour or novelty_alone:
             return self.novelty.choose(self._explorer_key(obs), rng)
         learner = self.agent.q
         values = learner.values_one(obs_t).numpy().reshape(-1).astype(np.float64)
@@ -170,8 +174,11 @@ class DQNTrainer(Trainer):
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()
         state['q'] = self.agent.q.state_dict()
-        if self.config.novelty_bonus or self.config.table_behaviour:
+        cfg = self.config
+        if cfg.novelty_bonus or cfg.table_behaviour or cfg.explore_until_goal:
             state['novelty'] = self.novelty.state_dict()
+        if cfg.explore_until_goal:
+            state['goals_seen'] = sorted(self.goals_seen)
         if inline_replay:
             state['replay'] = self.agent.buffer.state_dict()
         return state
@@ -205,6 +212,7 @@ class DQNTrainer(Trainer):
         self.agent.q.load_state_dict(state['q'])
         if 'novelty' in state:
             self.novelty = QTable.from_state_dict(state['novelty'])
+        self.goals_seen = {int(t) for t in state.get('goals_seen', [])}
         buffer = self.agent.buffer
         if 'replay' in state:
             buffer.load_state_dict(state['replay'])
