@@ -13,6 +13,8 @@ import typing
 from kitchen_sim import paths
 from kitchen_sim.yaml_files import read_yaml
 
+ENCODINGS = ('raw', 'one_hot_xy', 'one_hot_cell')  # QLearnerConfig.input_encoding
+
 
 def _require(condition, name, value, expected):
     if not condition:
@@ -63,6 +65,27 @@ class QLearnerConfig:
     """The TD target is at least the best return the transition's own episode shows from it
     (loops the episode wandered through cut out; a lower bound of Q in a deterministic
     world): the goal's reward reaches the whole episode at once, the neural backward sweep."""
+    input_encoding: str = 'raw'
+    """Network input: 'raw' (the 29 numbers), 'one_hot_xy' (x and y each one-hot over the
+    20 columns / rows, flags and task bits as they are) or 'one_hot_cell' (one one-hot over
+    the 400 cells): a one-hot position gives each cell its own first-layer weights."""
+    output_bias: float = None
+    """If set, the output layer's biases start at this value (optimistic initialisation of
+    every Q, the network's Q0); unset keeps the layer's random range."""
+    mask_untried: bool = False
+    """The greedy policy (evaluation, the ROS-free ``greedy``) takes no action never tried
+    at an observation where some were tried: those outputs were never trained, so their
+    arg-max means nothing (an exact table of tried pairs, kept with the learner)."""
+    mask_self_loops: bool = False
+    """Acting, evaluation and the TD target's max never take an action seen to leave the
+    observation unchanged at a negative reward (a bump or an inadequate action): in a
+    deterministic world such an action is never optimal, as r + gamma V(s) < V(s) whenever
+    V(s) > r / (1 - gamma). An exact table over the discrete observation, kept with the
+    learner."""
+    unique_replay: bool = False
+    """(DQN) the buffer keeps each distinct (observation, action) once: the world is
+    deterministic, so a repeat is the same transition; every tried pair is then sampled
+    equally often, a rare bump as often as the common moves (a table's sweep does the same)."""
 
     def __post_init__(self):
         _require(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),
@@ -80,6 +103,10 @@ class QLearnerConfig:
                  self.learning_starts, '>= batch_size')
         _require(self.loss in ('mse', 'huber'), 'loss', self.loss, "'mse' or 'huber'")
         _require(self.optimizer == 'adam', 'optimizer', self.optimizer, "'adam'")
+        _require(self.input_encoding in ENCODINGS, 'input_encoding', self.input_encoding,
+                 f'one of {ENCODINGS}')
+        _require(self.output_bias is None or math.isfinite(self.output_bias), 'output_bias',
+                 self.output_bias, 'finite or unset')
 
 
 NAMES = typing.Tuple[str, ...]  # a list of strings in YAML (may be empty)
@@ -209,6 +236,12 @@ class DQNConfig:
     at ``novelty_value``, discount ``novelty_gamma``, an update per step and a backward sweep
     per episode); the network learns off-policy from what it collects, and is the policy
     greedy evaluation and the ROS nodes use."""
+    explore_until_goal: bool = False
+    """Until an episode of the task first reaches its goal, act on the novelty values alone
+    (exact, reward-free: every untried (world state, action) at ``novelty_value``, an
+    update per step and a backward sweep per episode, so the agent heads for the nearest
+    untried action, as an optimistic table does before any reward); from then on the network
+    acts. The network learns from every step either way."""
     novelty_value: float = 1.0
     """Novelty of an untried (state, action); with ``table_behaviour`` the table's Q0."""
     novelty_gamma: float = 0.99
@@ -397,7 +430,9 @@ def from_dict(cls, data, where='<mapping>'):
     for name, raw in data.items():
         key = f'{where}:{name}' if where.startswith('<') else f'{where}: {name}'
         kind = hints[name]
-        if dataclasses.is_dataclass(kind):
+        if raw is None and _default(cls, name) is None:  # an optional field left unset
+            values[name] = None
+        elif dataclasses.is_dataclass(kind):
             values[name] = from_dict(kind, raw, key)
         else:
             values[name] = _cast(kind, raw, key)
@@ -430,6 +465,11 @@ def field_docs(cls) -> dict:
                 and isinstance(following.value, ast.Constant):
             docs[node.target.id] = ' '.join(following.value.value.split())
     return docs
+
+
+def _default(cls, name):
+    field = next(f for f in dataclasses.fields(cls) if f.name == name)
+    return field.default
 
 
 def _cast(kind, raw, key):
