@@ -163,3 +163,14 @@ def test_committing_master_steps_match_their_run_summaries():
     for stage in ('pancakes', 'teapasta'):
         quoted = ' / '.join(f'{steps[f"hrl_table_commit_{stage}_seed{s}"]:,}' for s in range(3))
         assert quoted in README.replace('\n', ' ')
+
+
+def test_dqn_fast_ablation_table_matches_its_records():
+    records = json.loads((REPO / 'results/competence/ablation_dqn_fast.json').read_text())
+    rows = table_after('<!-- dqn_fast ablation: results/competence/ablation_dqn_fast.json -->')
+    assert len(rows) == len(records['records'])
+    for (_, threshold, greedy, ratio), record in zip(rows, records['records']):
+        assert number(threshold) == record['threshold_steps']
+        assert number(greedy) == record['greedy_steps']
+        assert ratio == ('-' if record['greedy_length_ratio'] is None
+                         else f"{record['greedy_length_ratio']:.2f}")

@@ -6,8 +6,7 @@
 # distinct (observation, action) is stored once (the world is deterministic); the greedy
 # policy takes no untried action where some were tried and no action seen to be a costly
 # no-op (a bump, an inadequate action). Two updates of 64 per step, no epsilon.
-# Ablations on make_pancakes, seed 0 (30k steps): raw input or no return_bound never reach
-# the threshold; without mask_untried the greedy policy never solves the task.
+# Ablations: results/competence/ablation_dqn_fast.json (README, "The learners").
 agent: dqn
 episodes: 1e5
 updates_per_step: 2
