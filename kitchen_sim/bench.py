@@ -69,12 +69,13 @@ def composite_planning(layout: str, repeats: int = 3) -> list:
         each other records the loader's reason instead; length None: no plan exists
     """
     shipped = [task.name for task in Recipes.load().tasks]
+    house = Layout.load(layout)  # a bad layout is the caller's error, not a refused goal
     records = []
     for first, second in itertools.combinations(shipped, 2):
         name = f'{first}_and_{second}'
         definitions = {'tasks': {name: {'id': 31, 'goal': {'all_of': [first, second]}}}}
         try:
-            world = World(Layout.load(layout), Recipes.load(extra_tasks=[definitions]))
+            world = World(house, Recipes.load(extra_tasks=[definitions]))
         except ValueError as error:
             records.append({'goal': [first, second], 'refused': str(error).split(': ', 3)[-1]})
             continue
@@ -136,7 +137,11 @@ def main(argv=None) -> int:
     if args.steps < 1:
         parser.error('--steps must be >= 1')
     if args.composites:
-        records = composite_planning(args.layout)
+        try:
+            records = composite_planning(args.layout)
+        except (ValueError, FileNotFoundError) as error:
+            print(f'kitchen_bench: {error}', file=sys.stderr)
+            return 2
         for record in records:
             goal = ' + '.join(record['goal'])
             if 'refused' in record:

@@ -1,5 +1,7 @@
 """The measurement tools: the difficulty table (kitchen_difficulty) and kitchen_bench."""
 
+import json
+
 import numpy as np
 from PIL import Image
 import pytest
@@ -67,3 +69,16 @@ def test_command_line_measures_a_task_file(capsys):
                             'make_boiled_water']) == 0
     assert 'make_boiled_water' in capsys.readouterr().out
     assert difficulty.main(['--episodes', '1', '--png', '', '--task-file', 'nope']) == 2
+
+
+def test_bench_composites_records_every_pair_and_refuses_a_bad_layout(tmp_path, capsys):
+    out = tmp_path / 'composites.json'
+    assert bench.main(['--composites', '--out', str(out)]) == 0
+    records = json.loads(out.read_text())['records']
+    assert len(records) == 15  # every pair of the six shipped tasks
+    refused = [r['goal'] for r in records if 'refused' in r]
+    assert ['make_omelette', 'make_pancakes'] in refused  # milk: false in one, true in other
+    planned = [r for r in records if r.get('length')]
+    assert all(r['non_move_actions'] <= r['length'] for r in planned)
+    assert bench.main(['--composites', '--layout', 'no_such_layout']) == 2
+    assert 'unknown layouts' in capsys.readouterr().err
