@@ -100,21 +100,32 @@ def test_relabelled_episode_stores_every_task_with_its_return():
     assert len(trainer.novelty) > 0
 
 
-def test_switched_on_dqn_resumes_bit_identically(tmp_path):
-    config = efficient_dqn()
-    whole = build_trainer('dqn', config, ['clean_stove'], seed=2, out_dir=tmp_path / 'w')
+def whole_part_and_resumed(config, task, seed, tmp_path):
+    """A run of 2,500 steps; one stopped at 1,200 and saved; its resumed trainer (not run)."""
+    whole = build_trainer('dqn', config, [task], seed=seed, out_dir=tmp_path / 'w')
     whole.run(max_steps=2500)
-    part = build_trainer('dqn', config, ['clean_stove'], seed=2, out_dir=tmp_path / 'p')
+    part = build_trainer('dqn', config, [task], seed=seed, out_dir=tmp_path / 'p')
     part.run(max_steps=1200)
     part.save()
-    resumed = build_trainer('dqn', config, ['clean_stove'], seed=2, out_dir=tmp_path / 'p',
+    resumed = build_trainer('dqn', config, [task], seed=seed, out_dir=tmp_path / 'p',
                             resume=True)
-    resumed.run(max_steps=2500)
+    return whole, part, resumed
+
+
+def same_steps_and_weights(whole, resumed, tmp_path):
+    """Both trainers' checkpoints, after checking their steps and online weights agree."""
     a = checkpoint.load(whole.save(tmp_path / 'a.pt'))
     b = checkpoint.load(resumed.save(tmp_path / 'b.pt'))
     assert a['steps'] == b['steps']
     for name, tensor in a['q']['online'].items():
         assert torch.equal(tensor, b['q']['online'][name]), name
+    return a, b
+
+
+def test_switched_on_dqn_resumes_bit_identically(tmp_path):
+    whole, _, resumed = whole_part_and_resumed(efficient_dqn(), 'clean_stove', 2, tmp_path)
+    resumed.run(max_steps=2500)
+    a, b = same_steps_and_weights(whole, resumed, tmp_path)
     assert torch.equal(a['novelty']['values'], b['novelty']['values'])
 
 
@@ -279,22 +290,11 @@ def table_like_dqn():
 
 
 def test_table_like_dqn_resumes_bit_identically(tmp_path):
-    config = table_like_dqn()
-    whole = build_trainer('dqn', config, ['make_tea'], seed=1, out_dir=tmp_path / 'w')
-    whole.run(max_steps=2500)
-    part = build_trainer('dqn', config, ['make_tea'], seed=1, out_dir=tmp_path / 'p')
-    part.run(max_steps=1200)
-    part.save()
-    resumed = build_trainer('dqn', config, ['make_tea'], seed=1, out_dir=tmp_path / 'p',
-                            resume=True)
+    whole, part, resumed = whole_part_and_resumed(table_like_dqn(), 'make_tea', 1, tmp_path)
     assert resumed.agent.slots == part.agent.slots  # the unique index, rebuilt
     resumed.run(max_steps=2500)
     assert len(whole.agent.buffer) < whole.agent.buffer.added + 1 <= whole.steps + 1
-    a = checkpoint.load(whole.save(tmp_path / 'a.pt'))
-    b = checkpoint.load(resumed.save(tmp_path / 'b.pt'))
-    assert a['steps'] == b['steps']
-    for name, tensor in a['q']['online'].items():
-        assert torch.equal(tensor, b['q']['online'][name]), name
+    a, b = same_steps_and_weights(whole, resumed, tmp_path)
     np.testing.assert_array_equal(a['q']['self_loops']['keys'], b['q']['self_loops']['keys'])
     assert len(a['q']['self_loops']['keys']) > 0
 

@@ -280,19 +280,19 @@ class QLearner:
 
     def mark_self_loop(self, obs: np.ndarray, action: int):
         """Record that ``action`` at ``obs`` changed nothing and cost (``mask_self_loops``)."""
-        key = obs.tobytes()
-        loops = self.self_loops.get(key)
-        if loops is None:
-            loops = self.self_loops[key] = np.zeros(self.num_actions, np.bool_)
-        loops[action] = True
+        self._mark(self.self_loops, obs, action)
 
     def mark_tried(self, obs: np.ndarray, action: int):
         """Count ``action`` as tried at ``obs`` (uint8 observation), for ``count_optimism``."""
+        self._mark(self.tried, obs, action)
+
+    def _mark(self, table: dict, obs: np.ndarray, action: int):
+        """Set ``action``'s flag in the row of ``obs`` (a row of False made when new)."""
         key = obs.tobytes()
-        tried = self.tried.get(key)
-        if tried is None:
-            tried = self.tried[key] = np.zeros(self.num_actions, np.bool_)
-        tried[action] = True
+        row = table.get(key)
+        if row is None:
+            row = table[key] = np.zeros(self.num_actions, np.bool_)
+        row[action] = True
 
     def untried(self, obs_rows: np.ndarray) -> np.ndarray:
         """(rows, actions) mask of the (observation, action) pairs never tried."""
