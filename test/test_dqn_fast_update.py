@@ -1,6 +1,7 @@
 """The update's fast paths: target cache, written-out backprop, direct fused Adam step."""
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from torch import nn
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import QLearnerConfig
 from hrl_agent.learn.dqn import FusedAdamStep, QLearner, TargetMaxCache
-from hrl_agent.learn.networks import init_network, MLPBackprop, q_network
+from hrl_agent.learn.networks import grow_output, init_network, MLPBackprop, q_network
 from hrl_agent.learn.replay import Batch, ReplayBuffer
 
 torch.set_num_threads(1)
@@ -271,3 +272,72 @@ def test_one_observation_forward_and_greedy_follow_the_network():
         got = learner.backprop.forward_one(obs)
         assert got.shape == (ACTIONS,) and torch.allclose(got, want, rtol=1e-6, atol=1e-6)
         assert learner.greedy(obs) == int(want.argmax())
+
+
+# --- sparse first layer, flag tables ------------------------------------------------------
+def kitchen_buffer(seed=0, states=30, size=200):
+    """Transitions between observations shaped like the kitchen's: x, y in 0..19, 27 bits."""
+    rng = np.random.default_rng(seed)
+    pool = rng.integers(0, 2, (states, 29)).astype(np.uint8)
+    pool[:, :2] = rng.integers(0, 20, (states, 2))
+    buffer = ReplayBuffer(size, 29)
+    for _ in range(size):
+        buffer.add(pool[rng.integers(states)], int(rng.integers(ACTIONS)),
+                   float(rng.normal()), pool[rng.integers(states)], bool(rng.random() < 0.2))
+    return buffer
+
+
+@pytest.mark.parametrize('switches', [{}, {'count_optimism': True, 'mask_self_loops': True,
+                                           'double_q': True}])
+def test_sparse_first_layer_updates_follow_the_dense_ones(switches):
+    cells = config(input_encoding='one_hot_cell', **switches)
+    dense = QLearner(cells, 29, ACTIONS, torch.Generator().manual_seed(3))
+    sparse = QLearner(dataclasses.replace(cells, sparse_first_layer=True), 29, ACTIONS,
+                      torch.Generator().manual_seed(3))
+    rng = np.random.default_rng(1)
+    buffer = kitchen_buffer()
+    for learner in (dense, sparse):
+        for i in range(0, 40, 3):
+            learner.mark_tried(buffer.obs[i], int(buffer.action[i]))
+            learner.mark_self_loop(buffer.obs[i + 1], int(buffer.action[i + 1]))
+    assert close(weights(dense), weights(sparse), 0)
+    for _ in range(12):  # two target syncs
+        batch = buffer.sample(8, rng)
+        assert sparse.update(batch) == pytest.approx(dense.update(batch), rel=1e-4, abs=1e-5)
+        assert close(weights(dense), weights(sparse))
+    obs = torch.from_numpy(buffer.obs[:1]).float()
+    assert torch.allclose(sparse.values_one(obs), dense.values_one(obs), atol=1e-5)
+
+
+def test_flag_tables_answer_as_the_dicts_they_replaced():
+    learner = QLearner(config(count_optimism=True, mask_untried=True, mask_self_loops=True),
+                       OBS, ACTIONS, torch.Generator().manual_seed(0))
+    rng = np.random.default_rng(2)
+    pool = rng.integers(0, 3, (90, OBS)).astype(np.uint8)  # past the tables' first 64 rows
+    tried, loops = {}, {}
+    for _ in range(300):
+        obs, action = pool[rng.integers(80)], int(rng.integers(ACTIONS))
+        table, mark = (tried, learner.mark_tried) if rng.random() < 0.7 else \
+            (loops, learner.mark_self_loop)
+        table.setdefault(obs.tobytes(), np.zeros(ACTIONS, np.bool_))[action] = True
+        mark(obs, action)
+    nothing = np.zeros(ACTIONS, np.bool_)
+    want_tried = np.array([tried.get(row.tobytes(), nothing) for row in pool])
+    want_loops = np.array([loops.get(row.tobytes(), nothing) for row in pool])
+    want = np.where(want_tried.any(axis=1, keepdims=True), want_tried, True) & ~want_loops
+    want[~want.any(axis=1)] = True
+    np.testing.assert_array_equal(learner.untried(pool), ~want_tried)
+    np.testing.assert_array_equal(learner.loops(pool), want_loops)
+    np.testing.assert_array_equal(learner.allowed(pool), want)
+    state = learner.state_dict()
+    for name, table in (('tried', tried), ('self_loops', loops)):
+        keys = sorted(table)
+        np.testing.assert_array_equal(state[name]['keys'],
+                                      np.frombuffer(b''.join(keys), np.uint8).reshape(-1, OBS))
+        np.testing.assert_array_equal(state[name]['actions'], np.array([table[k] for k in keys]))
+    restored = QLearner(learner.config, OBS, ACTIONS, torch.Generator().manual_seed(1))
+    restored.load_state_dict(state)
+    np.testing.assert_array_equal(restored.allowed(pool), want)
+    restored.replace_online(grow_output(restored.online, 1, torch.Generator().manual_seed(2)))
+    np.testing.assert_array_equal(restored.untried(pool)[:, :ACTIONS], ~want_tried)
+    assert restored.untried(pool)[:, ACTIONS].all() and not restored.loops(pool)[:, -1].any()

@@ -69,6 +69,11 @@ class QLearnerConfig:
     """Network input: 'raw' (the 29 numbers), 'one_hot_xy' (x and y each one-hot over the
     20 columns / rows, flags and task bits as they are) or 'one_hot_cell' (one one-hot over
     the 400 cells): a one-hot position gives each cell its own first-layer weights."""
+    sparse_first_layer: bool = False
+    """With 'one_hot_cell', the first layer takes each row's weight column of its cell and
+    multiplies only the other inputs, never the 400-wide one-hot: the same values up to float
+    rounding, in less time, but the rounding sends a run down another path, so off keeps the
+    measured runs as they were."""
     output_bias: float = None
     """If set, the output layer's biases start at this value (optimistic initialisation of
     every Q, the network's Q0); unset keeps the layer's random range."""

@@ -22,8 +22,8 @@ from torch import nn
 
 from hrl_agent.learn.config import QLearnerConfig
 from hrl_agent.learn.float_mode import set_flush_denormal
-from hrl_agent.learn.networks import encode, encoded_size, init_network, MLPBackprop, \
-    q_network
+from hrl_agent.learn.networks import encode, encode_cells, encoded_size, init_network, \
+    MLPBackprop, q_network, run_network
 from hrl_agent.learn.replay import Batch, ReplayBuffer
 
 
@@ -35,12 +35,13 @@ class TargetMaxCache:
     the others from the store. The store is part of the learner's state: a value computed in
     a pass over m rows may differ in the last bits from the same row in a pass over 32 (the
     matrix kernels depend on the shape), so a resumed run needs the stored values themselves
-    to continue bit for bit.
+    to continue bit for bit. With ``sparse`` a 'one_hot_cell' input runs as a ``CellInput``.
     """
 
-    def __init__(self, obs_size: int, encoding: str = 'raw'):
+    def __init__(self, obs_size: int, encoding: str = 'raw', sparse: bool = False):
         self.obs_size = obs_size
         self.encoding = encoding
+        self.sparse = sparse and encoding == 'one_hot_cell'
         self.lookups = 0  # rows looked up (counters of this process, not saved)
         self.computed = 0  # rows that went through the target network
         self.passes = 0  # target network passes (lookups with at least one new row)
@@ -69,9 +70,13 @@ class TargetMaxCache:
                     new[key] = len(slots) + len(new)
             obs = np.frombuffer(bytearray(b''.join(new)), np.uint8).reshape(len(new), size)
             with torch.no_grad():
-                inputs = torch.from_numpy(obs).float() if self.encoding == 'raw' else \
-                    encode(obs, self.encoding)
-                values = target(inputs).max(dim=1).values.numpy()
+                if self.sparse:
+                    inputs = encode_cells(obs)
+                elif self.encoding == 'raw':
+                    inputs = torch.from_numpy(obs).float()
+                else:
+                    inputs = encode(obs, self.encoding)
+                values = run_network(target, inputs).max(dim=1).values.numpy()
             self._store(new, values)
             rows = [slots[key] for key in keys]
             self.computed += len(new)
@@ -185,12 +190,23 @@ class QLearner:
         self.online = q_network(self.in_size, config.hidden_sizes, num_actions)
         self.target = q_network(self.in_size, config.hidden_sizes, num_actions)
         self.target.requires_grad_(False)
-        self.target_cache = TargetMaxCache(obs_size, config.input_encoding)
+        self.target_cache = TargetMaxCache(obs_size, config.input_encoding,
+                                           config.sparse_first_layer)
         self.backprop = MLPBackprop(self.online)
         self.adam_step = FusedAdamStep()
-        self.tried = {}  # observation bytes -> actions tried there (count_optimism)
-        self.self_loops = {}  # observation bytes -> costly no-ops seen (mask_self_loops)
+        self._clear_tables()
         self.reinitialise(generator)
+
+    def _clear_tables(self):
+        """Forget every tried action and costly no-op.
+
+        ``_tried`` (``count_optimism``, ``mask_untried``) and ``_loops`` (``mask_self_loops``)
+        are (observations + 1, actions) flags; ``_rows`` maps an observation's bytes to its
+        row, and row 0, never marked, stands for every observation not seen.
+        """
+        self._rows = {}
+        self._tried = np.zeros((64, self.num_actions), np.bool_)
+        self._loops = np.zeros((64, self.num_actions), np.bool_)
 
     def reinitialise(self, generator: torch.Generator):
         """Fresh random weights from ``generator``, target = online, a fresh optimiser.
@@ -210,6 +226,8 @@ class QLearner:
         """Swap in a new online network (e.g. grown outputs); target copied, optimiser fresh."""
         self.online = net
         self.num_actions = net[-1].out_features
+        self._tried, self._loops = (_resized(table, self.num_actions)
+                                    for table in (self._tried, self._loops))
         self.target = q_network(self.in_size, self.config.hidden_sizes, self.num_actions)
         self.target.requires_grad_(False)
         self.backprop = MLPBackprop(self.online)
@@ -227,10 +245,17 @@ class QLearner:
         """The network input of observations (``input_encoding``; 'raw' passes them on)."""
         return encode(obs, self.config.input_encoding)
 
+    def net_inputs(self, obs):
+        """``inputs``, or a ``CellInput`` where ``sparse_first_layer`` applies."""
+        cfg = self.config
+        if cfg.sparse_first_layer and cfg.input_encoding == 'one_hot_cell':
+            return encode_cells(obs)
+        return self.inputs(obs)
+
     def values_one(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values (1-D) of one observation tensor of shape (1, obs_size)."""
         if self.config.input_encoding != 'raw':
-            obs = self.inputs(obs)
+            obs = self.net_inputs(obs)
         return self.backprop.forward_one(obs)
 
     def greedy(self, obs: torch.Tensor) -> int:
@@ -256,61 +281,59 @@ class QLearner:
         row where nothing is allowed allows everything.
         """
         cfg = self.config
-        mask = np.ones((len(obs_rows), self.num_actions), np.bool_)
-        for i, row in enumerate(obs_rows):
-            key = row.tobytes()
-            tried = self.tried.get(key) if cfg.mask_untried else None
-            if tried is not None:
-                mask[i] = tried
-            loops = self.self_loops.get(key) if cfg.mask_self_loops else None
-            if loops is not None:
-                mask[i] &= ~loops
-            if not mask[i].any():
-                mask[i] = True
+        rows = self._row_indices(obs_rows)
+        mask = np.ones((len(rows), self.num_actions), np.bool_)
+        if cfg.mask_untried:
+            tried = self._tried[rows]
+            mask = tried | ~tried.any(axis=1, keepdims=True)
+        if cfg.mask_self_loops:
+            mask &= ~self._loops[rows]
+        mask[~mask.any(axis=1)] = True
         return mask
 
     def loops(self, obs_rows: np.ndarray) -> np.ndarray:
         """(rows, actions) mask of the actions known to change nothing at a negative cost."""
-        mask = np.zeros((len(obs_rows), self.num_actions), np.bool_)
-        for i, row in enumerate(obs_rows):
-            loops = self.self_loops.get(row.tobytes())
-            if loops is not None:
-                mask[i] = loops
-        return mask
+        return self._loops[self._row_indices(obs_rows)]
 
     def mark_self_loop(self, obs: np.ndarray, action: int):
         """Record that ``action`` at ``obs`` changed nothing and cost (``mask_self_loops``)."""
-        self._mark(self.self_loops, obs, action)
+        row = self._row(obs.tobytes())  # before the table: it may grow
+        self._loops[row, action] = True
 
     def mark_tried(self, obs: np.ndarray, action: int):
         """Count ``action`` as tried at ``obs`` (uint8 observation), for ``count_optimism``."""
-        self._mark(self.tried, obs, action)
+        row = self._row(obs.tobytes())  # before the table: it may grow
+        self._tried[row, action] = True
 
-    def _mark(self, table: dict, obs: np.ndarray, action: int):
-        """Set ``action``'s flag in the row of ``obs`` (a row of False made when new)."""
-        key = obs.tobytes()
-        row = table.get(key)
+    def _row(self, key: bytes) -> int:
+        """The tables' row of an observation's bytes (a row of False made when new)."""
+        row = self._rows.get(key)
         if row is None:
-            row = table[key] = np.zeros(self.num_actions, np.bool_)
-        row[action] = True
+            row = self._rows[key] = len(self._rows) + 1
+            if row == len(self._tried):
+                self._tried, self._loops = (np.concatenate([table, np.zeros_like(table)])
+                                            for table in (self._tried, self._loops))
+        return row
+
+    def _row_indices(self, obs_rows: np.ndarray) -> np.ndarray:
+        """The tables' row of every observation of a batch (0 where never marked)."""
+        obs_rows = np.ascontiguousarray(obs_rows)
+        raw = obs_rows.tobytes()
+        step = obs_rows.itemsize * obs_rows.shape[-1]
+        get = self._rows.get
+        return np.array([get(raw[i:i + step], 0) for i in range(0, len(raw), step)], np.intp)
 
     def untried(self, obs_rows: np.ndarray) -> np.ndarray:
         """(rows, actions) mask of the (observation, action) pairs never tried."""
-        mask = np.ones((len(obs_rows), self.num_actions), np.bool_)
-        for i, row in enumerate(obs_rows):
-            tried = self.tried.get(row.tobytes())
-            if tried is not None:
-                mask[i] = ~tried
-        return mask
+        return ~self._tried[self._row_indices(obs_rows)]
 
     def optimistic_greedy(self, obs: np.ndarray, obs_t: torch.Tensor, rng) -> int:
         """The greedy action with untried actions at ``untried_value`` (random among ties)."""
         values = self.values_one(obs_t).numpy().reshape(-1).copy()
-        values[self.untried(obs[None])[0]] = self.config.untried_value
+        row = self._row_indices(obs[None])[0]
+        values[~self._tried[row]] = self.config.untried_value
         if self.config.mask_self_loops:
-            loops = self.self_loops.get(obs.tobytes())
-            if loops is not None:
-                values[loops] = -np.inf
+            values[self._loops[row]] = -np.inf
         best = np.flatnonzero(values == values.max())
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
@@ -323,16 +346,17 @@ class QLearner:
         """
         cfg = self.config
         if cfg.double_q or cfg.count_optimism or cfg.mask_self_loops:
-            next_obs = self.inputs(batch.next_obs.astype(np.float32))
+            next_obs = self.net_inputs(batch.next_obs.astype(np.float32))
             with torch.no_grad():
-                values = self.target(next_obs).numpy()
-                choice = self.online(next_obs).numpy() if cfg.double_q else values
+                values = run_network(self.target, next_obs).numpy()
+                choice = run_network(self.online, next_obs).numpy() if cfg.double_q else values
+            rows = self._row_indices(batch.next_obs)
             if cfg.count_optimism:
-                untried = self.untried(batch.next_obs)
+                untried = ~self._tried[rows]
                 values = np.where(untried, np.float32(cfg.untried_value), values)
                 choice = np.where(untried, np.float32(cfg.untried_value), choice)
             if cfg.mask_self_loops:  # a known self-loop is never the arg-max of the true Q
-                loops = self.loops(batch.next_obs)
+                loops = self._loops[rows]
                 loops &= ~loops.all(axis=1, keepdims=True)
                 choice = np.where(loops, -np.inf, choice)
             next_q = values[np.arange(len(values)), choice.argmax(axis=1)]
@@ -347,7 +371,7 @@ class QLearner:
     # fraction of the time a torch operation takes to dispatch on a small tensor.
     def forward(self, batch: Batch, target: torch.Tensor):
         """Q of the taken actions, the actions (int64) and the TD loss (a float); no graph."""
-        q_all = self.backprop.forward(self.inputs(batch.obs)).numpy()
+        q_all = self.backprop.forward(self.net_inputs(batch.obs)).numpy()
         actions = batch.action.astype(np.int64)
         q = q_all[np.arange(len(actions)), actions]
         diff = q - target.numpy()
@@ -388,25 +412,23 @@ class QLearner:
         if self.updates % self.config.target_update == 0:
             self.sync_target()
 
+    def _table_state(self, table: np.ndarray) -> dict:
+        """The observations with a flag in ``table`` (uint8, by their bytes) and their flags."""
+        marked = sorted((key, row) for key, row in self._rows.items() if table[row].any())
+        keys = np.frombuffer(b''.join(key for key, _ in marked), np.uint8).copy()
+        return {'keys': keys.reshape(len(marked), self.obs_size),
+                'actions': table[[row for _, row in marked]].reshape(len(marked),
+                                                                     self.num_actions)}
+
     def state_dict(self) -> dict:
         """Online and target weights, optimiser state and update counter."""
         state = {'online': self.online.state_dict(), 'target': self.target.state_dict(),
                  'optimizer': self.optimizer.state_dict(), 'updates': self.updates,
                  'target_cache': self.target_cache.state_dict()}
         if self.config.mask_self_loops:
-            keys = sorted(self.self_loops)
-            rows = np.frombuffer(b''.join(keys), np.uint8).copy()
-            state['self_loops'] = {
-                'keys': rows.reshape(len(keys), self.obs_size),
-                'actions': np.array([self.self_loops[k] for k in keys], np.bool_).reshape(
-                    len(keys), self.num_actions)}
+            state['self_loops'] = self._table_state(self._loops)
         if self.config.count_optimism or self.config.mask_untried:
-            keys = sorted(self.tried)
-            rows = np.frombuffer(b''.join(keys), np.uint8).copy()
-            state['tried'] = {
-                'keys': rows.reshape(len(keys), self.obs_size),
-                'actions': np.array([self.tried[k] for k in keys], np.bool_).reshape(
-                    len(keys), self.num_actions)}
+            state['tried'] = self._table_state(self._tried)
         return state
 
     def load_state_dict(self, state: dict):
@@ -421,20 +443,13 @@ class QLearner:
             self.replace_online(q_network(self.in_size, self.config.hidden_sizes, out))
         _load_weights(self.online, state['online'])
         self.updates = int(state['updates'])
-        self.tried = {}
-        self.self_loops = {}
-        if 'self_loops' in state:
-            keys = np.asarray(state['self_loops']['keys'])
-            for key, row in zip(keys, np.asarray(state['self_loops']['actions'])):
-                loops = np.zeros(self.num_actions, np.bool_)
-                loops[:len(row)] = row
-                self.self_loops[key.tobytes()] = loops
-        if 'tried' in state:
-            keys = np.asarray(state['tried']['keys'])
-            for key, row in zip(keys, np.asarray(state['tried']['actions'])):
-                tried = np.zeros(self.num_actions, np.bool_)
-                tried[:len(row)] = row
-                self.tried[key.tobytes()] = tried
+        self._clear_tables()
+        for name in ('self_loops', 'tried'):
+            if name in state:
+                actions = np.asarray(state[name]['actions'])
+                rows = [self._row(key.tobytes()) for key in np.asarray(state[name]['keys'])]
+                table = self._loops if name == 'self_loops' else self._tried  # after growth
+                table[rows, :actions.shape[1]] = actions
         if 'target' not in state:  # weights only: target copied, optimiser fresh
             self.sync_target()
             self.optimizer = _adam(self.online, self.config.learning_rate)
@@ -627,6 +642,13 @@ class DQNAgent:
                                           rng.integers(0, len(self.buffer), size - count)])
                 return self.q.update(self.buffer.gather(indices))
         return self.q.update(self.buffer.sample(size, rng))
+
+
+def _resized(table: np.ndarray, width: int) -> np.ndarray:
+    """``table`` with ``width`` columns: cut, or padded with False."""
+    resized = np.zeros((len(table), width), np.bool_)
+    resized[:, :min(width, table.shape[1])] = table[:, :width]
+    return resized
 
 
 def _adam(net: nn.Module, learning_rate: float) -> torch.optim.Adam:

@@ -1,6 +1,7 @@
 """Q-networks: ReLU MLPs, seeded init, output growth, written-out backprop, numpy forward."""
 
 import math
+import typing
 
 import numpy as np
 import torch
@@ -91,6 +92,44 @@ def encode(obs, encoding: str) -> torch.Tensor:
     return torch.from_numpy(np.concatenate([position, rows[:, 2:].astype(np.float32)], 1))
 
 
+class CellInput(typing.NamedTuple):
+    """A batch of 'one_hot_cell' inputs without the one-hot: the hot column and the rest.
+
+    The first layer's product with the one-hot input is the weight column of the cell plus
+    the product over the other inputs; ``first_layer`` and ``MLPBackprop`` compute it so.
+    """
+
+    cell: torch.Tensor
+    """int64 (rows,): the cell ``y * 20 + x``, the row's hot input."""
+    rest: torch.Tensor
+    """float32 (rows, obs_size - 2): the flags and task bits, the inputs after the one-hot."""
+
+
+def encode_cells(obs) -> CellInput:
+    """The 'one_hot_cell' input of a batch of observations (rows, obs_size), kept sparse."""
+    rows = np.asarray(obs.numpy() if isinstance(obs, torch.Tensor) else obs)
+    rows = rows.reshape(-1, rows.shape[-1])
+    cell = rows[:, 1].astype(np.int64) * GRID_SIZE + rows[:, 0].astype(np.int64)
+    return CellInput(torch.from_numpy(cell), torch.from_numpy(rows[:, 2:].astype(np.float32)))
+
+
+def first_layer(layer: nn.Linear, x: CellInput) -> torch.Tensor:
+    """The output (rows, out) of ``layer`` on the one-hot input that ``x`` stands for."""
+    weight = layer.weight
+    out = torch.addmm(layer.bias, x.rest, weight[:, layer.in_features - x.rest.shape[1]:].t())
+    return out.add_(weight.index_select(1, x.cell).t())
+
+
+def run_network(net: nn.Sequential, x) -> torch.Tensor:
+    """``net(x)``, where ``x`` may be a ``CellInput`` (its first layer then runs sparse)."""
+    if not isinstance(x, CellInput):
+        return net(x)
+    out = first_layer(net[0], x)
+    for module in list(net)[1:]:
+        out = module(out)
+    return out
+
+
 class NumpyQNetwork:
     """A numpy copy of a ReLU MLP for single-observation inference (no autograd, no torch)."""
 
@@ -146,6 +185,11 @@ class MLPBackprop:
     threads, not autograd's ``H @ W.t()`` (32 x 1000 x 500, measured: 0.22 ms against 0.88
     on two threads, 0.51 against 0.67 on one). The input gradient of a layer is computed
     batch-major (``G @ W``, the fast form of that product) and transposed once.
+
+    A ``CellInput`` batch skips the one-hot: the first layer gathers the cells' weight
+    columns and multiplies only the other inputs, and its weight gradient is the product on
+    those inputs' columns plus the batch's gradient columns added into the cells' columns
+    (every other cell column 0), a dense ``.grad`` as for a dense input.
     """
 
     def __init__(self, net: nn.Module):
@@ -159,6 +203,7 @@ class MLPBackprop:
                         param.grad = torch.zeros_like(param)
         # column views of the biases (optimisers and load_state_dict write them in place)
         self._bias_columns = [layer.bias.detach().unsqueeze(1) for layer in self.layers]
+        self._cells = None  # the last forward's CellInput, None after a dense input
 
     def _buffers(self, batch: int):
         if batch != self._batch:
@@ -175,15 +220,23 @@ class MLPBackprop:
         """Outputs (batch, out) of a batch ``x`` (batch, in), a view of a buffer.
 
         ``x`` may be of any real dtype (a uint8 batch of observations is converted as it is
-        copied in).
+        copied in), or a ``CellInput``.
         """
-        self._buffers(x.shape[0])
+        cells = x if isinstance(x, CellInput) else None
+        self._cells = cells
+        self._buffers(len(x.cell) if cells is not None else x.shape[0])
         x_t = self._input_t
-        x_t.copy_(x.t())
+        if cells is None:
+            x_t.copy_(x.t())
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
             out_t = self._outputs_t[i]
-            torch.addmm(self._bias_columns[i], layer.weight, x_t, out=out_t)
+            if i == 0 and cells is not None:
+                torch.index_select(layer.weight, 1, cells.cell, out=out_t)
+                out_t.addmm_(self._rest_columns(cells), cells.rest.t())
+                out_t.add_(self._bias_columns[0])
+            else:
+                torch.addmm(self._bias_columns[i], layer.weight, x_t, out=out_t)
             if i < last:
                 out_t.relu_()
             x_t = out_t
@@ -191,15 +244,20 @@ class MLPBackprop:
 
     @torch.no_grad()
     def forward_one(self, x: torch.Tensor) -> torch.Tensor:
-        """Outputs (1-D) of one float observation of shape (in,) or (1, in).
+        """Outputs (1-D) of one float observation of shape (in,) or (1, in), or a ``CellInput``.
 
         Matrix-vector products (``addmv``): about a fifth faster than the batch path for one
         row. No buffers, so any thread may call it.
         """
         last = len(self.layers) - 1
-        x = x.reshape(-1)
+        cells = x if isinstance(x, CellInput) else None
+        x = x.rest.reshape(-1) if cells is not None else x.reshape(-1)
         for i, layer in enumerate(self.layers):
-            x = torch.addmv(layer.bias, layer.weight, x)
+            if i == 0 and cells is not None:
+                x = torch.addmv(layer.bias, self._rest_columns(cells), x)
+                x.add_(layer.weight[:, int(cells.cell[0])])
+            else:
+                x = torch.addmv(layer.bias, layer.weight, x)
             if i < last:
                 x.relu_()
         return x
@@ -217,7 +275,10 @@ class MLPBackprop:
         for i in range(top, -1, -1):
             layer = self.layers[i]
             inputs_t = self._outputs_t[i - 1] if i > 0 else self._input_t
-            torch.mm(grad_t, inputs_t.t(), out=layer.weight.grad)
+            if i == 0 and self._cells is not None:
+                self._cell_gradient(grad_t)
+            else:
+                torch.mm(grad_t, inputs_t.t(), out=layer.weight.grad)
             torch.mv(grad_t, self._ones, out=layer.bias.grad)  # the sum over the batch
             if i > 0:
                 below, below_t = self._grads[i - 1], self._grads_t[i - 1]
@@ -229,3 +290,18 @@ class MLPBackprop:
                 if i > 1:  # the batch-major copy feeds the next layer's input gradient
                     below.copy_(below_t.t())
                 grad, grad_t = below, below_t
+
+    def _rest_columns(self, cells: CellInput) -> torch.Tensor:
+        """The first layer's weight columns of the inputs after the one-hot (a view)."""
+        weight = self.layers[0].weight
+        return weight[:, weight.shape[1] - cells.rest.shape[1]:]
+
+    def _cell_gradient(self, grad_t: torch.Tensor):
+        """The first layer's weight gradient of the last forward's ``CellInput``."""
+        cells = self._cells
+        grad = self.layers[0].weight.grad
+        split = grad.shape[1] - cells.rest.shape[1]
+        one_hot = grad[:, :split]
+        one_hot.zero_()
+        one_hot.index_add_(1, cells.cell, grad_t)
+        torch.mm(grad_t, cells.rest, out=grad[:, split:])
