@@ -105,3 +105,21 @@ def test_bad_flags_exit_non_zero(capsys):
         bench.main(['--dqn-window', '0'])
     assert exit_info.value.code != 0
     assert '--dqn-window' in capsys.readouterr().err
+
+
+def test_sparse_bench_times_both_paths_from_one_state():
+    from hrl_agent.lab import sparse_bench
+    trainer = sparse_bench.trained_learner(1100, seed=0)  # the first updates have run
+    assert trainer.agent.q.updates > 0
+    times = sparse_bench.update_comparison(trainer, repeats=3, rounds=1, seed=0)
+    assert sorted(times) == ['dense', 'sparse']
+    for runs in times.values():
+        assert len(runs) == 1 and runs[0]['update'] > 0
+
+
+def test_sparse_bench_refuses_bad_flags(capsys):
+    from hrl_agent.lab import sparse_bench
+    with pytest.raises(SystemExit) as exit_info:
+        sparse_bench.main(['--rounds', '0'])
+    assert exit_info.value.code == 2
+    assert '--rounds must be at least 1' in capsys.readouterr().err

@@ -339,3 +339,13 @@ def test_explore_until_goal_acts_on_novelty_alone_until_the_first_success(tmp_pa
     assert len(network_acts) == 300
     state = checkpoint.load(trainer.save())
     assert state['goals_seen'] == [task.id]
+
+
+def test_sparse_cell_dqn_resumes_bit_identically(tmp_path):
+    config = table_like_dqn()
+    config = dataclasses.replace(config, q=dataclasses.replace(
+        config.q, input_encoding='one_hot_cell', sparse_first_layer=True))
+    whole, _, resumed = whole_part_and_resumed(config, 'make_tea', 1, tmp_path)
+    resumed.run(max_steps=2500)
+    a, b = same_steps_and_weights(whole, resumed, tmp_path)
+    np.testing.assert_array_equal(a['q']['tried']['actions'], b['q']['tried']['actions'])

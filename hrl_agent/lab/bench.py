@@ -259,17 +259,23 @@ def _cache_counters(trainer) -> tuple:
 
 
 def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int = 1,
-                seed: int = 0, breakdown_repeats: int = 0) -> dict:
+                seed: int = 0, breakdown_repeats: int = 0, warm_steps: int = None,
+                q_changes: dict = None) -> dict:
     """Train ``agent`` briefly on make_pancakes and measure the throughput after warm-up.
 
     :param breakdown_repeats: with the DQN, then time this many more updates piece by piece
         (``learner_breakdown``) on its buffer; 0 for none.
+    :param warm_steps: with the DQN, the steps before the window (default: the set's
+        ``learning_starts``).
+    :param q_changes: with the DQN, fields of the set's ``q`` to change.
     """
     from hrl_agent.learn.config import load_hparams
     from hrl_agent.learn.trainers import build_trainer
     # the trainer applies its set's torch_threads; keep the thread count the caller chose
     hp = dataclasses.replace(load_hparams(hparams, agent=agent),
                              torch_threads=torch.get_num_threads())
+    if q_changes:
+        hp = dataclasses.replace(hp, q=dataclasses.replace(hp.q, **q_changes))
     with counting_updates() as counter:
         # no out_dir: checkpoints (saved after every unit when there is one) are not timed
         trainer = build_trainer(agent=agent, hparams=hp, tasks=[BENCH_TASK], seed=seed)
@@ -281,7 +287,7 @@ def bench_agent(agent: str, hparams: str, window_steps: int = 3000, cycles: int 
                           time.process_time(), _cache_counters(trainer)))
 
         if agent == 'dqn':
-            warm = hp.q.learning_starts
+            warm = hp.q.learning_starts if warm_steps is None else warm_steps
             trainer.run(max_steps=warm + window_steps + 2 * 1000, on_progress=record)
             result = _window_rate(marks, warm, window_steps)
         else:
