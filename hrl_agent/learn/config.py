@@ -183,6 +183,26 @@ class HRLConfig:
     """Remind block: update all K sub-policies on one shared minibatch per iteration."""
     finish_episode: bool = False
     """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
+    master_init: str = 'random'
+    """What a (re-)initialised master holds: 'random' (fresh random weights, the thesis) or
+    'subpolicies': its output is the best acting value of each sub-policy (``acting_values``:
+    untried actions at their ``untried_value``) plus its network, whose output layer starts
+    at zero, so a fresh master hands over to the sub-policy that knows the way from there
+    and learns only the correction (the neural form of ``TableHRLConfig.master_init``)."""
+    shared_counts: bool = False
+    """The sub-policies share one table of tried actions and of costly no-ops: an action is
+    untried at an observation until some sub-policy has tried it (with ``count_optimism``,
+    exploration covers the world's (observation, action) pairs once, not once per k)."""
+    subpolicy_updates_per_step: int = 0
+    """Updates of every sub-policy after every collected step (each on its own minibatch of
+    the task's buffer; its own steps only with ``subpolicy_batch_by_k``), beside the I_phi
+    block at the cycle's start (0: the block only, as in algorithm 2)."""
+    master_updates_per_step: int = 0
+    """Updates of the cycle's master after every collected step, beside the I_theta block."""
+    relabel: bool = False
+    """Cross-task relabelling: each episode's steps are also stored in the sub-policy buffer
+    of every other task of the run, with that task's observation, reward and end computed
+    by the rules. Episodes are then stored when they end (as with ``return_bound``)."""
     torch_threads: int = 1
     """torch.set_num_threads for the run (per update worker); 0 leaves torch's default."""
     parallel_updates: bool = True
@@ -212,6 +232,15 @@ class HRLConfig:
         _require(self.num_subpolicies >= 1, 'num_subpolicies', self.num_subpolicies, '>= 1')
         _require(self.new_task_subpolicy_eps_decay > 0, 'new_task_subpolicy_eps_decay',
                  self.new_task_subpolicy_eps_decay, '> 0')
+        _require(self.master_init in ('random', 'subpolicies'), 'master_init',
+                 self.master_init, "'random' or 'subpolicies'")
+        _require(self.subpolicy_updates_per_step >= 0, 'subpolicy_updates_per_step',
+                 self.subpolicy_updates_per_step, '>= 0')
+        _require(self.master_updates_per_step >= 0, 'master_updates_per_step',
+                 self.master_updates_per_step, '>= 0')
+        _require(self.master_init == 'random' or not self.parallel_updates, 'parallel_updates',
+                 self.parallel_updates, "false with master_init 'subpolicies' (a master's "
+                 'update reads the sub-policies)')
 
 
 @dataclasses.dataclass(frozen=True)

@@ -178,6 +178,44 @@ class FusedAdamStep:
                                    [st['step'] for st in states]))
 
 
+class CountTables:
+    """Exact tables over the discrete observation: actions tried, costly no-ops seen.
+
+    ``tried`` (``count_optimism``, ``mask_untried``) and ``loops`` (``mask_self_loops``) are
+    (observations + 1, actions) flags; ``rows`` maps an observation's bytes to its row, and
+    row 0, never marked, stands for every observation not seen. Learners may share one
+    (``HRLConfig.shared_counts``).
+    """
+
+    def __init__(self, num_actions: int):
+        self.rows = {}
+        self.tried = np.zeros((64, num_actions), np.bool_)
+        self.loops = np.zeros((64, num_actions), np.bool_)
+
+    def resize(self, num_actions: int):
+        """Cut the tables to ``num_actions`` columns or pad them with False."""
+        self.tried, self.loops = (_resized(table, num_actions)
+                                  for table in (self.tried, self.loops))
+
+    def row(self, key: bytes) -> int:
+        """The tables' row of an observation's bytes (a row of False made when new)."""
+        row = self.rows.get(key)
+        if row is None:
+            row = self.rows[key] = len(self.rows) + 1
+            if row == len(self.tried):
+                self.tried, self.loops = (np.concatenate([table, np.zeros_like(table)])
+                                          for table in (self.tried, self.loops))
+        return row
+
+    def row_indices(self, obs_rows: np.ndarray) -> np.ndarray:
+        """The tables' row of every observation of a batch (0 where never marked)."""
+        obs_rows = np.ascontiguousarray(obs_rows)
+        raw = obs_rows.tobytes()
+        step = obs_rows.itemsize * obs_rows.shape[-1]
+        get = self.rows.get
+        return np.array([get(raw[i:i + step], 0) for i in range(0, len(raw), step)], np.intp)
+
+
 class QLearner:
     """One online Q-network, its target copy and its Adam optimiser."""
 
@@ -195,18 +233,14 @@ class QLearner:
         self.backprop = MLPBackprop(self.online)
         self.adam_step = FusedAdamStep()
         self._clear_tables()
+        # uint8 rows -> (rows, outputs) added to every output of both networks (a master's
+        # prior from its sub-policies); None: the networks alone
+        self.prior = None
         self.reinitialise(generator)
 
     def _clear_tables(self):
-        """Forget every tried action and costly no-op.
-
-        ``_tried`` (``count_optimism``, ``mask_untried``) and ``_loops`` (``mask_self_loops``)
-        are (observations + 1, actions) flags; ``_rows`` maps an observation's bytes to its
-        row, and row 0, never marked, stands for every observation not seen.
-        """
-        self._rows = {}
-        self._tried = np.zeros((64, self.num_actions), np.bool_)
-        self._loops = np.zeros((64, self.num_actions), np.bool_)
+        """Forget every tried action and costly no-op (a fresh ``CountTables``)."""
+        self.counts = CountTables(self.num_actions)
 
     def reinitialise(self, generator: torch.Generator):
         """Fresh random weights from ``generator``, target = online, a fresh optimiser.
@@ -226,8 +260,7 @@ class QLearner:
         """Swap in a new online network (e.g. grown outputs); target copied, optimiser fresh."""
         self.online = net
         self.num_actions = net[-1].out_features
-        self._tried, self._loops = (_resized(table, self.num_actions)
-                                    for table in (self._tried, self._loops))
+        self.counts.resize(self.num_actions)
         self.target = q_network(self.in_size, self.config.hidden_sizes, self.num_actions)
         self.target.requires_grad_(False)
         self.backprop = MLPBackprop(self.online)
@@ -254,9 +287,32 @@ class QLearner:
 
     def values_one(self, obs: torch.Tensor) -> torch.Tensor:
         """Q-values (1-D) of one observation tensor of shape (1, obs_size)."""
-        if self.config.input_encoding != 'raw':
-            obs = self.net_inputs(obs)
-        return self.backprop.forward_one(obs)
+        values = self.backprop.forward_one(obs if self.config.input_encoding == 'raw'
+                                           else self.net_inputs(obs))
+        if self.prior is not None:
+            values = values + torch.from_numpy(self.prior(_uint8_rows(obs))[0])
+        return values
+
+    def acting_values(self, obs_rows: np.ndarray) -> np.ndarray:
+        """(rows, outputs) float64: the values the optimistic greedy policy ranks.
+
+        Untried actions at ``untried_value`` (``count_optimism``), known costly no-ops at
+        -inf (``mask_self_loops``; a row where every action is one keeps its values).
+        """
+        cfg = self.config
+        with torch.no_grad():
+            values = run_network(self.online, self.net_inputs(obs_rows.astype(np.float32)))
+        values = values.numpy().astype(np.float64)
+        if self.prior is not None:
+            values += self.prior(obs_rows)
+        rows = self.counts.row_indices(obs_rows)
+        if cfg.count_optimism:
+            values[~self.counts.tried[rows]] = cfg.untried_value
+        if cfg.mask_self_loops:
+            loops = self.counts.loops[rows]
+            loops &= ~loops.all(axis=1, keepdims=True)
+            values[loops] = -np.inf
+        return values
 
     def greedy(self, obs: torch.Tensor) -> int:
         """Arg-max action of one float observation tensor of shape (1, obs_size).
@@ -281,59 +337,42 @@ class QLearner:
         row where nothing is allowed allows everything.
         """
         cfg = self.config
-        rows = self._row_indices(obs_rows)
+        rows = self.counts.row_indices(obs_rows)
         mask = np.ones((len(rows), self.num_actions), np.bool_)
         if cfg.mask_untried:
-            tried = self._tried[rows]
+            tried = self.counts.tried[rows]
             mask = tried | ~tried.any(axis=1, keepdims=True)
         if cfg.mask_self_loops:
-            mask &= ~self._loops[rows]
+            mask &= ~self.counts.loops[rows]
         mask[~mask.any(axis=1)] = True
         return mask
 
     def loops(self, obs_rows: np.ndarray) -> np.ndarray:
         """(rows, actions) mask of the actions known to change nothing at a negative cost."""
-        return self._loops[self._row_indices(obs_rows)]
+        return self.counts.loops[self.counts.row_indices(obs_rows)]
 
     def mark_self_loop(self, obs: np.ndarray, action: int):
         """Record that ``action`` at ``obs`` changed nothing and cost (``mask_self_loops``)."""
-        row = self._row(obs.tobytes())  # before the table: it may grow
-        self._loops[row, action] = True
+        row = self.counts.row(obs.tobytes())  # before the table: it may grow
+        self.counts.loops[row, action] = True
 
     def mark_tried(self, obs: np.ndarray, action: int):
         """Count ``action`` as tried at ``obs`` (uint8 observation), for ``count_optimism``."""
-        row = self._row(obs.tobytes())  # before the table: it may grow
-        self._tried[row, action] = True
-
-    def _row(self, key: bytes) -> int:
-        """The tables' row of an observation's bytes (a row of False made when new)."""
-        row = self._rows.get(key)
-        if row is None:
-            row = self._rows[key] = len(self._rows) + 1
-            if row == len(self._tried):
-                self._tried, self._loops = (np.concatenate([table, np.zeros_like(table)])
-                                            for table in (self._tried, self._loops))
-        return row
-
-    def _row_indices(self, obs_rows: np.ndarray) -> np.ndarray:
-        """The tables' row of every observation of a batch (0 where never marked)."""
-        obs_rows = np.ascontiguousarray(obs_rows)
-        raw = obs_rows.tobytes()
-        step = obs_rows.itemsize * obs_rows.shape[-1]
-        get = self._rows.get
-        return np.array([get(raw[i:i + step], 0) for i in range(0, len(raw), step)], np.intp)
+        row = self.counts.row(obs.tobytes())  # before the table: it may grow
+        self.counts.tried[row, action] = True
 
     def untried(self, obs_rows: np.ndarray) -> np.ndarray:
         """(rows, actions) mask of the (observation, action) pairs never tried."""
-        return ~self._tried[self._row_indices(obs_rows)]
+        return ~self.counts.tried[self.counts.row_indices(obs_rows)]
 
     def optimistic_greedy(self, obs: np.ndarray, obs_t: torch.Tensor, rng) -> int:
         """The greedy action with untried actions at ``untried_value`` (random among ties)."""
         values = self.values_one(obs_t).numpy().reshape(-1).copy()
-        row = self._row_indices(obs[None])[0]
-        values[~self._tried[row]] = self.config.untried_value
+        row = self.counts.row_indices(obs[None])[0]
+        if self.config.count_optimism:
+            values[~self.counts.tried[row]] = self.config.untried_value
         if self.config.mask_self_loops:
-            values[self._loops[row]] = -np.inf
+            values[self.counts.loops[row]] = -np.inf
         best = np.flatnonzero(values == values.max())
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
@@ -345,18 +384,22 @@ class QLearner:
         picked; with ``return_bound`` the target is at least the row's known return.
         """
         cfg = self.config
-        if cfg.double_q or cfg.count_optimism or cfg.mask_self_loops:
+        if cfg.double_q or cfg.count_optimism or cfg.mask_self_loops or self.prior is not None:
             next_obs = self.net_inputs(batch.next_obs.astype(np.float32))
             with torch.no_grad():
                 values = run_network(self.target, next_obs).numpy()
                 choice = run_network(self.online, next_obs).numpy() if cfg.double_q else values
-            rows = self._row_indices(batch.next_obs)
+            if self.prior is not None:
+                prior = self.prior(batch.next_obs).astype(np.float32)
+                values = values + prior
+                choice = choice + prior if cfg.double_q else values
+            rows = self.counts.row_indices(batch.next_obs)
             if cfg.count_optimism:
-                untried = ~self._tried[rows]
+                untried = ~self.counts.tried[rows]
                 values = np.where(untried, np.float32(cfg.untried_value), values)
                 choice = np.where(untried, np.float32(cfg.untried_value), choice)
             if cfg.mask_self_loops:  # a known self-loop is never the arg-max of the true Q
-                loops = self._loops[rows]
+                loops = self.counts.loops[rows]
                 loops &= ~loops.all(axis=1, keepdims=True)
                 choice = np.where(loops, -np.inf, choice)
             next_q = values[np.arange(len(values)), choice.argmax(axis=1)]
@@ -372,6 +415,8 @@ class QLearner:
     def forward(self, batch: Batch, target: torch.Tensor):
         """Q of the taken actions, the actions (int64) and the TD loss (a float); no graph."""
         q_all = self.backprop.forward(self.net_inputs(batch.obs)).numpy()
+        if self.prior is not None:
+            q_all = q_all + self.prior(batch.obs).astype(np.float32)
         actions = batch.action.astype(np.int64)
         q = q_all[np.arange(len(actions)), actions]
         diff = q - target.numpy()
@@ -414,7 +459,7 @@ class QLearner:
 
     def _table_state(self, table: np.ndarray) -> dict:
         """The observations with a flag in ``table`` (uint8, by their bytes) and their flags."""
-        marked = sorted((key, row) for key, row in self._rows.items() if table[row].any())
+        marked = sorted((key, row) for key, row in self.counts.rows.items() if table[row].any())
         keys = np.frombuffer(b''.join(key for key, _ in marked), np.uint8).copy()
         return {'keys': keys.reshape(len(marked), self.obs_size),
                 'actions': table[[row for _, row in marked]].reshape(len(marked),
@@ -426,9 +471,9 @@ class QLearner:
                  'optimizer': self.optimizer.state_dict(), 'updates': self.updates,
                  'target_cache': self.target_cache.state_dict()}
         if self.config.mask_self_loops:
-            state['self_loops'] = self._table_state(self._loops)
+            state['self_loops'] = self._table_state(self.counts.loops)
         if self.config.count_optimism or self.config.mask_untried:
-            state['tried'] = self._table_state(self._tried)
+            state['tried'] = self._table_state(self.counts.tried)
         return state
 
     def load_state_dict(self, state: dict):
@@ -447,8 +492,9 @@ class QLearner:
         for name in ('self_loops', 'tried'):
             if name in state:
                 actions = np.asarray(state[name]['actions'])
-                rows = [self._row(key.tobytes()) for key in np.asarray(state[name]['keys'])]
-                table = self._loops if name == 'self_loops' else self._tried  # after growth
+                rows = [self.counts.row(key.tobytes()) for key in np.asarray(state[name]['keys'])]
+                # looked up after the rows were made: making rows may grow the tables
+                table = self.counts.loops if name == 'self_loops' else self.counts.tried
                 table[rows, :actions.shape[1]] = actions
         if 'target' not in state:  # weights only: target copied, optimiser fresh
             self.sync_target()
@@ -649,6 +695,12 @@ def _resized(table: np.ndarray, width: int) -> np.ndarray:
     resized = np.zeros((len(table), width), np.bool_)
     resized[:, :min(width, table.shape[1])] = table[:, :width]
     return resized
+
+
+def _uint8_rows(obs) -> np.ndarray:
+    """A float observation tensor or array as uint8 rows (rows, obs_size)."""
+    rows = obs.numpy() if isinstance(obs, torch.Tensor) else np.asarray(obs)
+    return rows.reshape(-1, rows.shape[-1]).astype(np.uint8)
 
 
 def _adam(net: nn.Module, learning_rate: float) -> torch.optim.Adam:

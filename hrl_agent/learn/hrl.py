@@ -37,6 +37,14 @@ def _generator(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
+@torch.no_grad()
+def _zero_output(learner: QLearner):
+    """Zero a learner's output layer (online and target): its outputs start at its prior."""
+    learner.online[-1].weight.zero_()
+    learner.online[-1].bias.zero_()
+    learner.sync_target()
+
+
 class HierarchicalAgent:
     """K sub-policies, one master per task, and the task-specific replay buffers."""
 
@@ -49,6 +57,7 @@ class HierarchicalAgent:
             QLearner(config.subpolicy, obs_size, num_actions,
                      _generator(subpolicy_init_seed(seed, k)))
             for k in range(config.num_subpolicies)]
+        self._share_counts()
         self.masters = {}  # task id -> QLearner over K outputs
         self.master_replay = TaskReplay(config.master.buffer_size, obs_size)
         self.subpolicy_replay = TaskReplay(config.subpolicy.buffer_size, obs_size)
@@ -58,6 +67,13 @@ class HierarchicalAgent:
         """K."""
         return len(self.subpolicies)
 
+    def _share_counts(self):
+        """Point every sub-policy at the first one's count tables (``shared_counts``)."""
+        if self.config.shared_counts:
+            first = self.subpolicies[0]
+            for learner in self.subpolicies[1:]:
+                learner.counts = first.counts
+
     # --- masters ----------------------------------------------------------------------
     def master(self, task_id: int, cycle: int = 0) -> QLearner:
         """The master of ``task_id``, created (seeded by task and cycle) on first use."""
@@ -66,13 +82,27 @@ class HierarchicalAgent:
             learner = self.masters[task_id] = QLearner(
                 self.config.master, self.obs_size, self.num_subpolicies,
                 _generator(master_init_seed(self.seed, task_id, cycle)))
+            if self.config.master_init == 'subpolicies':
+                learner.prior = self.subpolicy_values
+                _zero_output(learner)
         return learner
 
     def reset_master(self, task_id: int, cycle: int, retrain: bool = False) -> QLearner:
-        """Fresh random master weights, target and optimiser for ``task_id`` (seeded)."""
+        """Fresh master weights, target and optimiser for ``task_id`` (seeded).
+
+        Under ``master_init: subpolicies`` the output layer starts at zero: the fresh
+        master ranks the sub-policies by their own values.
+        """
         learner = self.master(task_id, cycle)
         learner.reinitialise(_generator(master_init_seed(self.seed, task_id, cycle, retrain)))
+        if self.config.master_init == 'subpolicies':
+            _zero_output(learner)
         return learner
+
+    def subpolicy_values(self, obs_rows: np.ndarray) -> np.ndarray:
+        """(rows, K): each sub-policy's best acting value at each uint8 observation row."""
+        return np.stack([learner.acting_values(obs_rows).max(axis=1)
+                         for learner in self.subpolicies], axis=1)
 
     def master_jobs(self, task_id: int, count: int, rng: np.random.Generator) -> list:
         """``count`` update jobs (``UpdateRunner``) of the task's master, indices drawn now.
@@ -106,6 +136,21 @@ class HierarchicalAgent:
             return None
         return k, (self.subpolicies[k], sub_buffer, indices, False)
 
+    def every_subpolicy_jobs(self, task_id: int, rng: np.random.Generator) -> list:
+        """One update job per sub-policy on the task's buffer (its own steps with
+        ``subpolicy_batch_by_k``; none for a k that has none, or below ``learning_starts``)."""
+        buffer = self.subpolicy_replay[task_id]
+        cfg = self.config.subpolicy
+        if len(buffer) < cfg.learning_starts:
+            return []
+        jobs = []
+        for k, learner in enumerate(self.subpolicies):
+            option = k if self.config.subpolicy_batch_by_k else None
+            indices = buffer.sample_indices(cfg.batch_size, rng, option)
+            if indices is not None:
+                jobs.append((learner, buffer, indices, False))
+        return jobs
+
     def remind_jobs(self, task_id: int, rng: np.random.Generator):
         """One remind iteration on an old task: a job per sub-policy, on its buffer.
 
@@ -134,6 +179,7 @@ class HierarchicalAgent:
         self.subpolicies.append(QLearner(self.config.subpolicy, self.obs_size,
                                          self.num_actions,
                                          _generator(subpolicy_init_seed(self.seed, k))))
+        self._share_counts()
         for task_id, learner in sorted(self.masters.items()):
             grown = grow_output(learner.online, 1,
                                 _generator(derived_seed(self.seed, 5, task_id, k)))
@@ -177,6 +223,7 @@ class HierarchicalAgent:
                              f'{self.num_subpolicies}')
         for learner, sub_state in zip(self.subpolicies, subpolicies):
             learner.load_state_dict(sub_state)
+        self._share_counts()
         self.masters = {}
         for task, master_state in state['masters'].items():
             self.master(int(task)).load_state_dict(master_state)

@@ -7,12 +7,20 @@ import torch
 
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.dqn import UpdateRunner, usable_cores
+from hrl_agent.learn.dqn_trainer import episode_bounds
 from hrl_agent.learn.hrl import HierarchicalAgent
 from hrl_agent.learn.metrics import SuccessTracker
 from hrl_agent.learn.policy import task_id_of
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.trainer import locked, mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
+
+
+def _bounds(rows, q_config) -> list:
+    """The return bounds of an episode's stored rows under one learner's discount."""
+    if not q_config.return_bound:
+        return [-np.inf] * len(rows)
+    return episode_bounds([row[:5] for row in rows], q_config.gamma)
 
 
 class HRLTrainer(Trainer):
@@ -27,6 +35,7 @@ class HRLTrainer(Trainer):
         self.cycle = 0
         self.added_subpolicies = 0
         self.master_reset_step = {}  # task id -> env step of its master's last reset
+        self._retraining = False  # retrain_master runs: the sub-policies stay as they are
         self._buffer_files = {}  # (kind, task id) -> file in out_dir/replay holding it
 
     @property
@@ -81,8 +90,19 @@ class HRLTrainer(Trainer):
         progress.update(self._progress_common())
         return progress
 
+    @property
+    def _stores_episodes(self) -> bool:
+        """Whether steps are stored when their episode ends (relabelling, return bounds)."""
+        cfg = self.config
+        return cfg.relabel or cfg.subpolicy.return_bound or cfg.master.return_bound
+
     def _collect(self, task) -> dict:
-        """N eps-greedy steps; all transitions to ER_theta, non-exploratory ones to ER_phi."""
+        """N eps-greedy steps; all transitions to ER_theta, non-exploratory ones to ER_phi.
+
+        With ``_stores_episodes`` an episode's steps are stored when it ends (cut or not),
+        relabelled and with their return bounds (``_store_episode``); with the per-step
+        update counts set, updates run after every step.
+        """
         cfg = self.config
         rng = self.rng
         master = self.agent.masters[task.id]
@@ -94,12 +114,18 @@ class HRLTrainer(Trainer):
         s_decay = self._subpolicy_eps_decay()
         master_base = self.master_reset_step[task.id] if cfg.master_eps_since_reset else 0
         max_len = cfg.env.max_episode_steps
+        by_episode = self._stores_episodes
+        step_updates = cfg.subpolicy_updates_per_step or cfg.master_updates_per_step
+        optimistic = m_cfg.count_optimism or s_cfg.count_optimism or \
+            cfg.master_init == 'subpolicies'
         usage = [0] * num_k
         rewards, lengths = [], []
-        # no update happens while collecting, so each network's greedy answer per
-        # observation is fixed for the whole collection: memoise it
+        # without updates or exact counts during the collection each network's greedy
+        # answer per observation is fixed for the whole collection: memoise it
+        memo = not (step_updates or optimistic)
         master_greedy = {}
         sub_greedy = [{} for _ in range(num_k)]
+        episode = []
         state = self._start_state()
         key, obs, obs_t = self._observe(state, task.id)
         length, total = 0, 0.0
@@ -111,27 +137,42 @@ class HRLTrainer(Trainer):
             explored = rng.random() < eps_master
             if explored:
                 k = int(rng.integers(num_k))
+            elif not memo:
+                k = master.optimistic_greedy(obs, obs_t, rng)
             else:
                 k = master_greedy.get(key)
                 if k is None:
                     k = master_greedy[key] = master.greedy(obs_t)
             if rng.random() < eps_sub:
                 action = int(rng.integers(NUM_ACTIONS))
+            elif not memo:
+                action = subpolicies[k].optimistic_greedy(obs, obs_t, rng)
             else:
                 action = sub_greedy[k].get(key)
                 if action is None:
                     action = sub_greedy[k][key] = subpolicies[k].greedy(obs_t)
             next_state, reward, terminated = self._env_step(state, action, task)
             next_key, next_obs, next_obs_t = self._observe(next_state, task.id)
-            master_buffer.add(obs, k, reward, next_obs, terminated, option=k)
-            if not explored:
-                sub_buffer.add(obs, action, reward, next_obs, terminated, option=k)
+            if by_episode:
+                episode.append((state, k, action, next_state, explored))
+                if not self._retraining:
+                    self._mark(subpolicies[k], obs, action, reward, next_obs)
+                self._mark(master, obs, k, reward, next_obs)
+            else:
+                master_buffer.add(obs, k, reward, next_obs, terminated, option=k)
+                if not explored:
+                    sub_buffer.add(obs, action, reward, next_obs, terminated, option=k)
             usage[k] += 1
             self.steps += 1
             collected += 1
             length += 1
             total += reward
+            if step_updates:
+                self._step_updates(task)
             if terminated or length >= max_len:
+                if by_episode:
+                    self._store_episode(task, episode)
+                    episode = []
                 self._finish_episode(task, terminated)
                 rewards.append(total)
                 lengths.append(length)
@@ -140,9 +181,67 @@ class HRLTrainer(Trainer):
                 length, total = 0, 0.0
             else:
                 state, key, obs, obs_t = next_state, next_key, next_obs, next_obs_t
+        if episode:  # cut by the cycle's end: stored as it stands (not terminal)
+            self._store_episode(task, episode)
         return {'episode_rewards': rewards, 'episode_lengths': lengths,
                 'subpolicy_usage': usage,
                 'epsilons': {'master': eps_master, 'subpolicy': eps_sub}}
+
+    @staticmethod
+    def _mark(learner, obs, choice, reward, next_obs):
+        """Count ``choice`` as tried at ``obs`` and note a costly no-op (exact tables)."""
+        cfg = learner.config
+        if cfg.count_optimism or cfg.mask_untried:
+            learner.mark_tried(obs, choice)
+        if cfg.mask_self_loops and reward < 0 and np.array_equal(obs, next_obs):
+            learner.mark_self_loop(obs, choice)
+
+    def _step_updates(self, task):
+        """The per-step updates: the cycle's master's, then the sub-policies'."""
+        cfg = self.config
+        jobs = self.agent.master_jobs(task.id, cfg.master_updates_per_step, self.rng)
+        for _ in range(0 if self._retraining else cfg.subpolicy_updates_per_step):
+            jobs += self.agent.every_subpolicy_jobs(task.id, self.rng)
+        self._updates.run(jobs)
+
+    def _store_episode(self, task, episode):
+        """Store an episode: the master buffer of its task, the sub-policy buffer of each task.
+
+        Relabelled (``relabel``) for every task of the run still unsolved at a step, with
+        that task's reward and end; exploratory master steps stay out of the sub-policy
+        buffers. With ``return_bound`` each stored step carries the best return the
+        episode's own steps show from it (``episode_bounds``).
+        """
+        cfg = self.config
+        subpolicies = self.agent.subpolicies
+        for other in (self.train_tasks if cfg.relabel else [task]):
+            if self._retraining and other is not task:
+                continue
+            rows = []
+            for state, k, action, next_state, explored in episode:
+                if other.holds(state & self._fact_mask):
+                    break  # that task's episode would have ended before this step
+                next_state, reward, done = self._env_step(state, action, other)
+                rows.append((state, action, reward, next_state, done, k, explored))
+                if done:
+                    break
+            sub_bounds = _bounds(rows, cfg.subpolicy)
+            buffer = self.agent.subpolicy_replay[other.id]
+            for (state, action, reward, next_state, done, k, explored), bound in \
+                    zip(rows, sub_bounds):
+                if explored or self._retraining:
+                    continue
+                obs = self._observe(state, other.id)[1]
+                next_obs = self._observe(next_state, other.id)[1]
+                buffer.add(obs, action, reward, next_obs, done, option=k, bound=bound)
+                self._mark(subpolicies[k], obs, action, reward, next_obs)
+            if other is task:
+                master_buffer = self.agent.master_replay[task.id]
+                for (state, action, reward, next_state, done, k, _), bound in \
+                        zip(rows, _bounds(rows, cfg.master)):
+                    master_buffer.add(self._observe(state, task.id)[1], action, reward,
+                                      self._observe(next_state, task.id)[1], done, option=k,
+                                      bound=bound)
 
     @locked
     def remind_problem(self) -> str | None:
@@ -189,6 +288,7 @@ class HRLTrainer(Trainer):
         saved_sub = self.agent.subpolicy_replay.buffers.pop(task.id, None)
         steps, episodes, tracker = self.steps, self.episodes, self.tracker
         self.tracker = SuccessTracker([task.id], cfg.success_threshold)
+        self._retraining = True
         try:
             for i in range(cycles):
                 self.agent.reset_master(task.id, i, retrain=True)
@@ -201,6 +301,7 @@ class HRLTrainer(Trainer):
             if saved_sub is not None:
                 self.agent.subpolicy_replay.buffers[task.id] = saved_sub
             self.steps, self.episodes, self.tracker = steps, episodes, tracker
+            self._retraining = False
 
     def _progress_common(self) -> dict:
         return {'steps': self.steps, 'episodes': self.episodes,

@@ -1,0 +1,57 @@
+# A neural hierarchy that learns (issue 13): algorithms 2 and 3 as in thesis_hrl (per-task
+# masters re-initialised every cycle over K sub-policy Q-networks, task-specific buffers,
+# the remind block), with dqn_fast's ingredients in every sub-policy: the cell one-hot
+# input, exact counts (an untried action is worth 1 when acting and in the target's max),
+# the episode's return as a lower bound of the TD target (the neural backward sweep) and
+# the greedy masks. A fresh master starts as the sub-policies' own values
+# (master_init: subpolicies) and learns a correction; each episode also trains the run's
+# other tasks (relabel); updates run after every step as well as in the cycle's blocks.
+agent: hrl
+cycles: 1e5
+collect_steps: 1000
+finish_episode: true
+remind_every: 1
+master_updates: 100
+subpolicy_updates: 100
+master_updates_per_step: 1
+subpolicy_updates_per_step: 2
+num_subpolicies: 3
+master_init: subpolicies
+subpolicy_batch_by_k: true
+relabel: true
+parallel_updates: false
+torch_threads: 1
+master:
+  hidden_sizes: [64, 64]
+  input_encoding: one_hot_cell
+  learning_rate: 1e-3
+  gamma: 0.99
+  batch_size: 32
+  target_update: 200
+  buffer_size: 2e4
+  eps_start: 0.0
+  eps_end: 0.0
+  eps_decay: 1
+  learning_starts: 64
+  return_bound: true
+subpolicy:
+  hidden_sizes: [256, 256]
+  input_encoding: one_hot_cell
+  learning_rate: 1e-3
+  gamma: 0.99
+  batch_size: 64
+  target_update: 200
+  buffer_size: 1e5
+  eps_start: 0.0
+  eps_end: 0.0
+  eps_decay: 1
+  learning_starts: 64
+  count_optimism: true
+  untried_value: 1.0
+  return_bound: true
+  mask_untried: true
+  mask_self_loops: true
+env:
+  max_episode_steps: 1000
+checkpoint:
+  save_every: 5

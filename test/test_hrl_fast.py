@@ -1,0 +1,130 @@
+"""The neural hierarchy's efficiency switches (hrl_fast): prior master, shared counts,
+relabelled episodes with return bounds, per-step updates, resume."""
+
+import numpy as np
+import torch
+
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import load_hparams, to_dict
+from hrl_agent.learn.trainers import build_trainer
+
+torch.set_num_threads(1)
+
+
+def fast(**changes):
+    """hrl_fast with small networks and short cycles (the switches as the set has them)."""
+    data = to_dict(load_hparams('hrl_fast', 'hrl'))
+    data.update(collect_steps=200, master_updates=5, subpolicy_updates=5)
+    data['subpolicy'].update(hidden_sizes=[32, 32], buffer_size=5000)
+    data['master'].update(hidden_sizes=[16, 16], buffer_size=2000)
+    for key, value in changes.items():
+        if isinstance(value, dict):
+            data[key].update(value)
+        else:
+            data[key] = value
+    return data
+
+
+def test_a_fresh_master_ranks_the_subpolicies_by_their_own_values():
+    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
+    trainer.run(max_steps=600)
+    agent = trainer.agent
+    master = agent.reset_master(trainer.old_tasks[0].id, cycle=99)
+    _, obs, obs_t = trainer._observe(trainer._start_state(), trainer.old_tasks[0].id)
+    expected = agent.subpolicy_values(obs[None])[0]
+    np.testing.assert_allclose(master.values_one(obs_t).numpy(), expected, rtol=1e-6)
+    # the prior is each sub-policy's best acting value: untried actions at untried_value
+    for k, learner in enumerate(agent.subpolicies):
+        assert expected[k] == learner.acting_values(obs[None]).max()
+    assert expected.max() >= trainer.config.subpolicy.untried_value or \
+        not learner.untried(obs[None]).any()
+
+
+def test_the_master_learns_a_correction_on_top_of_the_prior():
+    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
+    trainer.run(max_steps=2500)  # steps are stored when their (1000-step) episode ends
+    master = trainer.agent.masters[trainer.old_tasks[0].id]
+    assert master.updates > 0
+    assert master.online[-1].weight.abs().sum() > 0  # moved off the zero start
+
+
+def test_shared_counts_are_one_table_and_survive_a_checkpoint(tmp_path):
+    trainer = build_trainer('hrl', fast(shared_counts=True, subpolicy_batch_by_k=False),
+                            ['make_tea'], seed=0, out_dir=tmp_path / 'run')
+    trainer.run(max_steps=400)
+    subs = trainer.agent.subpolicies
+    assert all(learner.counts is subs[0].counts for learner in subs)
+    obs = np.full(29, 7, np.uint8)
+    subs[2].mark_tried(obs, 3)
+    assert not subs[0].untried(obs[None])[0, 3]
+    trainer.save()
+    resumed = build_trainer('hrl', fast(shared_counts=True, subpolicy_batch_by_k=False),
+                            ['make_tea'], seed=0, out_dir=tmp_path / 'run', resume=True)
+    again = resumed.agent.subpolicies
+    assert all(learner.counts is again[0].counts for learner in again)
+    assert not again[1].untried(obs[None])[0, 3]
+
+
+def test_per_k_counts_stay_apart_without_shared_counts():
+    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
+    subs = trainer.agent.subpolicies
+    obs = np.full(29, 7, np.uint8)
+    subs[0].mark_tried(obs, 3)
+    assert subs[1].untried(obs[None])[0, 3]
+
+
+def test_relabelled_episodes_fill_every_task_buffer_with_its_own_reward_and_bound():
+    trainer = build_trainer('hrl', fast(), ['clean_stove', 'make_soup'], seed=0)
+    trainer.run(max_steps=3000)
+    replay = trainer.agent.subpolicy_replay
+    ids = [task.id for task in trainer.old_tasks]
+    assert all(len(replay[task_id]) > 0 for task_id in ids)
+    # each task's buffer holds the steps of the other task's cycles too
+    assert sum(replay[task_id].added for task_id in ids) > trainer.steps
+    for task_id in ids:
+        buffer = replay[task_id]
+        size = len(buffer)
+        ended = buffer.terminated[:size]
+        # a goal step's known return is its own reward (+100 and the step's)
+        np.testing.assert_allclose(buffer.bound[:size][ended], buffer.reward[:size][ended])
+        assert np.isfinite(buffer.bound[:size]).sum() >= ended.sum()
+
+
+def test_per_step_updates_train_every_subpolicy_while_collecting():
+    trainer = build_trainer('hrl', fast(master_updates=0, subpolicy_updates=0),
+                            ['make_tea'], seed=0)
+    trainer.run(max_steps=2500)
+    # blocks are empty (I = 0): every update came after a step
+    assert all(learner.updates > 0 for learner in trainer.agent.subpolicies)
+
+
+def test_retraining_a_master_leaves_the_subpolicies_and_their_counts_alone():
+    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
+    trainer.run(max_steps=600)
+    subs = trainer.agent.subpolicies
+    before = [[p.detach().clone() for p in learner.online.parameters()] for learner in subs]
+    tried = [learner.counts.tried.copy() for learner in subs]
+    added = trainer.agent.subpolicy_replay[trainer.old_tasks[0].id].added
+    trainer.retrain_master('make_tea', cycles=1)
+    for learner, weights, flags in zip(subs, before, tried):
+        assert all(torch.equal(a, b) for a, b in zip(weights, learner.online.parameters()))
+        np.testing.assert_array_equal(flags, learner.counts.tried[:len(flags)])
+    assert trainer.agent.subpolicy_replay[trainer.old_tasks[0].id].added == added
+
+
+def test_hrl_fast_resumes_bit_identically(tmp_path):
+    config = fast()
+    whole = build_trainer('hrl', config, ['make_tea'], seed=1, out_dir=tmp_path / 'w')
+    whole.run(max_steps=1000)
+    part = build_trainer('hrl', config, ['make_tea'], seed=1, out_dir=tmp_path / 'p')
+    part.run(max_steps=400)
+    part.save()
+    resumed = build_trainer('hrl', config, ['make_tea'], seed=1, out_dir=tmp_path / 'p',
+                            resume=True)
+    resumed.run(max_steps=1000)
+    a = checkpoint.load(whole.save(tmp_path / 'a.pt'))
+    b = checkpoint.load(resumed.save(tmp_path / 'b.pt'))
+    assert a['steps'] == b['steps']
+    for sub_a, sub_b in zip(a['subpolicies'], b['subpolicies']):
+        for name, tensor in sub_a['online'].items():
+            assert torch.equal(tensor, sub_b['online'][name]), name
