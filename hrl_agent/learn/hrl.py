@@ -137,8 +137,11 @@ class HierarchicalAgent:
         return k, (self.subpolicies[k], sub_buffer, indices, False)
 
     def every_subpolicy_jobs(self, task_id: int, rng: np.random.Generator) -> list:
-        """One update job per sub-policy on the task's buffer (its own steps with
-        ``subpolicy_batch_by_k``; none for a k that has none, or below ``learning_starts``)."""
+        """One update job per sub-policy on the task's buffer.
+
+        With ``subpolicy_batch_by_k`` each on its own steps (no job for a k without any);
+        none while the buffer is below ``learning_starts``.
+        """
         buffer = self.subpolicy_replay[task_id]
         cfg = self.config.subpolicy
         if len(buffer) < cfg.learning_starts:
