@@ -1,5 +1,8 @@
-"""The neural hierarchy's efficiency switches (hrl_fast): prior master, shared counts,
-relabelled episodes with return bounds, per-step updates, resume."""
+"""The neural hierarchy's efficiency switches (the hrl_fast set).
+
+The prior master, shared counts, relabelled episodes with return bounds, per-step
+updates, and a bit-identical resume.
+"""
 
 import numpy as np
 import torch
