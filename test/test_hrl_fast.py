@@ -5,6 +5,7 @@ updates, and a bit-identical resume.
 """
 
 import numpy as np
+import pytest
 import torch
 
 from hrl_agent.learn import checkpoint
@@ -131,3 +132,33 @@ def test_hrl_fast_resumes_bit_identically(tmp_path):
     for sub_a, sub_b in zip(a['subpolicies'], b['subpolicies']):
         for name, tensor in sub_a['online'].items():
             assert torch.equal(tensor, sub_b['online'][name]), name
+
+
+def repeats_while_others_were_left(trainer) -> int:
+    """Steps that repeated an action from an observation within an episode.
+
+    Only repeats while some action was neither taken there in that episode nor a known
+    costly no-op count.
+    """
+    buffer = trainer.agent.master_replay[trainer.old_tasks[0].id]
+    assert len(buffer) == trainer.steps
+    loops = trainer.agent.subpolicies[0].loops(buffer.obs[:len(buffer)])
+    repeats, length, taken = 0, 0, {}
+    for i in range(len(buffer)):
+        actions = taken.setdefault(buffer.obs[i].tobytes(), np.zeros(29, np.bool_))
+        action = int(buffer.action[i])
+        repeats += bool(actions[action] and not (actions | loops[i]).all())
+        actions[action] = True
+        length += 1
+        if buffer.terminated[i] or length == trainer.config.env.max_episode_steps:
+            length, taken = 0, {}
+    return repeats
+
+
+@pytest.mark.parametrize('avoid', [True, False])
+def test_avoid_repeats_takes_no_action_twice_from_an_observation_in_an_episode(avoid):
+    trainer = build_trainer('hrl', fast(avoid_repeats=avoid, collect_steps=1,
+                                        master={'buffer_size': 10000}),
+                            ['make_pancakes'], seed=0)
+    trainer.run(max_steps=4000)  # cycles of one whole episode each (finish_episode)
+    assert (repeats_while_others_were_left(trainer) == 0) == avoid

@@ -3,9 +3,14 @@
 # the remind block), with dqn_fast's ingredients in every sub-policy: the cell one-hot
 # input, exact counts (an untried action is worth 1 when acting and in the target's max),
 # the episode's return as a lower bound of the TD target (the neural backward sweep) and
-# the greedy masks. A fresh master starts as the sub-policies' own values
-# (master_init: subpolicies) and learns a correction; each episode also trains the run's
-# other tasks (relabel); updates run after every step as well as in the cycle's blocks.
+# the greedy masks; the sub-policies share their tables of tried actions (exploration covers
+# each observation-action pair once, not once per k) and learn from every step, as in the
+# thesis. A fresh master starts as the sub-policies' own values (master_init: subpolicies)
+# and learns a correction; each episode also trains the run's other tasks (relabel);
+# collection never repeats an action from one observation within an episode while another
+# is left (avoid_repeats: a fitted value cannot tell a loop from progress); gamma 0.95
+# widens the gaps a loop costs; every network updates after every step as well as in the
+# cycle's blocks.
 agent: hrl
 cycles: 1e5
 collect_steps: 1000
@@ -14,10 +19,12 @@ remind_every: 1
 master_updates: 100
 subpolicy_updates: 100
 master_updates_per_step: 1
-subpolicy_updates_per_step: 2
+subpolicy_updates_per_step: 1
 num_subpolicies: 3
 master_init: subpolicies
-subpolicy_batch_by_k: true
+subpolicy_batch_by_k: false
+shared_counts: true
+avoid_repeats: true
 relabel: true
 parallel_updates: false
 torch_threads: 1
@@ -25,7 +32,7 @@ master:
   hidden_sizes: [64, 64]
   input_encoding: one_hot_cell
   learning_rate: 1e-3
-  gamma: 0.99
+  gamma: 0.95
   batch_size: 32
   target_update: 200
   buffer_size: 2e4
@@ -38,7 +45,7 @@ subpolicy:
   hidden_sizes: [256, 256]
   input_encoding: one_hot_cell
   learning_rate: 1e-3
-  gamma: 0.99
+  gamma: 0.95
   batch_size: 64
   target_update: 200
   buffer_size: 1e5

@@ -189,6 +189,11 @@ class HRLConfig:
     untried actions at their ``untried_value``) plus its network, whose output layer starts
     at zero, so a fresh master hands over to the sub-policy that knows the way from there
     and learns only the correction (the neural form of ``TableHRLConfig.master_init``)."""
+    avoid_repeats: bool = False
+    """Collection never takes an action twice from one observation in one episode while
+    that observation has an action not yet taken in it: in a deterministic world a repeat
+    is a loop, which a fitted value cannot tell from progress (greedy evaluation is not
+    affected)."""
     shared_counts: bool = False
     """The sub-policies share one table of tried actions and of costly no-ops: an action is
     untried at an observation until some sub-policy has tried it (with ``count_optimism``,

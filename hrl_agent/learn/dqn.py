@@ -365,14 +365,23 @@ class QLearner:
         """(rows, actions) mask of the (observation, action) pairs never tried."""
         return ~self.counts.tried[self.counts.row_indices(obs_rows)]
 
-    def optimistic_greedy(self, obs: np.ndarray, obs_t: torch.Tensor, rng) -> int:
-        """The greedy action with untried actions at ``untried_value`` (random among ties)."""
+    def optimistic_greedy(self, obs: np.ndarray, obs_t: torch.Tensor, rng,
+                          exclude: np.ndarray | None = None) -> int:
+        """The greedy action with untried actions at ``untried_value`` (random among ties).
+
+        ``exclude``: actions not to take while another action is left (one not excluded
+        and, with ``mask_self_loops``, not a known costly no-op).
+        """
         values = self.values_one(obs_t).numpy().reshape(-1).copy()
         row = self.counts.row_indices(obs[None])[0]
         if self.config.count_optimism:
             values[~self.counts.tried[row]] = self.config.untried_value
         if self.config.mask_self_loops:
             values[self.counts.loops[row]] = -np.inf
+        if exclude is not None:
+            left = ~exclude & (values > -np.inf)
+            if left.any():
+                values[~left] = -np.inf
         best = np.flatnonzero(values == values.max())
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 

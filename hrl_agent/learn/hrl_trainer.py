@@ -126,6 +126,7 @@ class HRLTrainer(Trainer):
         master_greedy = {}
         sub_greedy = [{} for _ in range(num_k)]
         episode = []
+        episode_taken = {}  # observation key -> actions taken from it in this episode
         state = self._start_state()
         key, obs, obs_t = self._observe(state, task.id)
         length, total = 0, 0.0
@@ -146,11 +147,16 @@ class HRLTrainer(Trainer):
             if rng.random() < eps_sub:
                 action = int(rng.integers(NUM_ACTIONS))
             elif not memo:
-                action = subpolicies[k].optimistic_greedy(obs, obs_t, rng)
+                taken = episode_taken.get(key) if cfg.avoid_repeats else None
+                action = subpolicies[k].optimistic_greedy(obs, obs_t, rng, taken)
             else:
                 action = sub_greedy[k].get(key)
                 if action is None:
                     action = sub_greedy[k][key] = subpolicies[k].greedy(obs_t)
+            if cfg.avoid_repeats:
+                if key not in episode_taken:
+                    episode_taken[key] = np.zeros(NUM_ACTIONS, np.bool_)
+                episode_taken[key][action] = True
             next_state, reward, terminated = self._env_step(state, action, task)
             next_key, next_obs, next_obs_t = self._observe(next_state, task.id)
             if by_episode:
@@ -179,6 +185,7 @@ class HRLTrainer(Trainer):
                 state = self._start_state()
                 key, obs, obs_t = self._observe(state, task.id)
                 length, total = 0, 0.0
+                episode_taken = {}
             else:
                 state, key, obs, obs_t = next_state, next_key, next_obs, next_obs_t
         if episode:  # cut by the cycle's end: stored as it stands (not terminal)
