@@ -349,3 +349,23 @@ def test_sparse_cell_dqn_resumes_bit_identically(tmp_path):
     resumed.run(max_steps=2500)
     a, b = same_steps_and_weights(whole, resumed, tmp_path)
     np.testing.assert_array_equal(a['q']['tried']['actions'], b['q']['tried']['actions'])
+
+
+def test_dqn_avoid_repeats_takes_no_action_twice_from_an_observation_in_an_episode():
+    def repeats(avoid):
+        config = load_hparams('dqn_main', 'dqn')
+        config = dataclasses.replace(config, avoid_repeats=avoid, q=dataclasses.replace(
+            config.q, hidden_sizes=(32, 32), unique_replay=False))
+        trainer = build_trainer('dqn', config, ['make_pancakes'], seed=0)
+        trainer.run(max_steps=1)  # one episode of up to 1000 steps
+        buffer = trainer.agent.buffer
+        loops = trainer.agent.q.loops(buffer.obs[:len(buffer)])
+        count, taken = 0, {}
+        for i in range(len(buffer)):
+            actions = taken.setdefault(buffer.obs[i].tobytes(), np.zeros(29, np.bool_))
+            action = int(buffer.action[i])
+            count += bool(actions[action] and not (actions | loops[i]).all())
+            actions[action] = True
+        return count
+    assert repeats(True) == 0
+    assert repeats(False) > 0

@@ -281,6 +281,11 @@ class DQNConfig:
     update per step and a backward sweep per episode, so the agent heads for the nearest
     untried action, as an optimistic table does before any reward); from then on the network
     acts. The network learns from every step either way."""
+    avoid_repeats: bool = False
+    """Acting never takes an action twice from one observation in one episode while that
+    observation has another action left (``HRLConfig.avoid_repeats``; with
+    ``count_optimism``, whose counts are kept when the episode is stored, a state revisited
+    in an episode would otherwise get the same untried action again)."""
     novelty_value: float = 1.0
     """Novelty of an untried (state, action); with ``table_behaviour`` the table's Q0."""
     novelty_gamma: float = 0.99

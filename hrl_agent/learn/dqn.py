@@ -641,15 +641,16 @@ class DQNAgent:
         self.slots = {}  # (observation, action) bytes -> buffer slot (unique_replay)
 
     def act(self, obs: torch.Tensor, eps: float, rng: np.random.Generator,
-            obs_uint8: np.ndarray | None = None) -> int:
+            obs_uint8: np.ndarray | None = None, exclude: np.ndarray | None = None) -> int:
         """Epsilon-greedy action; the network runs only when the draw exploits.
 
-        With ``count_optimism`` (``obs_uint8`` given) the greedy choice is optimistic.
+        With ``count_optimism`` (``obs_uint8`` given) the greedy choice is optimistic, and
+        takes none of ``exclude`` while another action is left.
         """
         if eps > 0 and rng.random() < eps:
             return int(rng.integers(self.q.num_actions))
         if self.config.count_optimism:
-            return self.q.optimistic_greedy(obs_uint8, obs, rng)
+            return self.q.optimistic_greedy(obs_uint8, obs, rng, exclude)
         return self.q.greedy(obs)
 
     def store(self, obs, action, reward, next_obs, terminated, bound=-np.inf):

@@ -58,6 +58,7 @@ class DQNTrainer(Trainer):
         length = 0
         at_episode_end = cfg.relabel or q_cfg.return_bound
         episode = []
+        episode_taken = {}  # observation bytes -> actions taken from it (avoid_repeats)
         novelty_alone = cfg.explore_until_goal and task.id not in self.goals_seen
         explore = cfg.novelty_bonus or cfg.table_behaviour or novelty_alone
         while True:
@@ -65,7 +66,11 @@ class DQNTrainer(Trainer):
             if explore and not (eps > 0 and rng.random() < eps):
                 action = self._explorer_choice(obs, obs_t, rng, novelty_alone)
             else:
-                action = agent.act(obs_t, eps, rng, obs)
+                taken = episode_taken.get(obs.tobytes()) if cfg.avoid_repeats else None
+                action = agent.act(obs_t, eps, rng, obs, taken)
+            if cfg.avoid_repeats:
+                episode_taken.setdefault(obs.tobytes(), np.zeros(NUM_ACTIONS, np.bool_))[
+                    action] = True
             next_state, reward, terminated = self._env_step(state, action, task)
             _, next_obs, next_obs_t = self._observe(next_state, task.id)
             if explore:
