@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from hrl_agent.lab import competence
 
 
@@ -29,6 +31,20 @@ def test_main_resumes_and_summarizes(tmp_path, capsys):
     assert competence.main(argv + ['--markdown']) == 0
     assert len(json.loads(out.read_text())['records']) == 2  # nothing rerun
     assert '| dqn_table | compact_kitchen | clean_stove | 2/2' in capsys.readouterr().out
+
+
+def test_several_sets_of_a_learner_run_and_summarise_apart(tmp_path):
+    out = tmp_path / 'c.json'
+    assert competence.main(['--learners', 'dqn_table', '--hparams',
+                            'dqn_table=dqn_table,dqn_table_no_sweep', '--tasks', 'clean_stove',
+                            '--seeds', '0', '--max-steps', '4000', '--eval-every', '2000',
+                            '--workers', '1', '--out', str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert [r['hparams'] for r in data['records']] == ['dqn_table', 'dqn_table_no_sweep']
+    sets = sorted(row['hparams'] for row in data['summary'])
+    assert sets == ['dqn_table', 'dqn_table_no_sweep']
+    with pytest.raises(SystemExit, match='LEARNER=SET'):
+        competence.main(['--hparams', 'dqn_table=dqn_table,', '--out', str(out)])
 
 
 def test_summary_counts_unreached_seeds():

@@ -10,7 +10,8 @@
 # collection never repeats an action from one observation within an episode while another
 # is left (avoid_repeats: a fitted value cannot tell a loop from progress); gamma 0.95
 # widens the gaps a loop costs; every network updates after every step as well as in the
-# cycle's blocks.
+# cycle's blocks. Sub-policies 128/128 with the sparse first layer (the cheaper network:
+# it computes the one-hot layer as a column lookup).
 agent: hrl
 cycles: 1e5
 collect_steps: 1000
@@ -42,8 +43,9 @@ master:
   learning_starts: 64
   return_bound: true
 subpolicy:
-  hidden_sizes: [256, 256]
+  hidden_sizes: [128, 128]
   input_encoding: one_hot_cell
+  sparse_first_layer: true
   learning_rate: 1e-3
   gamma: 0.95
   batch_size: 64

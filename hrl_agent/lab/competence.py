@@ -77,18 +77,19 @@ def _job(args):
 
 
 def summarize(records: list) -> list:
-    """One row per (learner, layout, task): medians over seeds, and how many seeds got there."""
+    """One row per (learner, set, layout, task): medians over seeds, and how many got there."""
     groups = {}
     for record in records:
-        groups.setdefault((record['learner'], record['layout'], record['task']), []).append(
-            record)
+        key = (record['learner'], record.get('hparams', ''), record['layout'], record['task'])
+        groups.setdefault(key, []).append(record)
     rows = []
-    for (learner, layout, task), group in sorted(groups.items()):
+    for (learner, hparams, layout, task), group in sorted(groups.items()):
         def median(name, runs=group):
             values = [r[name] for r in runs if r[name] is not None]
             return statistics.median(values) if len(values) == len(runs) else None
         rows.append({
-            'learner': learner, 'layout': layout, 'task': task, 'seeds': len(group),
+            'learner': learner, 'hparams': hparams, 'layout': layout, 'task': task,
+            'seeds': len(group),
             'threshold_reached': sum(r['threshold_steps'] is not None for r in group),
             'greedy_reached': sum(r['greedy_steps'] is not None for r in group),
             'median_threshold_steps': median('threshold_steps'),
@@ -125,9 +126,9 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(prog='hrl_competence', description=__doc__.split('\n\n')[0])
     parser.add_argument('--learners', nargs='+', default=['dqn_table', 'hrl_table'],
                         choices=sorted(DEFAULT_HPARAMS))
-    parser.add_argument('--hparams', nargs='*', default=[], metavar='LEARNER=SET',
-                        help='hyperparameter set per learner (default: thesis_hrl, thesis_dqn, '
-                             'hrl_table, dqn_table)')
+    parser.add_argument('--hparams', nargs='*', default=[], metavar='LEARNER=SET[,SET...]',
+                        help='hyperparameter set(s) per learner, each run on every task and '
+                             'seed (default: thesis_hrl, thesis_dqn, hrl_table, dqn_table)')
     parser.add_argument('--tasks', nargs='+', default=list(ALL_TASKS))
     parser.add_argument('--seeds', nargs='+', type=int, default=[0, 1, 2])
     parser.add_argument('--layout', help="house layout (default: each set's own)")
@@ -143,12 +144,13 @@ def parse_args(argv=None):
 def main(argv=None) -> int:
     """Run every missing (learner, task, seed) and write the records and their summary."""
     args = parse_args(argv)
-    hparams = dict(DEFAULT_HPARAMS)
+    hparams = {learner: [name] for learner, name in DEFAULT_HPARAMS.items()}
     for item in args.hparams:
-        learner, _, name = item.partition('=')
-        if learner not in hparams or not name:
-            raise SystemExit(f'hrl_competence: --hparams wants LEARNER=SET, got {item!r}')
-        hparams[learner] = name
+        learner, _, names = item.partition('=')
+        if learner not in hparams or not names or '' in names.split(','):
+            raise SystemExit(f'hrl_competence: --hparams wants LEARNER=SET[,SET...], got '
+                             f'{item!r}')
+        hparams[learner] = names.split(',')
     from hrl_agent.learn.config import load_hparams
     from kitchen_sim.world import World
     try:
@@ -156,7 +158,8 @@ def main(argv=None) -> int:
         for task in args.tasks:
             recipes.task(task)
         for learner in args.learners:
-            load_hparams(hparams[learner], learner)
+            for name in hparams[learner]:
+                load_hparams(name, learner)
         if args.layout is not None:
             World.load(args.layout)
     except (OSError, ValueError) as error:
@@ -168,12 +171,14 @@ def main(argv=None) -> int:
             for r in data['records']}
     jobs = []
     for learner in args.learners:
-        layout = args.layout or load_hparams(hparams[learner], learner).env.layout
-        for task in args.tasks:
-            for seed in args.seeds:
-                if (learner, hparams[learner], task, seed, layout) not in done:
-                    jobs.append((learner, hparams[learner], task, seed, args.layout,
-                                 int(args.max_steps), int(args.eval_every), args.eval_episodes))
+        for name in hparams[learner]:
+            layout = args.layout or load_hparams(name, learner).env.layout
+            for task in args.tasks:
+                for seed in args.seeds:
+                    if (learner, name, task, seed, layout) not in done:
+                        jobs.append((learner, name, task, seed, args.layout,
+                                     int(args.max_steps), int(args.eval_every),
+                                     args.eval_episodes))
     print(f'hrl_competence: {len(jobs)} runs to do, {len(done)} already in {out}', flush=True)
     with concurrent.futures.ProcessPoolExecutor(max(1, args.workers)) as pool:
         for record in pool.map(_job, jobs):
