@@ -162,3 +162,34 @@ def test_avoid_repeats_takes_no_action_twice_from_an_observation_in_an_episode(a
                             ['make_pancakes'], seed=0)
     trainer.run(max_steps=4000)  # cycles of one whole episode each (finish_episode)
     assert (repeats_while_others_were_left(trainer) == 0) == avoid
+
+
+def test_load_policy_acts_as_the_trainer_greedy_policy(tmp_path):
+    from hrl_agent.learn.policy import load_policy
+    trainer = build_trainer('hrl', fast(), ['make_tea', 'make_pancakes'], seed=0,
+                            out_dir=tmp_path / 'run')
+    trainer.run(max_steps=3000)
+    path = trainer.save()
+    policy = load_policy(path)
+    act = trainer.greedy_act()
+    rng = np.random.default_rng(0)
+    states = [trainer._start_state()]
+    for _ in range(300):  # states along a random walk, each seen by both tasks
+        states.append(trainer.world.step(states[-1], int(rng.integers(29)))[0])
+    checked = 0
+    for state in states:
+        for task in trainer.old_tasks:
+            if task.id not in trainer.agent.masters:
+                continue
+            obs = trainer.world.observe(state, task.id).astype(np.float32)
+            master = trainer.agent.masters[task.id]
+            expected = master.values_one(torch.from_numpy(obs)[None]).numpy()
+            np.testing.assert_allclose(policy.masters[task.id](obs), expected, rtol=1e-4,
+                                       atol=1e-4)
+            k, action = act(obs)
+            if np.sort(expected)[-1] - np.sort(expected)[-2] > 1e-3:
+                assert policy.master_action(obs) == k
+            assert policy.subpolicy_action(k, obs) == action or np.isclose(
+                *np.sort(policy.subpolicies[k](obs))[-2:], atol=1e-4)
+            checked += 1
+    assert checked >= 300

@@ -112,44 +112,87 @@ _DQN_MASTER = object()
 
 
 class MaskedQFunction:
-    """A DQN's greedy values as its trainer's ``greedy`` ranks them.
+    """A neural learner's greedy values as its trainer's ``greedy`` ranks them.
 
     The network runs on the encoded observation (``input_encoding``); with ``mask_untried``
     the untried actions of an observation where some were tried, and with
     ``mask_self_loops`` the costly no-ops seen, are worth -inf (a row where nothing is left
-    keeps every value), from the tables the checkpoint holds.
+    keeps every value), from the tables the checkpoint holds. ``prior`` (a master's
+    sub-policy values) is added to the network's outputs.
     """
 
-    def __init__(self, q_state: dict, q_config: dict):
+    def __init__(self, q_state: dict, q_config: dict, prior=None):
         self.net = NumpyQNetwork(q_state['online'])
+        self.config = q_config
         self.encoding = q_config.get('input_encoding', 'raw')
-        self.masks = []
-        for name, switch in (('tried', 'mask_untried'), ('self_loops', 'mask_self_loops')):
-            if q_config.get(switch) and name in q_state:
-                rows = {key.tobytes(): actions for key, actions in
-                        zip(np.asarray(q_state[name]['keys']),
-                            np.asarray(q_state[name]['actions']))}
-                self.masks.append((name, rows))
+        self.prior = prior
+        self.tables = {name: {key.tobytes(): actions for key, actions in
+                              zip(np.asarray(q_state[name]['keys']),
+                                  np.asarray(q_state[name]['actions']))}
+                       for name in ('tried', 'self_loops') if name in q_state}
 
     @property
     def out_size(self) -> int:
         """Number of outputs."""
         return self.net.out_size
 
-    def __call__(self, obs) -> np.ndarray:
-        """Q-values of one observation (1-D), masked."""
+    def _values(self, obs):
         row = np.asarray(obs, np.float32).reshape(1, -1)
         inputs = row if self.encoding == 'raw' else encode(row, self.encoding).numpy()
         values = self.net(inputs)[0].astype(np.float64)
-        key = row.astype(np.uint8).tobytes()
+        if self.prior is not None:
+            values += self.prior(obs)
+        return values, row.astype(np.uint8).tobytes()
+
+    def _flags(self, name, key):
+        return self.tables.get(name, {}).get(key)
+
+    def acting_values(self, obs) -> np.ndarray:
+        """The values the trainer's optimistic greedy ranks (``QLearner.acting_values``)."""
+        values, key = self._values(obs)
+        if self.config.get('count_optimism'):
+            tried = self._flags('tried', key)
+            untried = np.ones(len(values), np.bool_) if tried is None else ~tried
+            values[untried] = float(self.config.get('untried_value', 1.0))
+        loops = self._flags('self_loops', key) if self.config.get('mask_self_loops') else None
+        if loops is not None and not loops.all():
+            values[loops] = -np.inf
+        return values
+
+    def __call__(self, obs) -> np.ndarray:
+        """Q-values of one observation (1-D), masked."""
+        values, key = self._values(obs)
         allowed = np.ones(len(values), np.bool_)
-        for name, rows in self.masks:
-            actions = rows.get(key)
+        for name, switch in (('tried', 'mask_untried'), ('self_loops', 'mask_self_loops')):
+            actions = self._flags(name, key) if self.config.get(switch) else None
             if actions is not None:
                 allowed &= actions if name == 'tried' else ~actions
         if allowed.any():
             values[~allowed] = -np.inf
         return values
+
+
+def _table_like(q_config: dict) -> bool:
+    """Whether a neural learner needs ``MaskedQFunction`` (an encoding or masks)."""
+    return q_config.get('input_encoding', 'raw') != 'raw' or \
+        bool(q_config.get('mask_untried') or q_config.get('mask_self_loops'))
+
+
+def _neural_hierarchy(state: dict):
+    """(masters, sub-policies) of a neural HRL checkpoint, as its trainer's greedy ranks."""
+    config = state['config']
+    sub_config, master_config = config.get('subpolicy', {}), config.get('master', {})
+    subpolicies = [MaskedQFunction(s, sub_config) if _table_like(sub_config)
+                   else NumpyQNetwork(s['online']) for s in state['subpolicies']]
+
+    def subpolicy_values(obs):  # HierarchicalAgent.subpolicy_values of one observation
+        return np.array([sub.acting_values(obs).max() for sub in subpolicies])
+
+    prior = subpolicy_values if config.get('master_init') == 'subpolicies' else None
+    masters = {int(t): MaskedQFunction(m, master_config, prior)
+               if prior is not None or _table_like(master_config) else NumpyQNetwork(m['online'])
+               for t, m in state['masters'].items()}
+    return masters, subpolicies
 
 
 def load_policy(path) -> HierarchicalPolicy:
@@ -165,9 +208,7 @@ def load_policy(path) -> HierarchicalPolicy:
     try:
         if state['agent'] in ('hrl', 'hrl_table'):
             if state['agent'] == 'hrl':
-                subpolicies = [NumpyQNetwork(s['online']) for s in state['subpolicies']]
-                masters = {int(t): NumpyQNetwork(m['online'])
-                           for t, m in state['masters'].items()}
+                masters, subpolicies = _neural_hierarchy(state)
             else:
                 subpolicies = [TableFunction(s) for s in state['subpolicies']]
                 prior = None
@@ -184,9 +225,7 @@ def load_policy(path) -> HierarchicalPolicy:
                 subpolicies = [TableFunction(state['q'])]
             else:
                 q_config = state.get('config', {}).get('q', {})
-                table_like = q_config.get('input_encoding', 'raw') != 'raw' or \
-                    q_config.get('mask_untried') or q_config.get('mask_self_loops')
-                subpolicies = [MaskedQFunction(state['q'], q_config) if table_like
+                subpolicies = [MaskedQFunction(state['q'], q_config) if _table_like(q_config)
                                else NumpyQNetwork(state['q']['online'])]
             registry = state['task_registry']
             names = state['old_tasks'] + ([state['new_task']] if state['new_task'] else [])
