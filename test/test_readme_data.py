@@ -165,9 +165,11 @@ def test_committing_master_steps_match_their_run_summaries():
         assert quoted in README.replace('\n', ' ')
 
 
-def test_dqn_fast_ablation_table_matches_its_records():
-    records = json.loads((REPO / 'results/competence/ablation_dqn_fast.json').read_text())
-    rows = table_after('<!-- dqn_fast ablation: results/competence/ablation_dqn_fast.json -->')
+@pytest.mark.parametrize('learner', ['dqn_fast', 'hrl_fast'])
+def test_neural_ablation_table_matches_its_records(learner):
+    path = f'results/competence/ablation_{learner}.json'
+    records = json.loads((REPO / path).read_text())
+    rows = table_after(f'<!-- {learner} ablation: {path} -->')
     assert len(rows) == len(records['records'])
     for (_, threshold, greedy, ratio), record in zip(rows, records['records']):
         assert number(threshold) == record['threshold_steps']
