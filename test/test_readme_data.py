@@ -9,7 +9,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (quick set)': 'hrl', 'Q-learning (quick set)': 'dqn'}
+          'HRL (hrl_fast)': 'hrl', 'Q-learning (dqn_main)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
