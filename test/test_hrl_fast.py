@@ -70,7 +70,7 @@ def test_shared_counts_are_one_table_and_survive_a_checkpoint(tmp_path):
 
 
 def test_per_k_counts_stay_apart_without_shared_counts():
-    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
+    trainer = build_trainer('hrl', fast(shared_counts=False), ['make_tea'], seed=0)
     subs = trainer.agent.subpolicies
     obs = np.full(29, 7, np.uint8)
     subs[0].mark_tried(obs, 3)
