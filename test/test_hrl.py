@@ -2,11 +2,12 @@
 
 import dataclasses
 
+from config_helpers import changed_set
 import numpy as np
 import pytest
 import torch
 
-from hrl_agent.learn.config import load_hparams, to_dict
+from hrl_agent.learn.config import load_hparams
 from hrl_agent.learn.hrl import HierarchicalAgent, master_init_seed
 from hrl_agent.learn.networks import init_network, q_network
 from hrl_agent.learn.schedules import epsilon
@@ -14,13 +15,7 @@ from hrl_agent.learn.trainers import build_trainer
 
 
 def smoke(**changes):
-    data = to_dict(load_hparams('smoke', 'hrl'))
-    for key, value in changes.items():
-        if isinstance(value, dict):
-            data[key].update(value)
-        else:
-            data[key] = value
-    return data
+    return changed_set('smoke', 'hrl', **changes)
 
 
 def weights(learner):

@@ -4,12 +4,12 @@ The prior master, shared counts, relabelled episodes with return bounds, per-ste
 updates, and a bit-identical resume.
 """
 
+from config_helpers import changed_set
 import numpy as np
 import pytest
 import torch
 
 from hrl_agent.learn import checkpoint
-from hrl_agent.learn.config import load_hparams, to_dict
 from hrl_agent.learn.trainers import build_trainer
 
 torch.set_num_threads(1)
@@ -17,16 +17,10 @@ torch.set_num_threads(1)
 
 def fast(**changes):
     """hrl_fast with small networks and short cycles (the switches as the set has them)."""
-    data = to_dict(load_hparams('hrl_fast', 'hrl'))
-    data.update(collect_steps=200, master_updates=5, subpolicy_updates=5)
-    data['subpolicy'].update(hidden_sizes=[32, 32], buffer_size=5000)
-    data['master'].update(hidden_sizes=[16, 16], buffer_size=2000)
-    for key, value in changes.items():
-        if isinstance(value, dict):
-            data[key].update(value)
-        else:
-            data[key] = value
-    return data
+    small = {'collect_steps': 200, 'master_updates': 5, 'subpolicy_updates': 5,
+             'subpolicy': {'hidden_sizes': [32, 32], 'buffer_size': 5000},
+             'master': {'hidden_sizes': [16, 16], 'buffer_size': 2000}}
+    return changed_set('hrl_fast', 'hrl', small, **changes)
 
 
 def test_a_fresh_master_ranks_the_subpolicies_by_their_own_values():

@@ -9,23 +9,18 @@ import sys
 import threading
 import time
 
+from config_helpers import changed_set
 import numpy as np
 import pytest
 import torch
 
 from hrl_agent.learn import checkpoint
-from hrl_agent.learn.config import load_hparams, to_dict
+from hrl_agent.learn.config import load_hparams
 from hrl_agent.learn.trainers import build_trainer
 
 
 def smoke(agent, **changes):
-    data = to_dict(load_hparams('smoke', agent))
-    for key, value in changes.items():
-        if isinstance(value, dict):
-            data[key].update(value)
-        else:
-            data[key] = value
-    return data
+    return changed_set('smoke', agent, **changes)
 
 
 def all_weights(trainer):
