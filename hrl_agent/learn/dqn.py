@@ -351,6 +351,14 @@ class QLearner:
         """(rows, actions) mask of the actions known to change nothing at a negative cost."""
         return self.counts.loops[self.counts.row_indices(obs_rows)]
 
+    def mark(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray):
+        """Count a taken step in the tables its switches keep (tried, costly no-op)."""
+        cfg = self.config
+        if cfg.count_optimism or cfg.mask_untried:
+            self.mark_tried(obs, action)
+        if cfg.mask_self_loops and reward < 0 and np.array_equal(obs, next_obs):
+            self.mark_self_loop(obs, action)
+
     def mark_self_loop(self, obs: np.ndarray, action: int):
         """Record that ``action`` at ``obs`` changed nothing and cost (``mask_self_loops``)."""
         row = self.counts.row(obs.tobytes())  # before the table: it may grow
@@ -660,10 +668,7 @@ class DQNAgent:
         (the world is deterministic: the same transition), only its bound raised.
         """
         cfg = self.config
-        if cfg.count_optimism or cfg.mask_untried:
-            self.q.mark_tried(obs, action)
-        if cfg.mask_self_loops and reward < 0 and np.array_equal(obs, next_obs):
-            self.q.mark_self_loop(obs, action)
+        self.q.mark(obs, action, reward, next_obs)
         if not cfg.unique_replay:
             self.buffer.add(obs, action, reward, next_obs, terminated, bound=bound)
             return

@@ -162,8 +162,8 @@ class HRLTrainer(Trainer):
             if by_episode:
                 episode.append((state, k, action, next_state, explored))
                 if not self._retraining:
-                    self._mark(subpolicies[k], obs, action, reward, next_obs)
-                self._mark(master, obs, k, reward, next_obs)
+                    subpolicies[k].mark(obs, action, reward, next_obs)
+                master.mark(obs, k, reward, next_obs)
             else:
                 master_buffer.add(obs, k, reward, next_obs, terminated, option=k)
                 if not explored:
@@ -193,15 +193,6 @@ class HRLTrainer(Trainer):
         return {'episode_rewards': rewards, 'episode_lengths': lengths,
                 'subpolicy_usage': usage,
                 'epsilons': {'master': eps_master, 'subpolicy': eps_sub}}
-
-    @staticmethod
-    def _mark(learner, obs, choice, reward, next_obs):
-        """Count ``choice`` as tried at ``obs`` and note a costly no-op (exact tables)."""
-        cfg = learner.config
-        if cfg.count_optimism or cfg.mask_untried:
-            learner.mark_tried(obs, choice)
-        if cfg.mask_self_loops and reward < 0 and np.array_equal(obs, next_obs):
-            learner.mark_self_loop(obs, choice)
 
     def _step_updates(self, task):
         """The per-step updates: the cycle's master's, then the sub-policies'."""
@@ -241,7 +232,7 @@ class HRLTrainer(Trainer):
                 obs = self._observe(state, other.id)[1]
                 next_obs = self._observe(next_state, other.id)[1]
                 buffer.add(obs, action, reward, next_obs, done, option=k, bound=bound)
-                self._mark(subpolicies[k], obs, action, reward, next_obs)
+                subpolicies[k].mark(obs, action, reward, next_obs)
             if other is task:
                 master_buffer = self.agent.master_replay[task.id]
                 for (state, action, reward, next_state, done, k, _), bound in \
