@@ -96,6 +96,22 @@ def test_per_step_updates_train_every_subpolicy_while_collecting():
     assert all(learner.updates > 0 for learner in trainer.agent.subpolicies)
 
 
+@pytest.mark.parametrize('reminds', [0, 2])
+def test_per_step_reminds_train_every_subpolicy_on_the_old_tasks(tmp_path, reminds):
+    first = build_trainer('hrl', fast(), ['make_tea'], seed=0, out_dir=tmp_path / 'tea')
+    first.run(max_steps=1200)
+    first.save()
+    # no blocks, no per-step updates on the new task: only the per-step reminds update
+    config = fast(master_updates=0, subpolicy_updates=0, subpolicy_updates_per_step=0,
+                  remind_updates_per_step=reminds)
+    trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', seed=0,
+                            init_checkpoint=tmp_path / 'tea')
+    before = [learner.updates for learner in trainer.agent.subpolicies]
+    trainer.run(max_steps=trainer.steps + 300)
+    done = [learner.updates - start for learner, start in zip(trainer.agent.subpolicies, before)]
+    assert done == [reminds * trainer.steps] * len(done)
+
+
 def test_retraining_a_master_leaves_the_subpolicies_and_their_counts_alone():
     trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
     trainer.run(max_steps=600)

@@ -21,6 +21,7 @@ master_updates: 100
 subpolicy_updates: 100
 master_updates_per_step: 1
 subpolicy_updates_per_step: 1
+remind_updates_per_step: 2
 num_subpolicies: 3
 master_init: subpolicies
 subpolicy_batch_by_k: false

@@ -204,6 +204,11 @@ class HRLConfig:
     block at the cycle's start (0: the block only, as in algorithm 2)."""
     master_updates_per_step: int = 0
     """Updates of the cycle's master after every collected step, beside the I_theta block."""
+    remind_updates_per_step: int = 0
+    """Algorithm 3: remind iterations after every collected step, beside the remind block,
+    each on one old task drawn uniformly (every sub-policy on its own minibatch of that
+    task's buffer). Per-step updates on the new task alone would otherwise outnumber the
+    block's I_phi per old task by N / I_phi and overwrite what the old tasks need."""
     relabel: bool = False
     """Cross-task relabelling: each episode's steps are also stored in the sub-policy buffer
     of every other task of the run, with that task's observation, reward and end computed
@@ -243,6 +248,8 @@ class HRLConfig:
                  self.subpolicy_updates_per_step, '>= 0')
         _require(self.master_updates_per_step >= 0, 'master_updates_per_step',
                  self.master_updates_per_step, '>= 0')
+        _require(self.remind_updates_per_step >= 0, 'remind_updates_per_step',
+                 self.remind_updates_per_step, '>= 0')
         _require(self.master_init == 'random' or not self.parallel_updates, 'parallel_updates',
                  self.parallel_updates, "false with master_init 'subpolicies' (a master's "
                  'update reads the sub-policies)')

@@ -115,7 +115,8 @@ class HRLTrainer(Trainer):
         master_base = self.master_reset_step[task.id] if cfg.master_eps_since_reset else 0
         max_len = cfg.env.max_episode_steps
         by_episode = self._stores_episodes
-        step_updates = cfg.subpolicy_updates_per_step or cfg.master_updates_per_step
+        step_updates = cfg.subpolicy_updates_per_step or cfg.master_updates_per_step or (
+            self.algorithm == 3 and cfg.remind_updates_per_step)
         optimistic = m_cfg.count_optimism or s_cfg.count_optimism or \
             cfg.master_init == 'subpolicies'
         usage = [0] * num_k
@@ -195,11 +196,17 @@ class HRLTrainer(Trainer):
                 'epsilons': {'master': eps_master, 'subpolicy': eps_sub}}
 
     def _step_updates(self, task):
-        """The per-step updates: the cycle's master's, then the sub-policies'."""
+        """The per-step updates: the cycle's master's, the sub-policies', then the reminds."""
         cfg = self.config
-        jobs = self.agent.master_jobs(task.id, cfg.master_updates_per_step, self.rng)
-        for _ in range(0 if self._retraining else cfg.subpolicy_updates_per_step):
-            jobs += self.agent.every_subpolicy_jobs(task.id, self.rng)
+        rng = self.rng
+        jobs = self.agent.master_jobs(task.id, cfg.master_updates_per_step, rng)
+        if not self._retraining:
+            for _ in range(cfg.subpolicy_updates_per_step):
+                jobs += self.agent.every_subpolicy_jobs(task.id, rng)
+            if self.algorithm == 3 and self.old_tasks:
+                for _ in range(cfg.remind_updates_per_step):
+                    old = self.old_tasks[int(rng.integers(len(self.old_tasks)))]
+                    jobs += self.agent.remind_jobs(old.id, rng) or []
         self._updates.run(jobs)
 
     def _store_episode(self, task, episode):
