@@ -49,6 +49,7 @@ setup(
             'hrl_bench = hrl_agent.lab.bench:main',
             'hrl_experiments = hrl_agent.lab.experiments:main',
             'hrl_competence = hrl_agent.lab.competence:main',
+            'hrl_lifelong = hrl_agent.lab.lifelong:main',
             'hrl_specialisation = hrl_agent.lab.specialisation:main',
             'hrl_transfer = hrl_agent.lab.transfer:main',
             'hrl_episode_gif = hrl_agent.lab.episode_gif:main',

@@ -38,38 +38,57 @@ DEFAULT_HPARAMS = {'hrl': 'thesis_hrl', 'dqn': 'thesis_dqn', 'hrl_table': 'hrl_t
 def measure(learner: str, hparams, task: str, seed: int, layout: str | None, max_steps: int,
             eval_every: int, eval_episodes: int) -> dict:
     """Train one learner on one task from scratch; the record of its competence."""
-    import dataclasses
-
     import torch
 
-    from hrl_agent.learn.config import load_hparams
     from hrl_agent.learn.trainers import build_trainer
     torch.set_num_threads(1)
-    config = load_hparams(hparams, learner)
-    if layout is not None:
-        config = dataclasses.replace(config, env=dataclasses.replace(config.env, layout=layout))
+    config = set_on_layout(learner, hparams, layout)
     trainer = build_trainer(learner, config, [task], seed=seed)
     record = {'learner': learner, 'hparams': str(hparams), 'task': task, 'seed': seed,
-              'layout': config.env.layout, 'greedy_steps': None, 'greedy_time_s': None,
-              'greedy_length_ratio': None, 'evaluations': [], 'success_curve': []}
-    task_id = trainer.world.recipes.task(task).id
+              'layout': config.env.layout}
     started = time.perf_counter()
-    while trainer.steps < max_steps:
-        trainer.run(max_steps=min(max_steps, trainer.steps + eval_every))
-        evaluation = trainer.evaluate(episodes=eval_episodes)
-        accuracy = evaluation['accuracy'][task]
-        record['evaluations'].append([trainer.steps, accuracy])
-        record['success_curve'].append([trainer.steps, trainer.tracker.success_rate(task_id)])
-        if accuracy >= 1.0 and record['greedy_steps'] is None:
-            record.update(greedy_steps=trainer.steps, greedy_time_s=trainer.elapsed_s,
-                          greedy_length_ratio=evaluation['length_ratio'][task])
-        if record['greedy_steps'] is not None and trainer.tracker.reached:
-            break
+    record.update(train_to_competence(trainer, task, max_steps, eval_every, eval_episodes))
     status = trainer.status()
     record.update(threshold_steps=status['threshold_steps'],
                   threshold_time_s=status['threshold_time_s'], steps=trainer.steps,
                   train_s=trainer.elapsed_s, wall_s=time.perf_counter() - started)
     return record
+
+
+def set_on_layout(learner: str, hparams, layout: str | None):
+    """The learner's hyperparameter set, on ``layout`` when one is given."""
+    import dataclasses
+
+    from hrl_agent.learn.config import load_hparams
+    config = load_hparams(hparams, learner)
+    if layout is None:
+        return config
+    return dataclasses.replace(config, env=dataclasses.replace(config.env, layout=layout))
+
+
+def train_to_competence(trainer, task: str, max_steps: int, eval_every: int,
+                        eval_episodes: int) -> dict:
+    """Train until ``task`` is at the threshold and greedy-solved, or ``max_steps``.
+
+    Evaluates the greedy policy on ``task`` every ``eval_every`` steps; returns the first
+    step (and training seconds) of 100% greedy accuracy, the greedy length over the optimum
+    there, the evaluations and the training success curve (steps, rate of the last 100).
+    """
+    result = {'greedy_steps': None, 'greedy_time_s': None, 'greedy_length_ratio': None,
+              'evaluations': [], 'success_curve': []}
+    task_id = trainer.world.recipes.task(task).id
+    while trainer.steps < max_steps:
+        trainer.run(max_steps=min(max_steps, trainer.steps + eval_every))
+        evaluation = trainer.evaluate(tasks=[task], episodes=eval_episodes)
+        accuracy = evaluation['accuracy'][task]
+        result['evaluations'].append([trainer.steps, accuracy])
+        result['success_curve'].append([trainer.steps, trainer.tracker.success_rate(task_id)])
+        if accuracy >= 1.0 and result['greedy_steps'] is None:
+            result.update(greedy_steps=trainer.steps, greedy_time_s=trainer.elapsed_s,
+                          greedy_length_ratio=evaluation['length_ratio'][task])
+        if result['greedy_steps'] is not None and trainer.tracker.reached:
+            break
+    return result
 
 
 def _job(args):
@@ -141,16 +160,38 @@ def parse_args(argv=None):
     return parser.parse_args(argv)
 
 
+def parse_hparams(items, prog: str) -> dict:
+    """Learner -> its set names, from ``LEARNER=SET[,SET...]`` items over the defaults."""
+    hparams = {learner: [name] for learner, name in DEFAULT_HPARAMS.items()}
+    for item in items:
+        learner, _, names = item.partition('=')
+        if learner not in hparams or not names or '' in names.split(','):
+            raise SystemExit(f'{prog}: --hparams wants LEARNER=SET[,SET...], got {item!r}')
+        hparams[learner] = names.split(',')
+    return hparams
+
+
+def run_jobs(job, jobs: list, out: pathlib.Path, data: dict, summarize_records, workers: int,
+             describe):
+    """Run ``job`` over ``jobs`` in ``workers`` processes, appending each record to ``out``.
+
+    The file (records, their summary, the machine) is rewritten after every record, so an
+    interrupted run keeps what finished; ``describe(record)`` is the progress line.
+    """
+    with concurrent.futures.ProcessPoolExecutor(max(1, workers)) as pool:
+        for record in pool.map(job, jobs):
+            data['records'].append(record)
+            data['summary'] = summarize_records(data['records'])
+            data['machine'] = {'node': platform.node(), 'processor': platform.processor(),
+                               'cpus': os.cpu_count()}
+            write_json(out, data)
+            print(describe(record), flush=True)
+
+
 def main(argv=None) -> int:
     """Run every missing (learner, task, seed) and write the records and their summary."""
     args = parse_args(argv)
-    hparams = {learner: [name] for learner, name in DEFAULT_HPARAMS.items()}
-    for item in args.hparams:
-        learner, _, names = item.partition('=')
-        if learner not in hparams or not names or '' in names.split(','):
-            raise SystemExit(f'hrl_competence: --hparams wants LEARNER=SET[,SET...], got '
-                             f'{item!r}')
-        hparams[learner] = names.split(',')
+    hparams = parse_hparams(args.hparams, 'hrl_competence')
     from hrl_agent.learn.config import load_hparams
     from kitchen_sim.world import World
     try:
@@ -180,16 +221,10 @@ def main(argv=None) -> int:
                                      int(args.max_steps), int(args.eval_every),
                                      args.eval_episodes))
     print(f'hrl_competence: {len(jobs)} runs to do, {len(done)} already in {out}', flush=True)
-    with concurrent.futures.ProcessPoolExecutor(max(1, args.workers)) as pool:
-        for record in pool.map(_job, jobs):
-            data['records'].append(record)
-            data['summary'] = summarize(data['records'])
-            data['machine'] = {'node': platform.node(), 'processor': platform.processor(),
-                               'cpus': os.cpu_count()}
-            write_json(out, data)
-            print(f"[{record['learner']} {record['task']} seed{record['seed']}] threshold "
-                  f"{record['threshold_steps']} steps, 100% greedy {record['greedy_steps']} "
-                  f"steps ({record['wall_s']:.0f} s)", flush=True)
+    run_jobs(_job, jobs, out, data, summarize, args.workers, lambda record: (
+        f"[{record['learner']} {record['task']} seed{record['seed']}] threshold "
+        f"{record['threshold_steps']} steps, 100% greedy {record['greedy_steps']} "
+        f"steps ({record['wall_s']:.0f} s)"))
     if args.markdown:
         print(markdown(summarize(data['records'])))
     return 0
