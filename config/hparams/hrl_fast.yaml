@@ -10,8 +10,9 @@
 # collection never repeats an action from one observation within an episode while another
 # is left (avoid_repeats: a fitted value cannot tell a loop from progress); gamma 0.95
 # widens the gaps a loop costs; every network updates after every step as well as in the
-# cycle's blocks. Sub-policies 128/128 with the sparse first layer (the cheaper network:
-# it computes the one-hot layer as a column lookup).
+# cycle's blocks, and a new task's steps are each followed by remind iterations on the old
+# tasks (algorithm 3). Sub-policies 128/128 with the sparse first layer (the cheaper
+# network: it computes the one-hot layer as a column lookup).
 agent: hrl
 cycles: 1e5
 collect_steps: 1000
