@@ -67,6 +67,9 @@ def run_chain(learner: str, hparams, chain: tuple, seed: int, layout: str | None
                                                   trainer.config.success_threshold)),
                          forgetting={name: learnt[name] - accuracy[name] for name in old})
             record['stages'].append(stage)
+            print(f'[{learner} {hparams} seed{seed}] stage {index + 1}/{len(chain)} {task}: '
+                  f"threshold {stage['threshold_steps']}, 100% greedy {stage['greedy_steps']}, "
+                  f"old tasks retained {stage['retention'][0]}/{len(old)}", flush=True)
             previous = pathlib.Path(folder) / f'stage-{index}.pt'
             trainer.save(previous)
     record['wall_s'] = time.perf_counter() - started
