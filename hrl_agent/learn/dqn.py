@@ -390,8 +390,55 @@ class QLearner:
             left = ~exclude & (values > -np.inf)
             if left.any():
                 values[~left] = -np.inf
-        best = np.flatnonzero(values == values.max())
-        return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
+        return tie_break(values, rng)
+
+    def values_rows(self, obs_rows: np.ndarray) -> np.ndarray:
+        """Q-values (rows, outputs) float32 of uint8 observation rows: one forward pass.
+
+        Row i is ``values_one`` of row i up to float rounding (a batch product rounds
+        differently from a matrix-vector one, in the last bits).
+        """
+        with torch.no_grad():
+            values = run_network(self.online, self.net_inputs(obs_rows.astype(np.float32)))
+        values = values.numpy()
+        if self.prior is not None:
+            values = values + self.prior(obs_rows).astype(np.float32)
+        return values
+
+    def optimistic_values_rows(self, obs_rows: np.ndarray,
+                               exclude: np.ndarray | None = None) -> np.ndarray:
+        """(rows, actions) float32: the values ``optimistic_greedy`` ranks, for every row.
+
+        The same optimism, masks and exclusion (``exclude``: (rows, actions) or None) as the
+        one-row version, on ``values_rows``'s one forward pass.
+        """
+        values = self.values_rows(obs_rows)
+        rows = self.counts.row_indices(obs_rows)
+        if self.config.count_optimism:
+            values[~self.counts.tried[rows]] = self.config.untried_value
+        if self.config.mask_self_loops:
+            values[self.counts.loops[rows]] = -np.inf
+        if exclude is not None:
+            left = ~exclude & (values > -np.inf)
+            values[left.any(axis=1, keepdims=True) & ~left] = -np.inf
+        return values
+
+    def optimistic_greedy_rows(self, obs_rows: np.ndarray, rng,
+                               exclude: np.ndarray | None = None) -> np.ndarray:
+        """``optimistic_greedy`` of every row of a uint8 batch, with one forward pass.
+
+        Ties are broken from ``rng`` row by row in order: the draws the one-row calls make.
+        """
+        values = self.optimistic_values_rows(obs_rows, exclude)
+        return np.array([tie_break(row, rng) for row in values], np.int64)
+
+    def greedy_rows(self, obs_rows: np.ndarray) -> np.ndarray:
+        """``greedy`` of every row of a uint8 batch (first arg-max), with one forward pass."""
+        values = self.values_rows(obs_rows)
+        if self.config.mask_untried or self.config.mask_self_loops:
+            values = values.astype(np.float64)
+            values[~self.allowed(obs_rows)] = -np.inf
+        return values.argmax(axis=1)
 
     def td_target(self, batch: Batch) -> torch.Tensor:
         """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of every row.
@@ -661,6 +708,27 @@ class DQNAgent:
             return self.q.optimistic_greedy(obs_uint8, obs, rng, exclude)
         return self.q.greedy(obs)
 
+    def act_rows(self, obs_rows: np.ndarray, eps: float, rng: np.random.Generator,
+                 exclude: np.ndarray | None = None) -> np.ndarray:
+        """``act`` of every row of a uint8 batch, with one forward pass for all of them.
+
+        Row by row in order, the draws ``act`` makes (the epsilon draw and random action,
+        else the optimistic choice's tie break), so each row gets what ``act`` would give
+        it, up to the float rounding of ``QLearner.values_rows``. ``exclude``: (rows,
+        actions) or None.
+        """
+        learner = self.q
+        optimistic = self.config.count_optimism
+        values = learner.optimistic_values_rows(obs_rows, exclude) if optimistic \
+            else learner.greedy_rows(obs_rows)
+        choices = np.empty(len(obs_rows), np.int64)
+        for i in range(len(obs_rows)):
+            if eps > 0 and rng.random() < eps:
+                choices[i] = rng.integers(learner.num_actions)
+            else:
+                choices[i] = tie_break(values[i], rng) if optimistic else values[i]
+        return choices
+
     def store(self, obs, action, reward, next_obs, terminated, bound=-np.inf):
         """Add one transition to the buffer (and count it as tried).
 
@@ -703,6 +771,12 @@ class DQNAgent:
                                           rng.integers(0, len(self.buffer), size - count)])
                 return self.q.update(self.buffer.gather(indices))
         return self.q.update(self.buffer.sample(size, rng))
+
+
+def tie_break(values: np.ndarray, rng: np.random.Generator) -> int:
+    """The arg-max of a 1-D array of values, drawn from ``rng`` among ties (no draw if none)."""
+    best = np.flatnonzero(values == values.max())
+    return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
 
 def _resized(table: np.ndarray, width: int) -> np.ndarray:
