@@ -34,7 +34,7 @@ NAMESPACES = {
     'algorithm': 'hrl/algorithm',
 }
 # Metrics that are per-episode lists: logged on the episode axis, not as scalars.
-EPISODE_LISTS = ('episode_rewards', 'episode_lengths')
+EPISODE_LISTS = ('episode_rewards', 'episode_lengths', 'episode_tasks')
 
 
 def flatten(metrics: dict, namespaces: dict = None) -> dict:
@@ -162,11 +162,13 @@ class RunLogger:
     def _log_episodes(self, metrics, step):
         rewards = list(metrics.get('episode_rewards') or [])
         lengths = list(metrics.get('episode_lengths') or [None] * len(rewards))
-        for reward, length in zip(rewards, lengths):
+        # a unit of several tasks' episodes (num_envs) names each episode's task
+        tasks = list(metrics.get('episode_tasks') or [metrics.get('task')] * len(rewards))
+        for reward, length, task in zip(rewards, lengths, tasks):
             self.episode_count += 1
             self.cumulative_reward += float(reward)
             self.episodes.append({
-                'episode': self.episode_count, 'step': step, 'task': metrics.get('task'),
+                'episode': self.episode_count, 'step': step, 'task': task,
                 'reward': float(reward), 'cumulative_reward': self.cumulative_reward,
                 'length': length,
             })

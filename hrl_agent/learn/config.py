@@ -259,7 +259,26 @@ class DQNConfig:
     success_threshold: float = 0.75
     """rho: fraction of the last 100 training episodes a task must solve."""
     updates_per_step: int = 1
-    """Minibatch updates after every environment step (algorithm 4: one)."""
+    """Minibatch updates after every environment step (algorithm 4: one); with
+    ``update_every`` > 1, after every that many steps."""
+    update_every: int = 1
+    """Run the ``updates_per_step`` updates after every this many environment steps, counted
+    over the run and all environments together: a replay ratio of ``updates_per_step /
+    update_every`` updates per step, fractional where ``num_envs`` environments share the
+    update cost (a function of the step counter, so a resumed run keeps the schedule)."""
+    num_envs: int = 1
+    """Environments stepped in lockstep as one batch: an episode unit runs this many episodes
+    (tasks and starts drawn in order), acting with one forward pass for all live ones per
+    step; each episode is stored and counted when it ends. 1: one episode at a time."""
+    store_at_step: bool = False
+    """With ``return_bound`` or ``relabel``, store each step's transition when it is taken as
+    well (its bound not known yet); the episode's end stores it again with its bound, which
+    ``unique_replay`` (required) makes a raise of the stored entry's bound. Environments in
+    lockstep then learn from each other's steps as they are taken."""
+    tried_at_step: bool = False
+    """Count an (observation, action) as tried (and a costly no-op as seen) when it is taken,
+    not when its transition is stored at the episode's end (``return_bound``, ``relabel``),
+    so that environments in lockstep do not all try the same untried action."""
     relabel: bool = False
     """Cross-task relabelling: every transition is also stored for every other task of the
     run, with that task's observation, reward and end computed by the rules. Transitions
@@ -307,6 +326,15 @@ class DQNConfig:
         _require(self.agent == 'dqn', 'agent', self.agent, "'dqn'")
         _check_common(self, 'episodes')
         _require(self.updates_per_step >= 0, 'updates_per_step', self.updates_per_step, '>= 0')
+        _require(self.update_every >= 1, 'update_every', self.update_every, '>= 1')
+        _require(self.num_envs >= 1, 'num_envs', self.num_envs, '>= 1')
+        _require(not self.store_at_step or self.q.unique_replay, 'store_at_step',
+                 self.store_at_step, 'false without q.unique_replay (the episode would be '
+                 'stored twice)')
+        _require(self.num_envs == 1 or not (self.novelty_bonus or self.table_behaviour or
+                                            self.explore_until_goal), 'num_envs', self.num_envs,
+                 '1 with novelty_bonus, table_behaviour or explore_until_goal (their tables '
+                 'learn step by step)')
 
 
 @dataclasses.dataclass(frozen=True)

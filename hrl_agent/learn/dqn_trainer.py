@@ -43,8 +43,13 @@ class DQNTrainer(Trainer):
         return 1
 
     def _run_unit(self) -> dict:
-        """One episode of a uniformly sampled task, one update per step."""
+        """One episode of a uniformly sampled task, one update per step.
+
+        With ``num_envs`` > 1, that many episodes in lockstep (``_run_lockstep``).
+        """
         cfg = self.config
+        if cfg.num_envs > 1:
+            return self._run_lockstep()
         q_cfg = cfg.q
         rng = self.rng
         agent = self.agent
@@ -73,19 +78,19 @@ class DQNTrainer(Trainer):
                     action] = True
             next_state, reward, terminated = self._env_step(state, action, task)
             _, next_obs, next_obs_t = self._observe(next_state, task.id)
+            if cfg.tried_at_step:
+                agent.q.mark(obs, action, reward, next_obs)
             if explore:
                 self._learn_explorer(obs, action, reward, next_obs, terminated)
             if at_episode_end or explore:
                 episode.append((state, action, next_state))
-            if not at_episode_end:
+            if not at_episode_end or cfg.store_at_step:
                 agent.store(obs, action, reward, next_obs, terminated)
             self.steps += 1
             length += 1
             total += reward
-            for _ in range(cfg.updates_per_step):
-                loss = agent.update(rng)
-                if loss is not None:
-                    losses.append(loss)
+            if self.steps % cfg.update_every == 0:
+                self._update(cfg.updates_per_step, losses)
             if terminated or length >= cfg.env.max_episode_steps:
                 break
             state, obs, obs_t = next_state, next_obs, next_obs_t
@@ -103,6 +108,80 @@ class DQNTrainer(Trainer):
                 'episode_rewards': [total], 'episode_lengths': [length],
                 'losses': {'q': mean_or_none(losses)}, 'epsilons': {'q': eps},
                 'subpolicy_usage': [length],
+                'success_rate': {t.name: self.tracker.success_rate(t.id) for t in tasks},
+                'threshold_reached': self.tracker.reached}
+
+    def _update(self, count: int, losses: list):
+        """``count`` minibatch updates; their losses appended to ``losses``."""
+        for _ in range(count):
+            loss = self.agent.update(self.rng)
+            if loss is not None:
+                losses.append(loss)
+
+    def _run_lockstep(self) -> dict:
+        """``num_envs`` episodes stepped as one batch (fewer if the budget has fewer left).
+
+        Each environment draws its task, then its start, in order. Every step acts for all
+        live environments with one forward pass (``DQNAgent.act_rows``, epsilon at the
+        step counter before the step), steps each in order, runs the updates the step
+        counter passed (``update_every``), then stores and records the episodes that ended,
+        in order. A unit is where stops and checkpoints happen, as for one episode.
+        """
+        cfg = self.config
+        q_cfg = cfg.q
+        rng = self.rng
+        agent = self.agent
+        tasks = self.train_tasks
+        at_episode_end = cfg.relabel or q_cfg.return_bound
+        envs = []
+        for _ in range(min(cfg.num_envs, self._units_total() - self._units_done())):
+            task = tasks[int(rng.integers(len(tasks)))]
+            envs.append(_Episode(task, self._start_state()))
+            envs[-1].obs = self._observe(envs[-1].state, task.id)[1]
+        live = envs
+        finished = []
+        losses = []
+        no_exclusion = np.zeros(NUM_ACTIONS, np.bool_)
+        while live:
+            eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
+            exclude = np.stack([env.taken.get(env.obs.tobytes(), no_exclusion)
+                                for env in live]) if cfg.avoid_repeats else None
+            actions = agent.act_rows(np.stack([env.obs for env in live]), eps, rng, exclude)
+            before = self.steps
+            for env, action in zip(live, actions.tolist()):
+                if cfg.avoid_repeats:
+                    env.taken.setdefault(env.obs.tobytes(), np.zeros(NUM_ACTIONS, np.bool_))[
+                        action] = True
+                next_state, reward, env.terminated = self._env_step(env.state, action, env.task)
+                next_obs = self._observe(next_state, env.task.id)[1]
+                if cfg.tried_at_step:
+                    agent.q.mark(env.obs, action, reward, next_obs)
+                if at_episode_end:
+                    env.steps.append((env.state, action, next_state))
+                if not at_episode_end or cfg.store_at_step:
+                    agent.store(env.obs, action, reward, next_obs, env.terminated)
+                self.steps += 1
+                env.length += 1
+                env.total += reward
+                env.state, env.obs = next_state, next_obs
+            every = cfg.update_every
+            self._update(cfg.updates_per_step * (self.steps // every - before // every), losses)
+            ended = [env for env in live
+                     if env.terminated or env.length >= cfg.env.max_episode_steps]
+            for env in ended:
+                if at_episode_end:
+                    self._store_episode(env.task, env.steps)
+                if env.terminated:
+                    self.goals_seen.add(env.task.id)
+                self._finish_episode(env.task, env.terminated)
+            finished += ended
+            live = [env for env in live if env not in ended]
+        return {'episodes': self.episodes, 'steps': self.steps, 'task': envs[0].task.name,
+                'episode_tasks': [env.task.name for env in finished],
+                'episode_rewards': [env.total for env in finished],
+                'episode_lengths': [env.length for env in finished],
+                'losses': {'q': mean_or_none(losses)}, 'epsilons': {'q': eps},
+                'subpolicy_usage': [sum(env.length for env in finished)],
                 'success_rate': {t.name: self.tracker.success_rate(t.id) for t in tasks},
                 'threshold_reached': self.tracker.reached}
 
@@ -237,6 +316,20 @@ class DQNTrainer(Trainer):
         if resume and pathlib.Path(path).parent == self.out_dir:
             self._replay_files = {'snapshot': refs['snapshot'], 'chunks': list(refs['chunks']),
                                   'saved_added': refs['added'], 'saves': refs['saves']}
+
+
+class _Episode:
+    """One environment's running episode in ``DQNTrainer._run_lockstep``."""
+
+    def __init__(self, task, state: int):
+        self.task = task
+        self.state = state
+        self.obs = None  # uint8 observation of ``state``
+        self.steps = []  # (state, action, next state), stored when the episode ends
+        self.taken = {}  # observation bytes -> actions taken from it (avoid_repeats)
+        self.total = 0.0
+        self.length = 0
+        self.terminated = False
 
 
 def episode_bounds(rows, gamma: float, max_sweeps: int = 100) -> list:

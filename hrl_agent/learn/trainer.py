@@ -179,12 +179,14 @@ class Trainer:
             with self.lock:
                 self._set_float_mode()
                 self._unit_started = time.perf_counter()
+                done = self._units_done()
                 progress = self._run_unit()
                 self.elapsed_s += time.perf_counter() - self._unit_started
                 progress['elapsed_s'] = self.elapsed_s
                 unsaved = True
-                if self.out_dir is not None and \
-                        self._units_done() % self.config.checkpoint.save_every == 0:
+                every = self.config.checkpoint.save_every
+                # a unit may count several episodes (num_envs): save when it passes a multiple
+                if self.out_dir is not None and self._units_done() // every != done // every:
                     self.save()
                     unsaved = False
             if on_progress is not None:
