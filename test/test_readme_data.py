@@ -45,7 +45,8 @@ def test_main_job_table_matches_its_summary():
         assert retention == expected
 
 
-@pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets'])
+@pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
+                                  'fast_open_house'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
