@@ -46,7 +46,7 @@ def test_main_job_table_matches_its_summary():
 
 
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
-                                  'fast_open_house'])
+                                  'fast_sets_alone', 'fast_open_house'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
