@@ -177,3 +177,15 @@ def test_neural_ablation_table_matches_its_records(learner):
         assert number(greedy) == record['greedy_steps']
         assert ratio == ('-' if record['greedy_length_ratio'] is None
                          else f"{record['greedy_length_ratio']:.2f}")
+
+
+def test_lifelong_table_is_the_summary_of_its_records():
+    from hrl_agent.lab import lifelong
+    path = 'results/lifelong/chain_fast.json'
+    data = json.loads((REPO / path).read_text())
+    summary = data['summary']
+    assert summary == json.loads(json.dumps(lifelong.summarize(data['records'])))
+    marker = f'<!-- lifelong: {path} -->'
+    text = README[README.index(marker) + len(marker):].strip()
+    table = lifelong.markdown(summary).splitlines()
+    assert text.splitlines()[:len(table)] == table
