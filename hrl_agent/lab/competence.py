@@ -95,6 +95,18 @@ def _job(args):
     return measure(*args)
 
 
+def median_of_all(runs: list, name: str):
+    """The median of ``name`` over ``runs``; None unless every run has a value."""
+    values = [run[name] for run in runs if run[name] is not None]
+    return statistics.median(values) if len(values) == len(runs) else None
+
+
+def reached_counts(runs: list) -> dict:
+    """How many runs met the threshold and how many were greedy-solved."""
+    return {'threshold_reached': sum(run['threshold_steps'] is not None for run in runs),
+            'greedy_reached': sum(run['greedy_steps'] is not None for run in runs)}
+
+
 def summarize(records: list) -> list:
     """One row per (learner, set, layout, task): medians over seeds, and how many got there."""
     groups = {}
@@ -103,19 +115,12 @@ def summarize(records: list) -> list:
         groups.setdefault(key, []).append(record)
     rows = []
     for (learner, hparams, layout, task), group in sorted(groups.items()):
-        def median(name, runs=group):
-            values = [r[name] for r in runs if r[name] is not None]
-            return statistics.median(values) if len(values) == len(runs) else None
         rows.append({
             'learner': learner, 'hparams': hparams, 'layout': layout, 'task': task,
-            'seeds': len(group),
-            'threshold_reached': sum(r['threshold_steps'] is not None for r in group),
-            'greedy_reached': sum(r['greedy_steps'] is not None for r in group),
-            'median_threshold_steps': median('threshold_steps'),
-            'median_threshold_time_s': median('threshold_time_s'),
-            'median_greedy_steps': median('greedy_steps'),
-            'median_greedy_time_s': median('greedy_time_s'),
-            'median_greedy_length_ratio': median('greedy_length_ratio'),
+            'seeds': len(group), **reached_counts(group),
+            **{f'median_{name}': median_of_all(group, name) for name in (
+                'threshold_steps', 'threshold_time_s', 'greedy_steps', 'greedy_time_s',
+                'greedy_length_ratio')},
             'max_steps': max(r['steps'] for r in group),
         })
     return rows

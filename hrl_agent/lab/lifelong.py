@@ -21,13 +21,12 @@ import argparse
 import json
 import os
 import pathlib
-import statistics
 import sys
 import tempfile
 import time
 
-from hrl_agent.lab.competence import DEFAULT_HPARAMS, parse_hparams, run_jobs, \
-    set_on_layout, train_to_competence
+from hrl_agent.lab.competence import DEFAULT_HPARAMS, median_of_all, parse_hparams, \
+    reached_counts, run_jobs, set_on_layout, train_to_competence
 
 
 def run_chain(learner: str, hparams, chain: tuple, seed: int, layout: str | None,
@@ -90,18 +89,13 @@ def summarize(records: list) -> list:
             groups.setdefault(key, []).append(stage)
     rows = []
     for (learner, hparams, layout, chain, index), stages in sorted(groups.items()):
-        def median(name, runs=stages):
-            values = [s[name] for s in runs if s[name] is not None]
-            return statistics.median(values) if len(values) == len(runs) else None
         old = stages[0]['old_tasks']
         rows.append({
             'learner': learner, 'hparams': hparams, 'layout': layout, 'chain': list(chain),
             'stage': index, 'task': stages[0]['task'], 'old_tasks': old,
-            'seeds': len(stages),
-            'threshold_reached': sum(s['threshold_steps'] is not None for s in stages),
-            'greedy_reached': sum(s['greedy_steps'] is not None for s in stages),
-            'median_threshold_steps': median('threshold_steps'),
-            'median_greedy_steps': median('greedy_steps'),
+            'seeds': len(stages), **reached_counts(stages),
+            'median_threshold_steps': median_of_all(stages, 'threshold_steps'),
+            'median_greedy_steps': median_of_all(stages, 'greedy_steps'),
             'new_task_accuracy': [s['accuracy'][s['task']] for s in stages],
             'retained': [s['retention'][0] for s in stages],
             'min_old_accuracy': [min((s['accuracy'][t] for t in old), default=None)
