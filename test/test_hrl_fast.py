@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import load_hparams
 from hrl_agent.learn.trainers import build_trainer
 
 torch.set_num_threads(1)
@@ -203,3 +204,8 @@ def test_load_policy_acts_as_the_trainer_greedy_policy(tmp_path):
                 *np.sort(policy.subpolicies[k](obs))[-2:], atol=1e-4)
             checked += 1
     assert checked >= 300
+
+
+def test_negative_per_step_reminds_are_refused_naming_the_key():
+    with pytest.raises(ValueError, match='remind_updates_per_step'):
+        load_hparams(fast(remind_updates_per_step=-1), 'hrl')
