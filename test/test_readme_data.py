@@ -189,3 +189,11 @@ def test_lifelong_table_is_the_summary_of_its_records():
     text = README[README.index(marker) + len(marker):].strip()
     table = lifelong.markdown(summary).splitlines()
     assert text.splitlines()[:len(table)] == table
+
+
+@pytest.mark.parametrize('path', sorted((REPO / 'results/competence').glob('*.json')),
+                         ids=lambda path: path.stem)
+def test_every_competence_file_holds_the_summary_of_its_records(path):
+    from hrl_agent.lab import competence
+    data = json.loads(path.read_text())
+    assert data['summary'] == json.loads(json.dumps(competence.summarize(data['records'])))
