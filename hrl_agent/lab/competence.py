@@ -193,26 +193,37 @@ def run_jobs(job, jobs: list, out: pathlib.Path, data: dict, summarize_records, 
             print(describe(record), flush=True)
 
 
+def check_inputs(tasks, learners, hparams: dict, layout: str | None):
+    """Raise ValueError or OSError for an unknown task, set or layout, before any run."""
+    from hrl_agent.learn.config import load_hparams
+    from kitchen_sim.world import World
+    recipes = World.load().recipes
+    for task in tasks:
+        recipes.task(task)
+    for learner in learners:
+        for name in hparams[learner]:
+            load_hparams(name, learner)
+    if layout is not None:
+        World.load(layout)
+
+
+def read_records(out: pathlib.Path) -> dict:
+    """The records (and summary) already in ``out``, or none: what a resumed run skips."""
+    return json.loads(out.read_text(encoding='utf-8')) if out.is_file() else {'records': []}
+
+
 def main(argv=None) -> int:
     """Run every missing (learner, task, seed) and write the records and their summary."""
     args = parse_args(argv)
     hparams = parse_hparams(args.hparams, 'hrl_competence')
     from hrl_agent.learn.config import load_hparams
-    from kitchen_sim.world import World
     try:
-        recipes = World.load().recipes
-        for task in args.tasks:
-            recipes.task(task)
-        for learner in args.learners:
-            for name in hparams[learner]:
-                load_hparams(name, learner)
-        if args.layout is not None:
-            World.load(args.layout)
+        check_inputs(args.tasks, args.learners, hparams, args.layout)
     except (OSError, ValueError) as error:
         print(f'hrl_competence: {error}', file=sys.stderr)
         return 2
     out = pathlib.Path(args.out)
-    data = json.loads(out.read_text(encoding='utf-8')) if out.is_file() else {'records': []}
+    data = read_records(out)
     done = {(r['learner'], r['hparams'], r['task'], r['seed'], r['layout'])
             for r in data['records']}
     jobs = []

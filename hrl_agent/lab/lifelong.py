@@ -18,15 +18,14 @@ Example::
 """
 
 import argparse
-import json
 import os
 import pathlib
 import sys
 import tempfile
 import time
 
-from hrl_agent.lab.competence import DEFAULT_HPARAMS, median_of_all, parse_hparams, \
-    reached_counts, run_jobs, set_on_layout, train_to_competence
+from hrl_agent.lab.competence import check_inputs, DEFAULT_HPARAMS, median_of_all, \
+    parse_hparams, reached_counts, read_records, run_jobs, set_on_layout, train_to_competence
 
 
 def run_chain(learner: str, hparams, chain: tuple, seed: int, layout: str | None,
@@ -157,23 +156,15 @@ def main(argv=None) -> int:
     hparams = parse_hparams(args.hparams, 'hrl_lifelong')
     chain = tuple(args.chain)
     from hrl_agent.learn.config import load_hparams
-    from kitchen_sim.world import World
     try:
         if len(set(chain)) != len(chain):
             raise ValueError(f'the chain repeats a task: {list(chain)}')
-        recipes = World.load().recipes
-        for task in chain:
-            recipes.task(task)
-        for learner in args.learners:
-            for name in hparams[learner]:
-                load_hparams(name, learner)
-        if args.layout is not None:
-            World.load(args.layout)
+        check_inputs(chain, args.learners, hparams, args.layout)
     except (OSError, ValueError) as error:
         print(f'hrl_lifelong: {error}', file=sys.stderr)
         return 2
     out = pathlib.Path(args.out)
-    data = json.loads(out.read_text(encoding='utf-8')) if out.is_file() else {'records': []}
+    data = read_records(out)
     done = {(r['learner'], r['hparams'], tuple(r['chain']), r['seed'], r['layout'])
             for r in data['records']}
     jobs = []
