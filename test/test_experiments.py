@@ -172,6 +172,53 @@ def test_resume_after_interruption(tmp_path, monkeypatch, continued):
     assert [r['cycles'] for r in progress] == list(range(1, HRL_CYCLES + 1))
 
 
+def test_the_schedule_takes_the_longest_path_of_stages_first():
+    profile = tiny_profile(stages=list(STAGES))
+    assert experiments.downstream_depth(profile.stage_list()) == {
+        '4.1.1': 1, '4.1.2': 4, '4.1.3': 1, '4.1.4': 3, '4.1.5': 2, '4.1.6': 1}
+    schedule = experiments.stage_schedule(profile)
+    assert schedule[:4] == [('hrl', 0, '4.1.2'), ('dqn', 0, '4.1.2'), ('hrl', 0, '4.1.4'),
+                            ('dqn', 0, '4.1.4')]
+    assert sorted(schedule) == sorted((agent, 0, stage) for agent in ('hrl', 'dqn')
+                                      for stage in STAGES)
+    chores = dataclasses.replace(profile, task_files=['tea_and_clean_stove'])
+    depth = experiments.downstream_depth(chores.stage_list())
+    assert depth['4.1.2'] == 4 + len(chores.chores()) > 4
+
+
+@pytest.mark.timeout(300)
+def test_parallel_stages_equal_the_chains_and_wait_for_their_parents(tmp_path, capfd):
+    from run_helpers import run_files
+    profile = tiny_profile(stages=['4.1.1', '4.1.2', '4.1.4'])
+    assert experiments.run_profile(profile, tmp_path / 'chains', workers=1,
+                                   log=lambda line: None) == []
+    capfd.readouterr()
+    assert experiments.run_profile(profile, tmp_path / 'stages', workers=3,
+                                   log=lambda line: None) == []
+    lines = capfd.readouterr().out.splitlines()
+    assert run_files(tmp_path / 'stages') == run_files(tmp_path / 'chains')
+    for agent in profile.agents:
+        done = next(i for i, line in enumerate(lines)
+                    if line.startswith(f'[{agent} seed0 4.1.2] done'))
+        start = next(i for i, line in enumerate(lines)
+                     if line.startswith(f'[{agent} seed0 4.1.4] start'))
+        assert done < start, lines
+
+
+@pytest.mark.timeout(300)
+def test_a_failed_stage_stops_only_its_own_chain(tmp_path):
+    profile = tiny_profile(stages=['4.1.1', '4.1.2', '4.1.4'])
+    interrupted = tmp_path / 'hrl' / 'seed0' / '4.1.2' / 'train' / 'checkpoint.pt'
+    interrupted.parent.mkdir(parents=True)
+    interrupted.write_bytes(b'an interrupted run')
+    errors = experiments.run_profile(profile, tmp_path, workers=2, log=lambda line: None)
+    assert len(errors) == 1 and 'stage 4.1.2' in errors[0] and '--resume' in errors[0]
+    assert not (tmp_path / 'hrl' / 'seed0' / '4.1.4').exists()
+    assert curriculum.read_result(tmp_path / 'hrl' / 'seed0' / '4.1.1') is not None
+    for stage in profile.stages:
+        assert curriculum.read_result(tmp_path / 'dqn' / 'seed0' / stage) is not None
+
+
 @pytest.mark.timeout(120)
 def test_missing_or_corrupt_stage_checkpoint_is_a_clear_error(tmp_path):
     profile = tiny_profile(agents=['dqn'], stages=['4.1.4'])
@@ -244,7 +291,11 @@ def test_a_task_file_adds_a_chore_stage_after_the_curriculum(tmp_path, capsys):
     hparams = yaml.safe_load((out / 'hrl_table' / 'seed0' / '4.1.1' / 'train' / 'hparams.yaml')
                              .read_text())
     assert hparams['env']['extra_tasks'] == []  # the curriculum's stages stay as they were
+    run_time = json.loads((out / curriculum.RUN_TIME_FILE).read_text(encoding='utf-8'))
+    assert run_time['complete'] and run_time['workers'] == 1 and run_time['wall_s'] > 0
     text = write_report(out).read_text(encoding='utf-8')
+    assert f'took {run_time["wall_s"]:.0f} s wall for its stages' in text
+    assert json.loads((out / 'report' / 'summary.json').read_text())['run_time'] == run_time
     section = text.split('## New chores from task files')[1].split('## ')[0]
     assert '| fetch_tea | 4.1.1 | HRL (tables) |' in section
     with pytest.raises(ValueError, match='bad task_files: task file .*broken.yaml'):

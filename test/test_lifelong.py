@@ -43,4 +43,7 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys):
     assert 'repeats' in capsys.readouterr().err
     assert lifelong.main(['--chain', 'make_tea', '--hparams', 'hrl_table=nope',
                           '--out', str(out)]) == 2
+    capsys.readouterr()
+    assert lifelong.main(['--chain', 'make_tea', '--layout', 'nowhere', '--out', str(out)]) == 2
+    assert 'nowhere' in capsys.readouterr().err
     assert not out.exists()

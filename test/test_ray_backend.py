@@ -13,6 +13,7 @@ import time
 import types
 
 import pytest
+from run_helpers import run_files
 import yaml
 
 from hrl_agent.lab import experiments, ray_backend
@@ -24,7 +25,6 @@ from hrl_agent.learn.config import load_hparams
 SMOKE_CYCLES = 30
 SMOKE_EPISODES = 30
 KILL_AFTER_CYCLES = 3
-TIME_FIELDS = {'train_s', 'time_to_threshold_s', 'finished', 'elapsed_s'}
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -100,27 +100,6 @@ def test_a_node_that_does_not_see_the_run_folder_refuses_the_chain(tmp_path):
     assert 'does not see the run folder' in error
     assert 'same path' in error
     assert not (tmp_path / 'dqn').exists()
-
-
-def deterministic(record: dict) -> dict:
-    """A result or progress record without its wall-clock fields."""
-    return {key: value for key, value in record.items() if key not in TIME_FIELDS}
-
-
-def run_files(out: pathlib.Path) -> dict:
-    """{relative path: deterministic content} of the results and progress of a run folder."""
-    files = {}
-    for path in sorted(out.rglob('*')):
-        name = str(path.relative_to(out))
-        if path.name == curriculum.RESULT_FILE:
-            files[name] = deterministic(json.loads(path.read_text(encoding='utf-8')))
-        elif path.name == curriculum.PROGRESS_FILE:
-            files[name] = [deterministic(record) for record in curriculum.read_progress(
-                path.parent)]
-        elif path.is_file() and path.name != ray_backend.GRID_FILE and path.suffix != '.tmp':
-            files[name] = None  # the same files (checkpoints hold timings); a kill may leave
-            # the temporary file of an unfinished checkpoint behind
-    return files
 
 
 class WorkerKiller:

@@ -8,8 +8,10 @@ Stages (section 4.1), each for the HRL agent and the multi-task DQN baseline:
   4.1.5 (HRL: algorithm 3 from the previous stage's checkpoint, reminded of the old tasks;
   DQN: algorithm 4 in lifelong mode, the previous model trained on old plus new tasks).
 
-One process runs one (agent, seed) chain of stages; chains run in parallel (``--workers``), or
-as Ray tasks on a cluster (``--backend ray``, :mod:`hrl_agent.lab.ray_backend`).
+A chain is the stages of one (agent, seed); a stage starts from its parent's checkpoint. The
+local backend's ``--workers`` processes each take the next stage whose parent has finished, of
+any chain, the longest remaining path of stages first; on a cluster (``--backend ray``,
+:mod:`hrl_agent.lab.ray_backend`) each chain is one Ray task.
 Every stage lives in ``<out>/<agent>/seed<N>/<stage>/``: the trainer's own folder
 (``train/``, its checkpoints), ``progress.jsonl`` (one line per cycle or episode) and, once
 the stage is finished, ``result.json`` (the stage-done marker). A finished stage is never
@@ -34,12 +36,12 @@ import numpy as np
 import yaml
 
 from hrl_agent.lab.stages import AGENTS, chore_stages, old_tasks, PROGRESS_FILE, \
-    proposed_tasks, read_progress, read_result, RESULT_FILE, seen_tasks, Stage, stage_dir, \
-    StageError, STAGES, to_plain, USAGE_FIGURES, with_parents, write_json
+    proposed_tasks, read_progress, read_result, RESULT_FILE, RUN_TIME_FILE, seen_tasks, Stage, \
+    stage_dir, StageError, STAGES, to_plain, USAGE_FIGURES, with_parents, write_json
 from kitchen_sim.paths import resolve_config_file
 from kitchen_sim.yaml_files import read_yaml
 
-PROGRESS_LINE_S = 10.0  # at most one progress line per chain this often
+PROGRESS_LINE_S = 10.0  # at most one progress line per stage this often
 
 
 @dataclasses.dataclass
@@ -429,53 +431,114 @@ def _init_worker(stop_event):
     torch.set_num_threads(1)
 
 
-def _chain_job(job):
-    profile, agent, seed, out, resume = job
+def _stage_job(job):
+    profile, agent, seed, stage_name, out, resume = job
+    stage = next(stage for stage in profile.stage_list() if stage.name == stage_name)
     try:
-        run_chain(profile, agent, seed, out, resume, _STOP,
-                  log=lambda line: print(line, flush=True))
+        result = StageRunner(profile, agent, seed, stage, out, resume, _STOP,
+                             log=lambda line: print(line, flush=True)).run()
     except StageError as error:
-        return agent, seed, str(error)
-    return agent, seed, None
+        return False, str(error)
+    return result is not None, None
 
 
-def run_profile(profile: Profile, out, workers=None, resume=False, stop_event=None,
-                log=print, backend='local', ray_address=None) -> list:
-    """Run every (agent, seed) chain; returns the errors (empty when all went well).
+def downstream_depth(stages) -> dict:
+    """{stage: stages on the longest path from it through the stages that start from it}."""
+    depth = {}
+    for stage in reversed(stages):
+        children = [depth[other.name] for other in stages if other.parent == stage.name]
+        depth[stage.name] = 1 + max(children, default=0)
+    return depth
 
-    ``backend`` ``local``: ``workers`` processes on this machine; ``ray``: a Ray task per
-    chain on the cluster at ``ray_address`` (see :mod:`hrl_agent.lab.ray_backend`).
+
+def stage_schedule(profile: Profile) -> list:
+    """Every (agent, seed, stage) job, in the order a free worker takes the ready ones.
+
+    The longest remaining path of dependent stages first (the critical path: 4.1.2 ->
+    4.1.4 -> 4.1.5 -> 4.1.6 before the leaves 4.1.1 and 4.1.3), then chain order.
     """
-    if backend == 'ray':
-        from hrl_agent.lab import ray_backend
-        return ray_backend.run_grid(run_chain, chains(profile), profile, out, ray_address,
-                                    resume, stop_event, log)
-    jobs = [(profile, agent, seed, str(out), resume) for agent, seed in chains(profile)]
-    workers = max(1, min(len(jobs), workers or os.cpu_count() or 1))
-    errors = []
-    if workers == 1:
-        for _, agent, seed, _, _ in jobs:
-            try:
-                run_chain(profile, agent, seed, out, resume, stop_event, log)
-            except StageError as error:
-                errors.append(str(error))
-                log(f'[{agent} seed{seed}] error: {error}')
-        return errors
+    stages = profile.stage_list()
+    depth = downstream_depth(stages)
+    order = chains(profile)
+    jobs = [(agent, seed, stage.name) for agent, seed in order for stage in stages]
+    return sorted(jobs, key=lambda job: (-depth[job[2]], order.index(job[:2])))
+
+
+def _run_stages_in_parallel(profile, out, workers, resume, stop_event, log) -> list:
+    """Every stage of every chain on ``workers`` processes, each as soon as its parent is done.
+
+    A stage that fails or is stopped takes the stages after it in its chain with it.
+    """
+    parents = {stage.name: stage.parent for stage in profile.stage_list()}
+    waiting = stage_schedule(profile)
+    done, errors, running = set(), [], {}
+
+    def ready(job):
+        parent = parents[job[2]]
+        return parent not in parents or (job[0], job[1], parent) in done
+
+    def drop_descendants(agent, seed, stage):
+        below = {stage}
+        for name in parents:  # stage_list is in dependency order
+            if parents[name] in below:
+                below.add(name)
+        waiting[:] = [job for job in waiting if job[:2] != (agent, seed) or job[2] not in below]
+
     context = multiprocessing.get_context('spawn')
     event = context.Event()
     if stop_event is not None:
         threading.Thread(target=lambda: (stop_event.wait(), event.set()), daemon=True).start()
     with concurrent.futures.ProcessPoolExecutor(workers, context, _init_worker,
                                                 (event,)) as pool:
-        futures = [pool.submit(_chain_job, job) for job in jobs]
-        for future in concurrent.futures.as_completed(futures):
-            try:
-                agent, seed, error = future.result()
-            except concurrent.futures.process.BrokenProcessPool as broken:
-                error, agent, seed = f'a worker process died ({broken})', '?', '?'
-            if error:
-                errors.append(error)
-                log(f'[{agent} seed{seed}] error: {error}')
+        while waiting or running:
+            for job in [job for job in waiting if ready(job)][:workers - len(running)]:
+                if event.is_set():
+                    break
+                waiting.remove(job)
+                running[pool.submit(_stage_job, (profile, *job, str(out), resume))] = job
+            if not running:
+                break
+            finished, _ = concurrent.futures.wait(
+                running, return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in finished:
+                agent, seed, stage = running.pop(future)
+                try:
+                    completed, error = future.result()
+                except concurrent.futures.process.BrokenProcessPool as broken:
+                    completed, error = False, f'a worker process died ({broken})'
+                    waiting.clear()  # the pool takes no more jobs
+                if completed:
+                    done.add((agent, seed, stage))
+                    continue
+                drop_descendants(agent, seed, stage)
+                if error:
+                    errors.append(error)
+                    log(f'[{agent} seed{seed}] error: {error}')
+    return errors
+
+
+def run_profile(profile: Profile, out, workers=None, resume=False, stop_event=None,
+                log=print, backend='local', ray_address=None) -> list:
+    """Run every (agent, seed) chain; returns the errors (empty when all went well).
+
+    ``backend`` ``local``: ``workers`` processes on this machine, each taking the next ready
+    stage of any chain (one worker: the chains one after another); ``ray``: a Ray task per
+    chain on the cluster at ``ray_address`` (see :mod:`hrl_agent.lab.ray_backend`).
+    """
+    if backend == 'ray':
+        from hrl_agent.lab import ray_backend
+        return ray_backend.run_grid(run_chain, chains(profile), profile, out, ray_address,
+                                    resume, stop_event, log)
+    workers = max(1, min(len(stage_schedule(profile)), workers or os.cpu_count() or 1))
+    if workers > 1:
+        return _run_stages_in_parallel(profile, out, workers, resume, stop_event, log)
+    errors = []
+    for agent, seed in chains(profile):
+        try:
+            run_chain(profile, agent, seed, out, resume, stop_event, log)
+        except StageError as error:
+            errors.append(str(error))
+            log(f'[{agent} seed{seed}] error: {error}')
     return errors
 
 
@@ -497,8 +560,8 @@ def parse_args(argv=None):
                         "profile's task_files: each chore in it gets a lifelong stage after "
                         'the curriculum; repeatable')
     parser.add_argument('--out', help='run folder (default runs/experiments/<profile>)')
-    parser.add_argument('--workers', type=int, help='parallel (agent, seed) chains '
-                        '(default: the number of cores)')
+    parser.add_argument('--workers', type=int, help='worker processes, each running the '
+                        'next stage whose parent has finished (default: the number of cores)')
     parser.add_argument('--backend', choices=('local', 'ray'), default='local',
                         help='local: parallel processes on this machine (default); ray: '
                         'one Ray task per chain (pip install .[ray])')
@@ -557,6 +620,7 @@ def main(argv=None) -> int:
     stages = ','.join(stage.name for stage in profile.stage_list())
     print(f'hrl_experiments: profile {profile.name}, agents {",".join(profile.agents)}, seeds '
           f'{",".join(map(str, profile.seeds))}, stages {stages} -> {out}', flush=True)
+    begin = time.monotonic()
     try:
         errors = run_profile(profile, out, args.workers, args.resume, stop,
                              functools.partial(print, flush=True), args.backend,
@@ -564,6 +628,11 @@ def main(argv=None) -> int:
     except ConnectionError as error:  # the Ray backend cannot reach its cluster
         print(f'hrl_experiments: {error}', file=sys.stderr)
         return 2
+    write_json(out / RUN_TIME_FILE, {
+        'wall_s': time.monotonic() - begin, 'backend': args.backend,
+        'workers': args.workers or os.cpu_count(), 'cores': os.cpu_count(),
+        'resumed': args.resume, 'complete': not errors and not stop.is_set(),
+        'finished': time.strftime('%Y-%m-%d %H:%M:%S')})
     if not args.no_report:
         from hrl_agent.lab.report import write_report
         report = write_report(out)

@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from hrl_agent.lab.stages import AGENT_LABELS, AGENTS, chore_stages, CURRICULUM, proposed_tasks, \
-    read_progress, read_result, seen_tasks, STAGES, to_plain, USAGE_FIGURES
+    read_progress, read_result, RUN_TIME_FILE, seen_tasks, STAGES, to_plain, USAGE_FIGURES
 from kitchen_sim.paths import config_dir
 
 TABLE_OF_STAGE = {'4.1.1': '4.1', '4.1.2': '4.2', '4.1.3': '4.3', '4.1.4': '4.4',
@@ -414,6 +414,14 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
                   f'last 100 episodes; stop at threshold: {profile["stop_at_threshold"]}; '
                   f'evaluation {profile["eval_episodes"]} greedy episodes per task; layout '
                   f'{profile.get("layout") or "of each hyperparameter set"}.', '']
+    if (run_dir / RUN_TIME_FILE).is_file():
+        run_time = json.loads((run_dir / RUN_TIME_FILE).read_text(encoding='utf-8'))
+        summary['run_time'] = run_time
+        lines += [f'The last invocation of the runner took {run_time["wall_s"]:.0f} s wall for '
+                  f'its stages (training and evaluation; {run_time["workers"]} '
+                  f'{run_time["backend"]} workers on {run_time["cores"]} cores'
+                  f'{", resumed" if run_time["resumed"] else ""}'
+                  f'{"" if run_time["complete"] else ", not complete"}).', '']
     lines += ['## What ran', '']
     grouped = {}
     for (agent, seed, stage), text in sorted(state.items()):

@@ -17,6 +17,7 @@ AGENT_LABELS = {'hrl': 'HRL', 'dqn': 'Q-learning', 'hrl_table': 'HRL (tables)',
                 'dqn_table': 'Q-learning (tables)'}
 RESULT_FILE = 'result.json'
 PROGRESS_FILE = 'progress.jsonl'
+RUN_TIME_FILE = 'run_time.json'  # in the run folder: the last invocation's wall time
 
 
 @dataclasses.dataclass(frozen=True)
