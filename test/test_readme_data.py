@@ -45,6 +45,12 @@ def test_main_job_table_matches_its_summary():
         assert retention == expected
 
 
+def test_main_job_wall_time_is_the_runners_own():
+    run_time = json.loads((REPO / 'results/main_job/summary.json').read_text())['run_time']
+    assert run_time['complete'] and not run_time['resumed']
+    assert f'the runner took {run_time["wall_s"]:.0f} s wall for the stages' in README
+
+
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
                                   'fast_sets_alone', 'fast_open_house'])
 def test_competence_table_matches_its_records(name):
