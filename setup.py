@@ -53,6 +53,7 @@ setup(
             'hrl_specialisation = hrl_agent.lab.specialisation:main',
             'hrl_transfer = hrl_agent.lab.transfer:main',
             'hrl_episode_gif = hrl_agent.lab.episode_gif:main',
+            'hrl_detours = hrl_agent.lab.detours:main',
         ],
     },
 )

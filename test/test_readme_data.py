@@ -51,6 +51,29 @@ def test_main_job_wall_time_is_the_runners_own():
     assert f'the runner took {run_time["wall_s"]:.0f} s wall for the stages' in README
 
 
+def test_detour_table_matches_its_file():
+    runs = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
+    labels = {value: key for key, value in LABELS.items()}
+    expected = []
+    for run, records in runs.items():
+        agent, stage = pathlib.Path(run).parts[3], pathlib.Path(run).parts[5]
+        for record in records:
+            if record['solved'] and (stage != '4.1.3' or record['task'] == 'make_omelette'):
+                waste = record['waste']
+                expected.append([stage, labels[agent], record['task'],
+                                 f'{record["length"]} / {record["optimal"]}',
+                                 str(waste['move']), str(waste['fact_change']),
+                                 str(waste['no_op'])])
+                assert sum(waste.values()) == record['gap'] == record['length'] - \
+                    record['optimal']
+    assert table_after('<!-- detours: results/optimality/main_job.json -->') == expected
+    total = [sum(int(row[i]) for row in expected) for i in (4, 5, 6)]
+    assert f'Of the {sum(total)} extra steps of these {len(expected)} episodes, {total[1]} ' \
+        'are fact changes' in ' '.join(README.split())
+    assert f'{total[0]} are moves and {"none" if not total[2] else total[2]} are no-ops' in \
+        ' '.join(README.split())
+
+
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
                                   'fast_sets_alone', 'fast_open_house'])
 def test_competence_table_matches_its_records(name):

@@ -1,0 +1,110 @@
+"""``hrl_detours``: where a greedy episode's steps beyond the planner's optimum go.
+
+A step from state s to s' wastes ``1 - (d(s) - d(s'))`` steps, with ``d`` the planner's
+distance to the task's goal: 0 for a step on some shortest plan, more for a step that leads
+away. Over a solved episode the waste adds up to exactly its length minus the optimum, so
+the optimality gap splits by the kind of the wasting step: a move, a fact change (an
+adequate action the goal did not need then, such as fetching an item no recipe step uses),
+or a no-op (an inadequate action or a bump, which leaves the state as it was).
+
+Example::
+
+    hrl_detours runs/experiments/main/*/seed0/4.1.6/train --out results/optimality/main_job.json
+"""
+
+import argparse
+import collections
+import json
+import pathlib
+import sys
+
+from kitchen_sim.rules import MOVE_ACTIONS
+from kitchen_sim.vocabulary import ACTION_NAMES
+
+KINDS = ('move', 'fact_change', 'no_op')
+
+
+def step_kind(state: int, action: int, next_state: int) -> str:
+    """'move', 'fact_change' or 'no_op' (the state did not change)."""
+    if next_state == state:
+        return 'no_op'
+    return 'move' if action in MOVE_ACTIONS else 'fact_change'
+
+
+def greedy_detours(world, policy, task, planner, max_steps: int = 1000) -> dict:
+    """The greedy episode from the layout's start and its waste per kind of step.
+
+    :param policy: anything with ``master_action(obs, step)`` and ``subpolicy_action(k, obs)``
+    """
+    state = world.initial_state()
+    optimal = planner.distance(state, task.id)
+    path = []
+    for step in range(max_steps):
+        obs = world.observe(state, task.id)
+        action = policy.subpolicy_action(policy.master_action(obs, step), obs)
+        next_state = world.step(state, action)[0]
+        path.append((state, action, next_state))
+        state = next_state
+        if task.holds(world.facts(state)):
+            break
+    solved = task.holds(world.facts(state))
+    record = {'task': task.name, 'solved': solved, 'length': len(path), 'optimal': optimal}
+    if not solved:
+        return record
+    waste = dict.fromkeys(KINDS, 0)
+    wasted_fact_changes = collections.Counter()
+    for before, action, after in path:
+        extra = 1 - (planner.distance(before, task.id) - planner.distance(after, task.id))
+        if extra:
+            kind = step_kind(before, action, after)
+            waste[kind] += extra
+            if kind == 'fact_change':
+                wasted_fact_changes[ACTION_NAMES[action]] += 1
+    record.update(gap=len(path) - optimal, waste=waste,
+                  wasted_fact_changes=dict(sorted(wasted_fact_changes.items())))
+    return record
+
+
+def run_detours(run, tasks=None, max_steps: int = 1000) -> list:
+    """``greedy_detours`` of every task of one run folder or checkpoint."""
+    from hrl_agent.lab.stages import load_run, policy_tasks
+    from kitchen_sim.planner import Planner
+    policy, world, _ = load_run(run)
+    planner = Planner(world)
+    return [greedy_detours(world, policy, task, planner, max_steps)
+            for task in policy_tasks(policy, world, tasks)]
+
+
+def main(argv=None) -> int:
+    """Write the detours of every run given as one JSON file (and print a line per task)."""
+    parser = argparse.ArgumentParser(prog='hrl_detours', description=__doc__.split('\n\n')[0])
+    parser.add_argument('runs', nargs='+', help='checkpoint files or run folders')
+    parser.add_argument('--tasks', nargs='+', help='default: every task with a master')
+    parser.add_argument('--max-steps', type=int, default=1000)
+    parser.add_argument('--out', required=True, help='JSON file to write')
+    args = parser.parse_args(argv)
+    if args.max_steps < 1:
+        print('hrl_detours: --max-steps must be at least 1', file=sys.stderr)
+        return 2
+    runs = {}
+    try:
+        for run in args.runs:
+            runs[str(run)] = run_detours(run, args.tasks, args.max_steps)
+    except (OSError, ValueError, KeyError) as error:
+        print(f'hrl_detours: {run}: {error}', file=sys.stderr)
+        return 2
+    for run, records in runs.items():
+        for record in records:
+            split = ', '.join(f'{kind} {record["waste"][kind]}' for kind in KINDS) \
+                if record['solved'] else 'not solved'
+            print(f'{run} {record["task"]}: {record["length"]} steps, optimum '
+                  f'{record["optimal"]} ({split})')
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({'command': 'hrl_detours ' + ' '.join(argv or sys.argv[1:]),
+                               'runs': runs}, indent=1) + '\n', encoding='utf-8')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

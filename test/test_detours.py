@@ -1,0 +1,82 @@
+"""Where a greedy episode's extra steps go (hrl_detours): the split adds up to the gap."""
+
+import json
+
+import pytest
+
+from hrl_agent.lab import detours
+from hrl_agent.learn.trainers import build_trainer
+from kitchen_sim.planner import Planner
+from kitchen_sim.vocabulary import ACTION_NAMES
+from kitchen_sim.world import World
+
+
+class Scripted:
+    """A policy that plays a fixed action list, one action per step."""
+
+    def __init__(self, actions):
+        self.actions = [ACTION_NAMES.index(a) if isinstance(a, str) else a for a in actions]
+        self.step = 0
+
+    def master_action(self, obs, step):
+        self.step = step
+        return 0
+
+    def subpolicy_action(self, k, obs):
+        return self.actions[min(self.step, len(self.actions) - 1)]
+
+
+@pytest.fixture(scope='module')
+def kitchen():
+    world = World.load()
+    return world, Planner(world), world.recipes.task('make_pancakes')
+
+
+def test_a_shortest_plan_wastes_nothing(kitchen):
+    world, planner, task = kitchen
+    plan = planner.plan(world.initial_state(), task)
+    record = detours.greedy_detours(world, Scripted(plan.actions), task, planner)
+    assert record['solved'] and record['length'] == record['optimal'] == len(plan)
+    assert record['gap'] == 0 and record['waste'] == dict.fromkeys(detours.KINDS, 0)
+
+
+def test_each_kind_of_detour_is_counted_and_they_add_up_to_the_gap(kitchen):
+    world, planner, task = kitchen
+    plan = [ACTION_NAMES[a] for a in planner.plan(world.initial_state(), task).actions]
+    at_cabinet = plan.index('open_door') + 1
+    # an item no pancake needs, an inadequate action (flip with nothing in the pan) and a
+    # step away and back
+    detoured = plan[:at_cabinet] + ['get_tea', 'flip', 'move_right', 'move_left'] + \
+        plan[at_cabinet:]
+    record = detours.greedy_detours(world, Scripted(detoured), task, planner)
+    assert record['solved'] and record['length'] == len(plan) + 4
+    assert record['waste'] == {'move': 2, 'fact_change': 1, 'no_op': 1}
+    assert sum(record['waste'].values()) == record['gap'] == 4
+    assert record['wasted_fact_changes'] == {'get_tea': 1}
+
+
+def test_an_unsolved_episode_has_no_split(kitchen):
+    world, planner, task = kitchen
+    record = detours.greedy_detours(world, Scripted(['flip']), task, planner, max_steps=50)
+    assert not record['solved'] and record['length'] == 50 and 'waste' not in record
+
+
+@pytest.mark.timeout(120)
+def test_the_command_writes_every_task_of_a_trained_run(tmp_path, capsys):
+    trainer = build_trainer('dqn_table', 'dqn_table', ['clean_stove', 'make_tea'], seed=0,
+                            out_dir=tmp_path / 'run')
+    trainer.run(max_steps=200000, stop_at_threshold=True)
+    trainer.save()
+    out = tmp_path / 'detours.json'
+    assert detours.main([str(tmp_path / 'run'), '--out', str(out)]) == 0
+    records = json.loads(out.read_text())['runs'][str(tmp_path / 'run')]
+    evaluation = trainer.evaluate(episodes=1)
+    assert {r['task'] for r in records} == {'clean_stove', 'make_tea'}
+    for record in records:
+        assert record['length'] == evaluation['mean_length'][record['task']]
+        assert record['optimal'] == evaluation['optimal_length'][record['task']]
+        if record['solved']:
+            assert sum(record['waste'].values()) == record['gap']
+    assert 'clean_stove:' in capsys.readouterr().out
+    assert detours.main([str(tmp_path / 'none'), '--out', str(out)]) == 2
+    assert detours.main([str(tmp_path / 'run'), '--max-steps', '0', '--out', str(out)]) == 2
