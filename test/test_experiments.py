@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import time
 
 import pytest
 import yaml
@@ -269,7 +270,7 @@ CHORE = """tasks:
 
 
 @pytest.mark.timeout(300)
-def test_a_task_file_adds_a_chore_stage_after_the_curriculum(tmp_path, capsys):
+def test_a_task_file_adds_a_chore_stage_after_the_curriculum(tmp_path, capsys, monkeypatch):
     from hrl_agent.lab.report import write_report
     chore = tmp_path / 'chore.yaml'
     chore.write_text(CHORE)
@@ -280,6 +281,7 @@ def test_a_task_file_adds_a_chore_stage_after_the_curriculum(tmp_path, capsys):
         'max_steps': {'hrl_table': 200000, 'dqn_table': 200000}, 'eval_episodes': 2,
         'usage_episodes': 2}))
     out = tmp_path / 'run'
+    monkeypatch.setenv(experiments.LAUNCHED_AT_VARIABLE, str(time.time() - 3600))
     assert experiments.main(['--profile', str(profile), '--task-file', str(chore),
                              '--out', str(out), '--workers', '1']) == 0
     assert 'stages 4.1.1,new.fetch_tea' in capsys.readouterr().out
@@ -293,8 +295,10 @@ def test_a_task_file_adds_a_chore_stage_after_the_curriculum(tmp_path, capsys):
     assert hparams['env']['extra_tasks'] == []  # the curriculum's stages stay as they were
     run_time = json.loads((out / curriculum.RUN_TIME_FILE).read_text(encoding='utf-8'))
     assert run_time['complete'] and run_time['workers'] == 1 and run_time['wall_s'] > 0
+    assert run_time['since_launch_s'] >= 3600 + run_time['wall_s']
     text = write_report(out).read_text(encoding='utf-8')
     assert f'took {run_time["wall_s"]:.0f} s wall for its stages' in text
+    assert f'{run_time["since_launch_s"]:.0f} s from the start of the job script' in text
     assert json.loads((out / 'report' / 'summary.json').read_text())['run_time'] == run_time
     section = text.split('## New chores from task files')[1].split('## ')[0]
     assert '| fetch_tea | 4.1.1 | HRL (tables) |' in section

@@ -41,6 +41,7 @@ from hrl_agent.lab.stages import AGENTS, chore_stages, old_tasks, PROGRESS_FILE,
 from kitchen_sim.paths import resolve_config_file
 from kitchen_sim.yaml_files import read_yaml
 
+LAUNCHED_AT_VARIABLE = 'HRL_MAIN_LAUNCHED_AT'  # epoch seconds when a job script started
 PROGRESS_LINE_S = 10.0  # at most one progress line per stage this often
 
 
@@ -628,11 +629,14 @@ def main(argv=None) -> int:
     except ConnectionError as error:  # the Ray backend cannot reach its cluster
         print(f'hrl_experiments: {error}', file=sys.stderr)
         return 2
-    write_json(out / RUN_TIME_FILE, {
-        'wall_s': time.monotonic() - begin, 'backend': args.backend,
-        'workers': args.workers or os.cpu_count(), 'cores': os.cpu_count(),
-        'resumed': args.resume, 'complete': not errors and not stop.is_set(),
-        'finished': time.strftime('%Y-%m-%d %H:%M:%S')})
+    run_time = {'wall_s': time.monotonic() - begin, 'backend': args.backend,
+                'workers': args.workers or os.cpu_count(), 'cores': os.cpu_count(),
+                'resumed': args.resume, 'complete': not errors and not stop.is_set(),
+                'finished': time.strftime('%Y-%m-%d %H:%M:%S')}
+    launched = os.environ.get(LAUNCHED_AT_VARIABLE)
+    if launched:  # set by scripts/main
+        run_time['since_launch_s'] = time.time() - float(launched)
+    write_json(out / RUN_TIME_FILE, run_time)
     if not args.no_report:
         from hrl_agent.lab.report import write_report
         report = write_report(out)

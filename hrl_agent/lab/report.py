@@ -421,7 +421,10 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
                   f'its stages (training and evaluation; {run_time["workers"]} '
                   f'{run_time["backend"]} workers on {run_time["cores"]} cores'
                   f'{", resumed" if run_time["resumed"] else ""}'
-                  f'{"" if run_time["complete"] else ", not complete"}).', '']
+                  f'{"" if run_time["complete"] else ", not complete"})'
+                  + (f'; {run_time["since_launch_s"]:.0f} s from the start of the job script '
+                     'to the end of the stages, its bootstrap included'
+                     if 'since_launch_s' in run_time else '') + '.', '']
     lines += ['## What ran', '']
     grouped = {}
     for (agent, seed, stage), text in sorted(state.items()):
