@@ -48,7 +48,11 @@ def test_main_job_table_matches_its_summary():
 def test_main_job_wall_time_is_the_runners_own():
     run_time = json.loads((REPO / 'results/main_job/summary.json').read_text())['run_time']
     assert run_time['complete'] and not run_time['resumed']
-    assert f'the runner took {run_time["wall_s"]:.0f} s wall for the stages' in README
+    text = ' '.join(README.split())
+    assert f'it took {run_time["since_launch_s"]:.0f} s from the start of `scripts/main` to ' \
+        'the end of the stages' in text
+    assert f'the runner {run_time["wall_s"]:.0f} s of it' in text
+    assert f'{run_time["since_launch_s"] / 600:.2f}x the ten minutes' in text
 
 
 def test_detour_table_matches_its_file():
