@@ -16,14 +16,9 @@ class Scripted:
 
     def __init__(self, actions):
         self.actions = [ACTION_NAMES.index(a) if isinstance(a, str) else a for a in actions]
-        self.step = 0
 
-    def master_action(self, obs, step):
-        self.step = step
-        return 0
-
-    def subpolicy_action(self, k, obs):
-        return self.actions[min(self.step, len(self.actions) - 1)]
+    def act(self, obs, step):
+        return 0, self.actions[min(step, len(self.actions) - 1)]
 
 
 @pytest.fixture(scope='module')

@@ -18,6 +18,7 @@ import json
 import pathlib
 import sys
 
+from hrl_agent.learn.metrics import greedy_episode
 from kitchen_sim.rules import MOVE_ACTIONS
 from kitchen_sim.vocabulary import ACTION_NAMES
 
@@ -34,20 +35,25 @@ def step_kind(state: int, action: int, next_state: int) -> str:
 def greedy_detours(world, policy, task, planner, max_steps: int = 1000) -> dict:
     """The greedy episode from the layout's start and its waste per kind of step.
 
-    :param policy: anything with ``master_action(obs, step)`` and ``subpolicy_action(k, obs)``
+    The episode is the evaluation's (``metrics.greedy_episode``), its states replayed from
+    the actions it took.
+
+    :param policy: anything with ``act(obs, step) -> (k, a)``
     """
-    state = world.initial_state()
-    optimal = planner.distance(state, task.id)
-    path = []
-    for step in range(max_steps):
-        obs = world.observe(state, task.id)
-        action = policy.subpolicy_action(policy.master_action(obs, step), obs)
-        next_state = world.step(state, action)[0]
-        path.append((state, action, next_state))
-        state = next_state
-        if task.holds(world.facts(state)):
-            break
-    solved = task.holds(world.facts(state))
+    taken = []
+
+    def act(obs, step):
+        k, action = policy.act(obs, step)
+        taken.append(action)
+        return k, action
+
+    start = world.initial_state()
+    optimal = planner.distance(start, task.id)
+    solved, _, _, _ = greedy_episode(world, task, act, start, max_steps)
+    states = [start]
+    for action in taken:
+        states.append(world.step(states[-1], action)[0])
+    path = list(zip(states, taken, states[1:]))
     record = {'task': task.name, 'solved': solved, 'length': len(path), 'optimal': optimal}
     if not solved:
         return record
