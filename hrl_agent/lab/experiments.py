@@ -465,13 +465,13 @@ def stage_schedule(profile: Profile) -> list:
     return sorted(jobs, key=lambda job: (-depth[job[2]], order.index(job[:2])))
 
 
-def _run_stages_in_parallel(profile, out, workers, resume, stop_event, log) -> list:
-    """Every stage of every chain on ``workers`` processes, each as soon as its parent is done.
+def _run_stages_in_parallel(profile, jobs, out, workers, resume, stop_event, log) -> list:
+    """The ``stage_schedule`` jobs on ``workers`` processes, each once its parent is done.
 
     A stage that fails or is stopped takes the stages after it in its chain with it.
     """
     parents = {stage.name: stage.parent for stage in profile.stage_list()}
-    waiting = stage_schedule(profile)
+    waiting = list(jobs)
     done, errors, running = set(), [], {}
 
     def ready(job):
@@ -530,9 +530,10 @@ def run_profile(profile: Profile, out, workers=None, resume=False, stop_event=No
         from hrl_agent.lab import ray_backend
         return ray_backend.run_grid(run_chain, chains(profile), profile, out, ray_address,
                                     resume, stop_event, log)
-    workers = max(1, min(len(stage_schedule(profile)), workers or os.cpu_count() or 1))
+    jobs = stage_schedule(profile)
+    workers = max(1, min(len(jobs), workers or os.cpu_count() or 1))
     if workers > 1:
-        return _run_stages_in_parallel(profile, out, workers, resume, stop_event, log)
+        return _run_stages_in_parallel(profile, jobs, out, workers, resume, stop_event, log)
     errors = []
     for agent, seed in chains(profile):
         try:
