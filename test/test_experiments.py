@@ -240,6 +240,21 @@ def test_missing_or_corrupt_stage_checkpoint_is_a_clear_error(tmp_path):
                              '--out', str(tmp_path)]) == 1
 
 
+@pytest.mark.timeout(120)
+def test_a_malformed_launch_time_is_ignored_with_a_warning(tmp_path, monkeypatch, capsys):
+    profile = tmp_path / 'profile.yaml'
+    profile.write_text(yaml.safe_dump({
+        'name': 'launch', 'seeds': [0], 'agents': ['dqn_table'], 'stages': ['4.1.1'],
+        'hparams': {'dqn_table': 'dqn_table'}, 'eval_episodes': 1, 'usage_episodes': 1}))
+    monkeypatch.setenv(experiments.LAUNCHED_AT_VARIABLE, 'yesterday')
+    out = tmp_path / 'run'
+    assert experiments.main(['--profile', str(profile), '--out', str(out), '--workers', '1',
+                             '--no-report']) == 0
+    assert "ignoring HRL_MAIN_LAUNCHED_AT='yesterday'" in capsys.readouterr().err
+    run_time = json.loads((out / curriculum.RUN_TIME_FILE).read_text(encoding='utf-8'))
+    assert run_time['complete'] and 'since_launch_s' not in run_time
+
+
 def test_cli_rejects_bad_input(capsys):
     assert experiments.main(['--profile', 'nope']) == 2
     assert 'nope' in capsys.readouterr().err

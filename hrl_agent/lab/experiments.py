@@ -636,7 +636,11 @@ def main(argv=None) -> int:
                 'finished': time.strftime('%Y-%m-%d %H:%M:%S')}
     launched = os.environ.get(LAUNCHED_AT_VARIABLE)
     if launched:  # set by scripts/main
-        run_time['since_launch_s'] = time.time() - float(launched)
+        try:
+            run_time['since_launch_s'] = time.time() - float(launched)
+        except ValueError:
+            print(f'hrl_experiments: ignoring {LAUNCHED_AT_VARIABLE}={launched!r} (not a '
+                  'time in seconds)', file=sys.stderr)
     write_json(out / RUN_TIME_FILE, run_time)
     if not args.no_report:
         from hrl_agent.lab.report import write_report
