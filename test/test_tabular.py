@@ -40,6 +40,25 @@ def test_table_state_dict_round_trip():
     np.testing.assert_array_equal(copy.values[:len(copy)], table.values[:len(table)])
 
 
+@pytest.mark.parametrize('with_prior', [False, True])
+def test_kept_row_max_is_the_rows_max_after_any_updates(with_prior):
+    """Raises, lowerings of the max (ties included) and rows made from a prior."""
+    rng = np.random.default_rng(3)
+    prior = (lambda key: np.linspace(-1.0, 2.0, 5) * key[0]) if with_prior else None
+    table = QTable(5, 1.0, prior)
+    keys = [bytes([i]) + bytes(OBS_SIZE - 1) for i in range(12)]
+    for _ in range(3000):
+        key = keys[int(rng.integers(len(keys)))]
+        target = float(rng.choice([-2.0, 0.0, 1.0, 3.0, rng.normal()]))
+        table.update(key, int(rng.integers(5)), target, float(rng.choice([1.0, 0.5])))
+        for k in keys:
+            expected = (table.values[table.index[k]].max() if k in table.index else
+                        (prior(k).max() if with_prior else 1.0))
+            assert table.max_value(k) == expected
+    restored = QTable.from_state_dict(table.state_dict())
+    assert restored.row_max == table.row_max
+
+
 def test_observation_key_is_exact():
     world = World.load()
     obs = world.observe(world.initial_state(), 6)

@@ -239,9 +239,9 @@ class TableHRLTrainer(TableTrainer):
         for table in self.subpolicies:
             row = table.index.get(key)
             if row is not None:
-                value = table.values[row].max()
+                value = table.row_max[row]
                 best = value if best is None or value > best else best
-        return self.config.subpolicy.initial_value if best is None else float(best)
+        return self.config.subpolicy.initial_value if best is None else best
 
     def _learn_master(self, master, task, state, k, base_reward, next_state):
         """The master's Q-learning update for its own task's step."""

@@ -16,6 +16,11 @@ from kitchen_sim.vocabulary import OBS_SIZE
 class QTable:
     """Observation bytes -> one value per choice, every unseen entry at ``initial_value``.
 
+    Each row's largest value is kept beside the values (``row_max``, a Python list): the
+    learners ask for it several times per step, and a numpy reduction over 29 numbers costs
+    more than the update that changes it. A max is exact, so the kept one equals
+    ``values[row].max()``; every write goes through ``row``, ``update`` or ``from_state_dict``.
+
     :param num_choices: actions (a sub-policy, the flat agent) or K (a master)
     :param initial_value: Q0 of unseen entries
     """
@@ -26,6 +31,7 @@ class QTable:
         self.prior = prior  # key -> values of an unseen entry (default: all initial_value)
         self.index = {}
         self._keys = []
+        self.row_max = []  # row -> max of values[row]
         self.values = np.full((256, self.num_choices), self.initial_value, np.float64)
 
     def __len__(self):
@@ -43,6 +49,9 @@ class QTable:
                 self.values = grown
             if self.prior is not None:
                 self.values[row] = self.prior(key)
+                self.row_max.append(float(self.values[row].max()))
+            else:
+                self.row_max.append(self.initial_value)
         return row
 
     def _values(self, key: bytes):
@@ -53,15 +62,22 @@ class QTable:
 
     def max_value(self, key: bytes) -> float:
         """The largest value of the entry of ``key`` (its prior, or Q0, if unseen)."""
-        values = self._values(key)
-        return self.initial_value if values is None else float(values.max())
+        row = self.index.get(key)
+        if row is not None:
+            return self.row_max[row]
+        return self.initial_value if self.prior is None else float(self.prior(key).max())
 
     def choose(self, key: bytes, rng) -> int:
         """A greedy choice, ties broken uniformly at random."""
-        values = self._values(key)
-        if values is None:
+        row = self.index.get(key)
+        if row is not None:
+            values, best_value = self.values[row], self.row_max[row]
+        elif self.prior is None:
             return int(rng.integers(self.num_choices))
-        best = np.flatnonzero(values == values.max())
+        else:
+            values = self.prior(key)
+            best_value = values.max()
+        best = np.flatnonzero(values == best_value)
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
     def greedy(self, key: bytes) -> int:
@@ -72,8 +88,14 @@ class QTable:
     def update(self, key: bytes, choice: int, target: float, learning_rate: float):
         """Move the entry toward ``target``."""
         row = self.row(key)
-        value = self.values[row, choice]
-        self.values[row, choice] = value + learning_rate * (target - value)
+        values = self.values[row]
+        value = values[choice]
+        new = float(value + learning_rate * (target - value))
+        values[choice] = new
+        if new >= self.row_max[row]:
+            self.row_max[row] = new
+        elif value == self.row_max[row]:  # the largest value went down
+            self.row_max[row] = float(values.max())
 
     def state_dict(self) -> dict:
         """Tensors only (checkpoint-safe): keys as uint8 rows, values as float64."""
@@ -99,6 +121,7 @@ class QTable:
         table.values = np.full((max(256, 2 * len(keys)), table.num_choices),
                                table.initial_value, np.float64)
         table.values[:len(keys)] = values
+        table.row_max = values.max(axis=1).tolist() if len(keys) else []
         return table
 
 
@@ -124,7 +147,7 @@ def subpolicy_prior(subpolicies, initial_value: float):
         for k, table in enumerate(tables):
             row = table.index.get(key)
             if row is not None:
-                values[k] = table.values[row].max()
+                values[k] = table.row_max[row]
         return values
     return prior
 
