@@ -11,7 +11,9 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "bootstrap: installing pinned requirements into $venv (first run takes a few minutes)"
-  "$venv/bin/python" -m pip install -q --upgrade pip
-  "$venv/bin/python" -m pip install -q -r "$repo/requirements.txt"
+  # --no-compile: byte-compiling every installed file took longer than the install itself;
+  # Python compiles the modules a run imports on first use
+  "$venv/bin/python" -m pip install -q --no-compile --upgrade pip
+  "$venv/bin/python" -m pip install -q --no-compile -r "$repo/requirements.txt"
   echo "$want" > "$stamp"
 fi
