@@ -6,6 +6,7 @@ import typing
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 
 def q_network(in_size: int, hidden_sizes, out_size: int) -> nn.Sequential:
@@ -121,12 +122,23 @@ def first_layer(layer: nn.Linear, x: CellInput) -> torch.Tensor:
 
 
 def run_network(net: nn.Sequential, x) -> torch.Tensor:
-    """``net(x)``, where ``x`` may be a ``CellInput`` (its first layer then runs sparse)."""
-    if not isinstance(x, CellInput):
-        return net(x)
-    out = first_layer(net[0], x)
-    for module in list(net)[1:]:
-        out = module(out)
+    """``net(x)``, where ``x`` may be a ``CellInput`` (its first layer then runs sparse).
+
+    The layers' own functions are called directly (the kernels ``nn.Linear`` and ``nn.ReLU``
+    call): the modules' call machinery cost more than these small products.
+    """
+    modules = list(net)
+    if isinstance(x, CellInput):
+        out, modules = first_layer(modules[0], x), modules[1:]
+    else:
+        out = x
+    for module in modules:
+        if type(module) is nn.Linear:
+            out = F.linear(out, module.weight, module.bias)
+        elif type(module) is nn.ReLU:
+            out = torch.relu(out)
+        else:
+            out = module(out)
     return out
 
 
