@@ -39,6 +39,22 @@ def test_a_fresh_master_ranks_the_subpolicies_by_their_own_values():
         not learner.untried(obs[None]).any()
 
 
+@pytest.mark.parametrize('shared', [True, False])
+def test_the_prior_over_many_rows_is_each_subpolicys_own_acting_values(shared):
+    """The K sub-policies' values computed with one encoding and one set of masks."""
+    trainer = build_trainer('hrl', fast(shared_counts=shared), ['make_tea'], seed=0)
+    trainer.run(max_steps=600)
+    agent = trainer.agent
+    obs_rows = np.stack(agent.subpolicy_replay[trainer.old_tasks[0].id].gather(
+        np.arange(200)).obs)
+    for action in range(1, 29):  # sub-policy 1 knows every action but 0 there as a no-op
+        agent.subpolicies[1].mark_self_loop(obs_rows[0], action)
+    agent.subpolicies[2].mark_tried(obs_rows[1], 7)
+    expected = np.stack([learner.acting_values(obs_rows).max(axis=1)
+                         for learner in agent.subpolicies], axis=1)
+    np.testing.assert_array_equal(agent.subpolicy_values(obs_rows), expected)
+
+
 def test_the_master_learns_a_correction_on_top_of_the_prior():
     trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
     trainer.run(max_steps=2500)  # steps are stored when their (1000-step) episode ends

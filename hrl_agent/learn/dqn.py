@@ -293,24 +293,43 @@ class QLearner:
             values = values + torch.from_numpy(self.prior(_uint8_rows(obs))[0])
         return values
 
-    def acting_values(self, obs_rows: np.ndarray) -> np.ndarray:
-        """(rows, outputs) float64: the values the optimistic greedy policy ranks.
+    def acting_masks(self, obs_rows: np.ndarray) -> tuple:
+        """(untried, loops): where ``acting_values`` puts ``untried_value`` and -inf.
 
-        Untried actions at ``untried_value`` (``count_optimism``), known costly no-ops at
-        -inf (``mask_self_loops``; a row where every action is one keeps its values).
+        Each a (rows, outputs) mask, or None where its switch (``count_optimism``,
+        ``mask_self_loops``) is off; a row where every action is a known no-op keeps its
+        values.
         """
         cfg = self.config
-        with torch.no_grad():
-            values = run_network(self.online, self.net_inputs(obs_rows.astype(np.float32)))
-        values = values.numpy().astype(np.float64)
-        if self.prior is not None:
-            values += self.prior(obs_rows)
+        if not (cfg.count_optimism or cfg.mask_self_loops):
+            return None, None
         rows = self.counts.row_indices(obs_rows)
-        if cfg.count_optimism:
-            values[~self.counts.tried[rows]] = cfg.untried_value
+        untried = ~self.counts.tried[rows] if cfg.count_optimism else None
+        loops = None
         if cfg.mask_self_loops:
             loops = self.counts.loops[rows]
             loops &= ~loops.all(axis=1, keepdims=True)
+        return untried, loops
+
+    def acting_values(self, obs_rows: np.ndarray, inputs=None, masks=None) -> np.ndarray:
+        """(rows, outputs) float64: the values the optimistic greedy policy ranks.
+
+        Untried actions at ``untried_value`` (``count_optimism``), known costly no-ops at
+        -inf (``mask_self_loops``): ``acting_masks``. ``inputs`` (``net_inputs`` of the
+        rows) and ``masks`` may be given by a caller that asks several learners of one
+        config and one count table about the same rows.
+        """
+        if inputs is None:
+            inputs = self.net_inputs(obs_rows.astype(np.float32))
+        with torch.no_grad():
+            values = run_network(self.online, inputs)
+        values = values.numpy().astype(np.float64)
+        if self.prior is not None:
+            values += self.prior(obs_rows)
+        untried, loops = self.acting_masks(obs_rows) if masks is None else masks
+        if untried is not None:
+            values[untried] = self.config.untried_value
+        if loops is not None:
             values[loops] = -np.inf
         return values
 
@@ -461,7 +480,8 @@ class QLearner:
             if cfg.count_optimism:
                 untried = ~self.counts.tried[rows]
                 values = np.where(untried, np.float32(cfg.untried_value), values)
-                choice = np.where(untried, np.float32(cfg.untried_value), choice)
+                choice = np.where(untried, np.float32(cfg.untried_value), choice) \
+                    if cfg.double_q else values
             if cfg.mask_self_loops:  # a known self-loop is never the arg-max of the true Q
                 loops = self.counts.loops[rows]
                 loops &= ~loops.all(axis=1, keepdims=True)

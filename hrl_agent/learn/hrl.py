@@ -100,9 +100,17 @@ class HierarchicalAgent:
         return learner
 
     def subpolicy_values(self, obs_rows: np.ndarray) -> np.ndarray:
-        """(rows, K): each sub-policy's best acting value at each uint8 observation row."""
-        return np.stack([learner.acting_values(obs_rows).max(axis=1)
-                         for learner in self.subpolicies], axis=1)
+        """(rows, K): each sub-policy's best acting value at each uint8 observation row.
+
+        The sub-policies share one config, so one input encoding, and with ``shared_counts``
+        one count table: inputs and masks are computed once for all K.
+        """
+        first = self.subpolicies[0]
+        inputs = first.net_inputs(obs_rows.astype(np.float32))
+        masks = first.acting_masks(obs_rows)
+        return np.stack([learner.acting_values(
+            obs_rows, inputs, masks if learner.counts is first.counts else None).max(axis=1)
+            for learner in self.subpolicies], axis=1)
 
     def master_jobs(self, task_id: int, count: int, rng: np.random.Generator) -> list:
         """``count`` update jobs (``UpdateRunner``) of the task's master, indices drawn now.

@@ -121,13 +121,13 @@ def first_layer(layer: nn.Linear, x: CellInput) -> torch.Tensor:
     return out.add_(weight.index_select(1, x.cell).t())
 
 
-def run_network(net: nn.Sequential, x) -> torch.Tensor:
+def run_network(net: nn.Module, x) -> torch.Tensor:
     """``net(x)``, where ``x`` may be a ``CellInput`` (its first layer then runs sparse).
 
     The layers' own functions are called directly (the kernels ``nn.Linear`` and ``nn.ReLU``
     call): the modules' call machinery cost more than these small products.
     """
-    modules = list(net)
+    modules = list(net) if isinstance(net, nn.Sequential) else [net]
     if isinstance(x, CellInput):
         out, modules = first_layer(modules[0], x), modules[1:]
     else:
