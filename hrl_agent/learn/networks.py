@@ -125,7 +125,8 @@ def run_network(net: nn.Module, x) -> torch.Tensor:
     """``net(x)``, where ``x`` may be a ``CellInput`` (its first layer then runs sparse).
 
     The layers' own functions are called directly (the kernels ``nn.Linear`` and ``nn.ReLU``
-    call): the modules' call machinery cost more than these small products.
+    call): on these small products the modules' call machinery is a sizeable share of the
+    time.
     """
     modules = list(net) if isinstance(net, nn.Sequential) else [net]
     if isinstance(x, CellInput):
