@@ -80,18 +80,24 @@ class Graph:
         return True
 
     def call(self, service, timeout=20.0, attempts=3):
-        """Call a Trigger service, repeating a call whose answer is lost.
+        """Call a Trigger service, repeating a call whose answer is lost or late.
 
-        The verbs called here are idempotent. A service that has just started may be
-        discovered before its reply path to this client is; Fast DDS then logs "failed to
-        send response (timeout)" and the answer never comes.
+        A service that has just started may be discovered before its reply path to this
+        client is; Fast DDS then logs "failed to send response (timeout)" and the answer
+        never comes. An answer may also be late: ``~/train`` builds its trainer (torch
+        imports included) before it answers, seconds on a loaded machine. Every call made
+        stays awaited, and a success from any of them is the answer: a repeated ``~/train``
+        is refused as already running by the job the first call started.
         """
         client = self.driver.create_client(Trigger, service)
         assert self.spin_until(client.service_is_ready, timeout), service
+        futures = []
         for _ in range(attempts):
-            future = client.call_async(Trigger.Request())
-            if self.spin_until(future.done, timeout / attempts):
-                return future.result()
+            futures.append(client.call_async(Trigger.Request()))
+            if self.spin_until(lambda: any(f.done() for f in futures), timeout / attempts):
+                self.spin_until(lambda: all(f.done() for f in futures), 0.5)
+                answers = [f.result() for f in futures if f.done()]
+                return next((a for a in answers if a.success), answers[0])
         raise AssertionError(f'{service}: no answer to {attempts} calls in {timeout} s')
 
     def interrupt(self, timeout=15.0):
@@ -236,7 +242,7 @@ def test_a_running_graph_learns_a_chore_from_a_file(graph, tmp_path):
 
     def train():
         done = len([m for m in progress.messages if '"done"' in m.data])
-        assert graph.call('/kitchen/trainer_node/train').success
+        assert graph.call('/kitchen/trainer_node/train', timeout=60.0).success
         assert graph.spin_until(lambda: len([m for m in progress.messages
                                              if '"done"' in m.data]) > done, 60.0)
         return json.loads(progress.messages[-1].data)['checkpoint']
