@@ -182,6 +182,17 @@ def test_real_trainer_hands_checkpoint_to_master(ros, tmp_path):
     assert json.loads(call('status').message)['trainer']['steps'] >= 100
 
 
+def test_the_real_trainers_are_warmed_up_off_the_executor(ros, tmp_path, monkeypatch):
+    warmed_on = []
+    monkeypatch.setattr('hrl_agent.learn.trainers.warm_up',
+                        lambda: warmed_on.append(threading.current_thread().name))
+    start(ros, tmp_path)  # an injected factory: nothing to warm up
+    start(ros, tmp_path, factory=None)
+    assert ros.spin_until(lambda: warmed_on)
+    ros.spin_for(0.2)
+    assert warmed_on == ['trainer-warm-up']
+
+
 def test_remind_before_any_training_is_refused_at_once(ros, tmp_path):
     _, _, progress, _, call, _ = start(ros, tmp_path, factory=None, hparams='smoke',
                                        tasks=['make_tea'])

@@ -40,3 +40,14 @@ def build_trainer(agent: str, hparams, tasks, new_task: str | None = None, out_d
         config = with_extra_tasks(config, extra_tasks)
     return TRAINERS[agent](config, tasks, new_task=new_task, out_dir=out_dir, seed=seed,
                            init_checkpoint=init_checkpoint, world=world, resume=resume)
+
+
+def warm_up():
+    """Do once what a process's first neural trainer would otherwise do while being built.
+
+    torch's first optimizer imports its compiler front end, seconds of work (more on a busy
+    machine). A caller that must answer quickly, the ROS trainer node, runs this on a spare
+    thread when it starts, so that its first ``~/train`` is not kept waiting.
+    """
+    import torch
+    torch.optim.Adam([torch.zeros(1, requires_grad=True)], fused=True)

@@ -74,6 +74,8 @@ class TrainerNode(Node):
                                                     ri.CHECKPOINT_QOS)
         for verb in ('train', 'remind', 'stop', 'save', 'add_subpolicy', 'status'):
             self.create_service(Trigger, f'~/{verb}', getattr(self, f'{verb}_callback'))
+        if trainer_factory is None:  # the imports a first build needs, off the executor
+            threading.Thread(target=_warm_up, name='trainer-warm-up', daemon=True).start()
 
     # --- parameters -----------------------------------------------------------------
     def _validate_callback(self, params):
@@ -275,6 +277,11 @@ class TrainerNode(Node):
         """Stop the running job first: the worker must not outlive its node."""
         self.shutdown_worker()
         super().destroy_node()
+
+
+def _warm_up():
+    from hrl_agent.learn.trainers import warm_up
+    warm_up()
 
 
 def main(args=None):
