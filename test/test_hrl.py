@@ -105,6 +105,51 @@ def test_remind_trains_every_subpolicy_on_old_task_data(world, tmp_path):
     assert len(sampled) == 2 * 20 * k  # tasks x I_phi x one minibatch per sub-policy
 
 
+def test_snapshot_reminds_pull_the_old_values_back_to_the_stages_start(world, tmp_path):
+    first = build_trainer('hrl', smoke(cycles=8), ['make_tea'], world=world,
+                          out_dir=tmp_path / 'first')
+    first.run()
+
+    def drifted_then_reminded(target):
+        """The mean gap to the stage's start on make_tea's buffer: drifted, then reminded."""
+        config = smoke(cycles=2, remind_target=target)
+        trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup',
+                                world=world, init_checkpoint=tmp_path / 'first',
+                                out_dir=tmp_path / target)
+        learner = trainer.agent.subpolicies[0]
+        start = [p.detach().clone() for p in learner.online.parameters()]
+        buffer = trainer.agent.subpolicy_replay[trainer.old_tasks[0].id]
+        obs = buffer.gather(np.arange(len(buffer))).obs.astype(np.float32)
+        with torch.no_grad():
+            wanted = learner.online(torch.from_numpy(obs)).numpy()
+
+        def gap():
+            with torch.no_grad():
+                return float(np.abs(learner.online(torch.from_numpy(obs)).numpy()
+                                    - wanted).mean())
+        generator = torch.Generator().manual_seed(3)
+        with torch.no_grad():
+            for parameter in learner.online.parameters():
+                parameter.add_(0.05 * torch.randn(parameter.shape, generator=generator))
+        drifted = gap()
+        trainer.remind()
+        return trainer, start, drifted, gap()
+    trainer, start, drifted, snapshot_gap = drifted_then_reminded('snapshot')
+    _, _, td_drifted, td_gap = drifted_then_reminded('td')
+    assert td_drifted == drifted
+    assert snapshot_gap < 0.7 * drifted and snapshot_gap < 0.7 * td_gap
+    teachers = trainer.agent.remind_teachers
+    assert len(teachers) == trainer.agent.num_subpolicies
+    assert all(torch.equal(a, b) for a, b in zip(teachers[0].parameters(), start))
+    assert all(not p.requires_grad for p in teachers[0].parameters())
+    trainer.save()
+    resumed = build_trainer('hrl', smoke(cycles=2, remind_target='snapshot'), ['make_tea'],
+                            new_task='make_soup', world=world, resume=True,
+                            init_checkpoint=tmp_path / 'first', out_dir=tmp_path / 'snapshot')
+    assert all(torch.equal(a, b) for a, b in zip(resumed.agent.remind_teachers[0].parameters(),
+                                                 start))
+
+
 def test_remind_shared_batch_samples_once_per_iteration(world):
     config = load_hparams(smoke(remind_shared_batch=True), 'hrl')
     agent = HierarchicalAgent(config, 29, 29, seed=0)

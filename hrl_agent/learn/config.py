@@ -181,6 +181,11 @@ class HRLConfig:
     """Sample sub-policy k's minibatch only from transitions collected under k."""
     remind_shared_batch: bool = False
     """Remind block: update all K sub-policies on one shared minibatch per iteration."""
+    remind_target: str = 'td'
+    """What a remind update fits at an old task's buffered steps: 'td', the Q-learning target
+    (algorithm 3), or 'snapshot', every action's value of a frozen copy of the sub-policy
+    taken when the lifelong stage began (from its init checkpoint): the old tasks' values are
+    pulled back to what they were, not to targets that move with the network."""
     finish_episode: bool = False
     """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
     master_init: str = 'random'
@@ -250,6 +255,8 @@ class HRLConfig:
                  self.master_updates_per_step, '>= 0')
         _require(self.remind_updates_per_step >= 0, 'remind_updates_per_step',
                  self.remind_updates_per_step, '>= 0')
+        _require(self.remind_target in ('td', 'snapshot'), 'remind_target', self.remind_target,
+                 "'td' or 'snapshot'")
         _require(self.master_init == 'random' or not self.parallel_updates, 'parallel_updates',
                  self.parallel_updates, "false with master_init 'subpolicies' (a master's "
                  'update reads the sub-policies)')

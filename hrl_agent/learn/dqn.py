@@ -535,6 +535,22 @@ class QLearner:
         self.count_update()
         return loss
 
+    def fit_to(self, batch: Batch, teacher: nn.Module) -> float:
+        """One minibatch step pulling every action's value toward ``teacher``'s there.
+
+        The loss is the squared difference summed over the actions and averaged over the
+        rows (each output gets the gradient a TD update gives its taken action); returns it.
+        """
+        inputs = self.net_inputs(batch.obs.astype(np.float32))
+        with torch.no_grad():
+            wanted = run_network(teacher, inputs).numpy()
+        diff = self.backprop.forward(inputs).numpy() - wanted
+        loss = float(np.einsum('ij,ij->', diff, diff)) / len(diff)
+        self.backprop.backward(torch.from_numpy(diff * np.float32(2.0 / len(diff))))
+        self.adam_step.step(self.optimizer)
+        self.count_update()
+        return loss
+
     def count_update(self):
         """Count one update; every ``target_update``-th syncs the target network."""
         self.updates += 1
@@ -624,14 +640,15 @@ class _Lane:
 class UpdateRunner:
     """Runs a block of updates of several learners, on one thread or on several.
 
-    A job is ``(learner, buffer, indices, relabel)``: one update of ``learner`` on the
-    transitions of ``buffer`` at ``indices`` (with ``relabel`` the stored option is the
-    action, as for a master). Every learner's jobs run in the order given and never two at
-    once; different learners share nothing, so running them on different threads changes
-    no weight: the indices are drawn before the block, and each update is the same
-    operations on the same tensors, with the caller's torch thread count, whichever thread
-    runs it. Torch releases the GIL inside its operations, so the threads run on separate
-    cores.
+    A job is ``(learner, buffer, indices, target)``: one update of ``learner`` on the
+    transitions of ``buffer`` at ``indices``: a Q-learning update (``target`` True: the
+    stored option is the action, as for a master), or, with a network as ``target``, a fit
+    of every action's value to that network's (``QLearner.fit_to``). Every learner's jobs
+    run in the order given and never two at once; different learners share nothing, so
+    running them on different threads changes no weight: the indices are drawn before the
+    block, and each update is the same operations on the same tensors, with the caller's
+    torch thread count, whichever thread runs it. Torch releases the GIL inside its
+    operations, so the threads run on separate cores.
     """
 
     def __init__(self, threads: int = 1, flush_denormal: bool = False):
@@ -645,11 +662,11 @@ class UpdateRunner:
         """The TD loss of every job, in the order of ``jobs``."""
         losses = [None] * len(jobs)
         lanes = {}
-        for slot, (learner, buffer, indices, relabel) in enumerate(jobs):
+        for slot, (learner, buffer, indices, target) in enumerate(jobs):
             lane = lanes.get(id(learner))
             if lane is None:
                 lane = lanes[id(learner)] = _Lane(learner)
-            lane.jobs.append((slot, buffer, indices, relabel))
+            lane.jobs.append((slot, buffer, indices, target))
         lanes = list(lanes.values())
         workers = min(self.threads, len(lanes))
         if workers <= 1:
@@ -698,9 +715,12 @@ class UpdateRunner:
 
 
 def _run_jobs(learner, jobs, losses):
-    for slot, buffer, indices, relabel in jobs:
+    for slot, buffer, indices, target in jobs:
         batch = buffer.gather(indices)
-        if relabel:
+        if isinstance(target, nn.Module):
+            losses[slot] = learner.fit_to(batch, target)
+            continue
+        if target:
             batch = batch._replace(action=batch.option)
         losses[slot] = learner.update(batch)
 

@@ -6,6 +6,8 @@ loops (cycles, remind blocks) live in ``hrl_agent.learn.trainer``; this module h
 their buffers and the small verbs.
 """
 
+import copy
+
 import numpy as np
 import torch
 
@@ -59,6 +61,7 @@ class HierarchicalAgent:
             for k in range(config.num_subpolicies)]
         self._share_counts()
         self.masters = {}  # task id -> QLearner over K outputs
+        self.remind_teachers = None  # frozen sub-policy networks (remind_target 'snapshot')
         self.master_replay = TaskReplay(config.master.buffer_size, obs_size)
         self.subpolicy_replay = TaskReplay(config.subpolicy.buffer_size, obs_size)
 
@@ -174,9 +177,25 @@ class HierarchicalAgent:
             return None
         shared = buffer.sample_indices(cfg.batch_size, rng) \
             if self.config.remind_shared_batch else None
+        teachers = self.remind_teachers or []
         return [(learner, buffer, shared if shared is not None
-                 else buffer.sample_indices(cfg.batch_size, rng), False)
-                for learner in self.subpolicies]
+                 else buffer.sample_indices(cfg.batch_size, rng),
+                 teachers[k] if k < len(teachers) else False)
+                for k, learner in enumerate(self.subpolicies)]
+
+    def freeze_remind_teachers(self, states=None):
+        """Keep frozen copies of the sub-policies' networks as the remind targets.
+
+        :param states: their weights (``state_dict``'s ``remind_teachers``, on a resume);
+            None copies the sub-policies as they are now
+        """
+        learners = self.subpolicies if states is None else self.subpolicies[:len(states)]
+        teachers = [copy.deepcopy(learner.online) for learner in learners]
+        for index, net in enumerate(teachers):
+            if states is not None:
+                net.load_state_dict(states[index])
+            net.requires_grad_(False)
+        self.remind_teachers = teachers
 
     def add_subpolicy(self) -> int:
         """Add one freshly initialised sub-policy; returns the new K.
@@ -209,10 +228,13 @@ class HierarchicalAgent:
             if full_masters:
                 return learner.state_dict()
             return {'online': learner.online.state_dict(), 'updates': learner.updates}
-        return {
+        state = {
             'subpolicies': [learner.state_dict() for learner in self.subpolicies],
             'masters': {str(t): master_state(m) for t, m in sorted(self.masters.items())},
         }
+        if self.remind_teachers is not None:
+            state['remind_teachers'] = [net.state_dict() for net in self.remind_teachers]
+        return state
 
     def buffers(self) -> dict:
         """(kind, task id) -> buffer, for kinds 'master_replay' and 'subpolicy_replay'."""

@@ -402,6 +402,8 @@ class HRLTrainer(Trainer):
                     if own:
                         self._buffer_files[kind, int(task)] = name
         self.added_subpolicies = added
+        if self.config.remind_target == 'snapshot' and self.new_task is not None:
+            self.agent.freeze_remind_teachers(state.get('remind_teachers') if resume else None)
         if resume:
             self.cycle = int(state['cycle'])
             self.master_reset_step = {int(t): s for t, s in state['master_reset_step'].items()}
