@@ -80,7 +80,7 @@ def test_detour_table_matches_its_file():
 
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
                                   'fast_sets_alone', 'fast_omelette_seed1_long',
-                                  'fast_open_house'])
+                                  'dqn_main_alone', 'fast_open_house'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
