@@ -150,6 +150,13 @@ def test_snapshot_reminds_pull_the_old_values_back_to_the_stages_start(world, tm
                                                  start))
 
 
+def test_remind_teachers_that_do_not_fit_are_refused(world):
+    agent = HierarchicalAgent(load_hparams(smoke(), 'hrl'), 29, 29, seed=0)
+    wrong = q_network(29, [8], 29).state_dict()
+    with pytest.raises(ValueError, match='do not fit'):
+        agent.freeze_remind_teachers([wrong] * agent.num_subpolicies)
+
+
 def test_remind_shared_batch_samples_once_per_iteration(world):
     config = load_hparams(smoke(remind_shared_batch=True), 'hrl')
     agent = HierarchicalAgent(config, 29, 29, seed=0)

@@ -586,7 +586,7 @@ class QLearner:
         out = state['online'][f'{len(self.config.hidden_sizes) * 2}.weight'].shape[0]
         if out != self.num_actions:
             self.replace_online(q_network(self.in_size, self.config.hidden_sizes, out))
-        _load_weights(self.online, state['online'])
+        load_weights(self.online, state['online'])
         self.updates = int(state['updates'])
         self._clear_tables()
         for name in ('self_loops', 'tried'):
@@ -600,7 +600,7 @@ class QLearner:
             self.sync_target()
             self.optimizer = _adam(self.online, self.config.learning_rate)
             return
-        _load_weights(self.target, state['target'])
+        load_weights(self.target, state['target'])
         self.target_cache.clear()
         if 'target_cache' in state:
             self.target_cache.load_state_dict(state['target_cache'])
@@ -837,7 +837,8 @@ def _adam(net: nn.Module, learning_rate: float) -> torch.optim.Adam:
     return torch.optim.Adam(net.parameters(), lr=learning_rate, fused=True)
 
 
-def _load_weights(net: nn.Module, state: dict):
+def load_weights(net: nn.Module, state: dict):
+    """Load ``state`` into ``net``: ValueError, not torch's RuntimeError, if it does not fit."""
     try:
         net.load_state_dict(state)
     except RuntimeError as error:

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from hrl_agent.learn.config import HRLConfig
-from hrl_agent.learn.dqn import QLearner
+from hrl_agent.learn.dqn import load_weights, QLearner
 from hrl_agent.learn.networks import grow_output
 from hrl_agent.learn.replay import TaskReplay
 
@@ -193,7 +193,7 @@ class HierarchicalAgent:
         teachers = [copy.deepcopy(learner.online) for learner in learners]
         for index, net in enumerate(teachers):
             if states is not None:
-                net.load_state_dict(states[index])
+                load_weights(net, states[index])  # ValueError if they do not fit
             net.requires_grad_(False)
         self.remind_teachers = teachers
 
