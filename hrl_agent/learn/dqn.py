@@ -659,7 +659,7 @@ class UpdateRunner:
         self._executor = None
 
     def run(self, jobs) -> list:
-        """The TD loss of every job, in the order of ``jobs``."""
+        """The loss of every job (TD, or the fit's), in the order of ``jobs``."""
         losses = [None] * len(jobs)
         lanes = {}
         for slot, (learner, buffer, indices, target) in enumerate(jobs):
