@@ -55,6 +55,22 @@ def test_main_job_wall_time_is_the_runners_own():
     assert f'{run_time["since_launch_s"] / 600:.2f}x the ten minutes' in text
 
 
+def test_main_job_rerun_time_is_its_summarys():
+    rerun = json.loads((REPO / 'results/main_job/rerun_2026-12-21T16-12_summary.json')
+                       .read_text())
+    committed = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    # "the same steps, accuracies and retention at every stage"
+    assert rerun['metrics'] == committed['metrics']
+    for stage, agents in committed['stages'].items():
+        for agent, result in agents.items():
+            for name in ('steps', 'accuracy', 'retention', 'reached'):
+                assert rerun['stages'][stage][agent][name] == result[name]
+    since = rerun['run_time']['since_launch_s']
+    text = ' '.join(README.split())
+    assert f'took {since:.0f} s from the start of `scripts/main`' in text
+    assert f'({since / 600:.2f}x the ten minutes;' in text
+
+
 def test_detour_table_matches_its_file():
     runs = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
     labels = {value: key for key, value in LABELS.items()}
