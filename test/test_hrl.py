@@ -150,6 +150,66 @@ def test_snapshot_reminds_pull_the_old_values_back_to_the_stages_start(world, tm
                                                  start))
 
 
+@pytest.mark.parametrize('reset', [False, True])
+def test_reset_old_masters_hands_old_tasks_to_the_current_subpolicies(world, tmp_path, reset):
+    changes = {'master_init': 'subpolicies', 'parallel_updates': False}
+    first = build_trainer('hrl', smoke(cycles=8, **changes), ['make_tea'], world=world,
+                          out_dir=tmp_path / 'first')
+    first.run()
+    tea = first.old_tasks[0].id
+    trained = weights(first.agent.masters[tea])
+    config = smoke(cycles=2, reset_old_masters=reset, **changes)
+    trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', world=world,
+                            init_checkpoint=tmp_path / 'first', out_dir=tmp_path / str(reset))
+    master = trainer.agent.masters[tea]
+    buffer = trainer.agent.master_replay[tea]
+    obs = buffer.gather(np.arange(len(buffer))).obs
+    correction = master.values_rows(obs) - trainer.agent.subpolicy_values(obs)
+    if reset:
+        assert np.abs(correction).max() < 1e-5
+    else:
+        assert all(torch.equal(a, b) for a, b in zip(weights(master), trained))
+        assert np.abs(correction).max() > 1e-3
+
+
+def test_remind_masters_trains_the_old_masters_and_leaves_the_rest_as_it_was(world, tmp_path):
+    changes = {'master_init': 'subpolicies', 'parallel_updates': False,
+               'remind_updates_per_step': 1}
+    first = build_trainer('hrl', smoke(cycles=8, **changes), ['make_tea'], world=world,
+                          out_dir=tmp_path / 'first')
+    first.run()
+    tea = first.old_tasks[0].id
+    trained = weights(first.agent.masters[tea])
+
+    def stage(remind_masters):
+        config = smoke(cycles=3, remind_masters=remind_masters, **changes)
+        trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup',
+                                world=world, init_checkpoint=tmp_path / 'first',
+                                out_dir=tmp_path / str(remind_masters))
+        progress = []
+        trainer.run(on_progress=progress.append)
+        return trainer, progress
+    plain, _ = stage(False)
+    reminded, progress = stage(True)
+    assert plain.steps == reminded.steps
+    for a, b in zip(plain.agent.subpolicies, reminded.agent.subpolicies):
+        assert all(torch.equal(x, y) for x, y in zip(weights(a), weights(b)))
+    assert all(torch.equal(a, b) for a, b in zip(weights(plain.agent.masters[tea]), trained))
+    assert not all(torch.equal(a, b)
+                   for a, b in zip(weights(reminded.agent.masters[tea]), trained))
+    assert progress[-1]['remind']['master_losses']['make_tea'] is not None
+    resumed = build_trainer('hrl', smoke(cycles=3, remind_masters=True, **changes),
+                            ['make_tea'], new_task='make_soup', world=world, resume=True,
+                            init_checkpoint=tmp_path / 'first', out_dir=tmp_path / 'True')
+    assert resumed.master_remind_rng.bit_generator.state == \
+        reminded.master_remind_rng.bit_generator.state
+
+
+def test_reset_old_masters_needs_masters_that_start_at_the_subpolicies():
+    with pytest.raises(ValueError, match='reset_old_masters'):
+        load_hparams(smoke(reset_old_masters=True, master_init='random'), 'hrl')
+
+
 def test_remind_teachers_that_do_not_fit_are_refused(world):
     agent = HierarchicalAgent(load_hparams(smoke(), 'hrl'), 29, 29, seed=0)
     wrong = q_network(29, [8], 29).state_dict()

@@ -186,6 +186,17 @@ class HRLConfig:
     (algorithm 3), or 'snapshot', every action's value of a frozen copy of the sub-policy
     taken when the lifelong stage began (from its init checkpoint): the old tasks' values are
     pulled back to what they were, not to targets that move with the network."""
+    reset_old_masters: bool = False
+    """Algorithm 3: re-initialise the old tasks' masters when the stage starts from its init
+    checkpoint. A new task's stage never trains them while the sub-policies they choose
+    among change, so a kept master's learnt correction goes stale; under master_init
+    'subpolicies' (required) a re-initialised master ranks the sub-policies by their
+    current values and so follows them."""
+    remind_masters: bool = False
+    """Algorithm 3: every remind iteration on an old task (in the block and after each step)
+    also updates that task's master on its master buffer, against the sub-policies as they
+    are now, so its correction follows them. Its minibatches are drawn from a generator of
+    their own: the sub-policies' training is the same, step for step, as without."""
     finish_episode: bool = False
     """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
     master_init: str = 'random'
@@ -257,6 +268,9 @@ class HRLConfig:
                  self.remind_updates_per_step, '>= 0')
         _require(self.remind_target in ('td', 'snapshot'), 'remind_target', self.remind_target,
                  "'td' or 'snapshot'")
+        _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
+                 'reset_old_masters', self.reset_old_masters,
+                 "false with master_init 'random' (the old tasks would get random masters)")
         _require(self.master_init == 'random' or not self.parallel_updates, 'parallel_updates',
                  self.parallel_updates, "false with master_init 'subpolicies' (a master's "
                  'update reads the sub-policies)')

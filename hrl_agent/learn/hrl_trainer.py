@@ -1,5 +1,6 @@
 """Training loop of the hierarchical agent: thesis algorithm 2 (cycles) and 3 (remind block)."""
 
+import json
 import pathlib
 
 import numpy as np
@@ -8,7 +9,7 @@ import torch
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.dqn import UpdateRunner, usable_cores
 from hrl_agent.learn.dqn_trainer import episode_bounds
-from hrl_agent.learn.hrl import HierarchicalAgent
+from hrl_agent.learn.hrl import derived_seed, HierarchicalAgent
 from hrl_agent.learn.metrics import SuccessTracker
 from hrl_agent.learn.policy import task_id_of
 from hrl_agent.learn.schedules import epsilon
@@ -37,6 +38,8 @@ class HRLTrainer(Trainer):
         self.master_reset_step = {}  # task id -> env step of its master's last reset
         self._retraining = False  # retrain_master runs: the sub-policies stay as they are
         self._buffer_files = {}  # (kind, task id) -> file in out_dir/replay holding it
+        # remind_masters' minibatches: apart from self.rng, which drives everything else
+        self.master_remind_rng = np.random.default_rng(derived_seed(self.seed, 6))
 
     @property
     def algorithm(self) -> int:
@@ -207,6 +210,7 @@ class HRLTrainer(Trainer):
                 for _ in range(cfg.remind_updates_per_step):
                     old = self.old_tasks[int(rng.integers(len(self.old_tasks)))]
                     jobs += self.agent.remind_jobs(old.id, rng) or []
+                    jobs += self._old_master_jobs(old, 1)
         self._updates.run(jobs)
 
     def _store_episode(self, task, episode):
@@ -260,17 +264,36 @@ class HRLTrainer(Trainer):
         return None
 
     def remind(self) -> dict:
-        """The remind block: for every old task, I_phi iterations updating all sub-policies."""
+        """The remind block: for every old task, I_phi iterations updating all sub-policies.
+
+        With ``remind_masters`` each old task's iterations are followed by as many updates
+        of its master.
+        """
         problem = self.remind_problem()
         if problem is not None:
             raise ValueError(problem)
-        jobs = {task.name: [job for _ in range(self.config.subpolicy_updates)
+        count = self.config.subpolicy_updates
+        jobs = {task.name: [job for _ in range(count)
                             for job in self.agent.remind_jobs(task.id, self.rng) or ()]
                 for task in self.old_tasks}
+        master_jobs = {task.name: self._old_master_jobs(task, count) for task in self.old_tasks}
         # one block over all old tasks: each sub-policy's updates stay in task order
-        losses = iter(self._updates.run([job for block in jobs.values() for job in block]))
-        return {'losses': {name: mean_or_none([next(losses) for _ in block])
-                           for name, block in jobs.items()}}
+        losses = iter(self._updates.run([job for name, block in jobs.items()
+                                         for job in block + master_jobs[name]]))
+        result = {'losses': {}, 'master_losses': {}}
+        for name, block in jobs.items():
+            result['losses'][name] = mean_or_none([next(losses) for _ in block])
+            result['master_losses'][name] = mean_or_none(
+                [next(losses) for _ in master_jobs[name]])
+        if not self.config.remind_masters:
+            del result['master_losses']
+        return result
+
+    def _old_master_jobs(self, task, count: int) -> list:
+        """``remind_masters``: ``count`` updates of an old task's master (none without one)."""
+        if not self.config.remind_masters or task.id not in self.agent.masters:
+            return []
+        return self.agent.master_jobs(task.id, count, self.master_remind_rng)
 
     @locked
     def add_subpolicy(self) -> int:
@@ -343,7 +366,11 @@ class HRLTrainer(Trainer):
 
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()
-        state.update(self.agent.state_dict(full_masters=not self.config.reset_master_each_cycle))
+        cfg = self.config
+        # reminded old masters are trained across cycles: their targets and optimisers count
+        state.update(self.agent.state_dict(
+            full_masters=not cfg.reset_master_each_cycle or cfg.remind_masters))
+        state.update(master_remind_rng=json.dumps(self.master_remind_rng.bit_generator.state))
         state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
                      added_subpolicies=self.added_subpolicies,
                      master_reset_step={str(t): s for t, s in self.master_reset_step.items()})
@@ -405,9 +432,16 @@ class HRLTrainer(Trainer):
         if self.config.remind_target == 'snapshot' and self.new_task is not None:
             self.agent.freeze_remind_teachers(state.get('remind_teachers') if resume else None)
         if resume:
+            if 'master_remind_rng' in state:  # older checkpoints: none
+                self.master_remind_rng.bit_generator.state = json.loads(
+                    state['master_remind_rng'])
             self.cycle = int(state['cycle'])
             self.master_reset_step = {int(t): s for t, s in state['master_reset_step'].items()}
         else:
             missing = [t.name for t in self.old_tasks if t.id not in self.agent.subpolicy_replay]
             if missing:
                 raise ValueError(f'{where}: no sub-policy buffer for old task(s) {missing}')
+            if self.config.reset_old_masters and self.new_task is not None:
+                for task in self.old_tasks:
+                    if task.id in self.agent.masters:
+                        self.agent.reset_master(task.id, 0)
