@@ -49,6 +49,28 @@ def test_updates_reduce_the_loss_and_sync_target_every_n():
     assert last < first / 10
 
 
+def test_margin_steps_put_the_wanted_outputs_ahead_by_the_margin_then_stop():
+    q = learner()
+    obs = np.array([[1, 0, 0, 1], [0, 1, 0, 0], [0, 0, 1, 1]], np.uint8)
+    data = Batch(obs, np.zeros(3, np.uint8), np.zeros(3, np.uint8), np.zeros(3, np.float32),
+                 obs, np.zeros(3, np.bool_))
+    wanted = np.array([2, 0, 1])
+    first = q.fit_margin(data, wanted, 0.5)
+    assert first > 0
+    for _ in range(300):
+        last = q.fit_margin(data, wanted, 0.5)
+    values = q.values_rows(obs)
+    others = values.copy()
+    others[np.arange(3), wanted] = -np.inf
+    assert last == 0.0
+    assert (values[np.arange(3), wanted] >= others.max(axis=1) + 0.5 - 1e-5).all()
+    before = [p.detach().clone() for p in q.online.parameters()]
+    updates = q.updates
+    assert q.fit_margin(data, wanted, 0.5) == 0.0  # every row ahead: no step at all
+    assert q.updates == updates
+    assert all(torch.equal(a, b) for a, b in zip(before, q.online.parameters()))
+
+
 def test_same_seed_same_learner_and_state_round_trip():
     a, b = learner(3), learner(3)
     data = batch([False] * 4)

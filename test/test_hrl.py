@@ -9,9 +9,11 @@ import torch
 
 from hrl_agent.learn.config import load_hparams
 from hrl_agent.learn.hrl import HierarchicalAgent, master_init_seed
+from hrl_agent.learn.hrl_trainer import HRLTrainer
 from hrl_agent.learn.networks import init_network, q_network
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.trainers import build_trainer
+from kitchen_sim import Planner
 
 
 def smoke(**changes):
@@ -203,6 +205,60 @@ def test_remind_masters_trains_the_old_masters_and_leaves_the_rest_as_it_was(wor
                             init_checkpoint=tmp_path / 'first', out_dir=tmp_path / 'True')
     assert resumed.master_remind_rng.bit_generator.state == \
         reminded.master_remind_rng.bit_generator.state
+
+
+def test_remind_paths_records_the_old_greedy_episode_and_keeps_its_choices(
+        world, tmp_path, monkeypatch):
+    # cell inputs, as in hrl_fast: a path's neighbouring steps are far apart to the network
+    changes = {'master_init': 'subpolicies', 'parallel_updates': False,
+               'master': {'input_encoding': 'one_hot_cell'},
+               'subpolicy': {'input_encoding': 'one_hot_cell'}}
+    first = build_trainer('hrl', smoke(cycles=4, **changes), ['make_tea'], world=world,
+                          out_dir=tmp_path / 'first')
+    first.run()
+    plan = Planner(world).plan(world.initial_state(), 'make_tea')
+    moves = dict(zip(plan.states, plan.actions))
+
+    def planned_greedy_act(trainer):  # a greedy policy that solves make_tea: the plan's
+        def act(obs, step=None):
+            return step % 2, moves[trainer.recorded_state(obs)]
+        return act
+    states = {}
+    original_observe = world.observe
+
+    def observe(state, task_id):
+        obs = original_observe(state, task_id)
+        states[obs.tobytes()] = state
+        return obs
+    monkeypatch.setattr(world, 'observe', observe)
+    monkeypatch.setattr(HRLTrainer, 'recorded_state',
+                        lambda self, obs: states[obs.tobytes()], raising=False)
+    monkeypatch.setattr(HRLTrainer, 'greedy_act', planned_greedy_act)
+    config = smoke(cycles=2, remind_paths=True, path_margin=0.5, **changes)
+    trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', world=world,
+                            init_checkpoint=tmp_path / 'first', out_dir=tmp_path / 'paths')
+    tea = trainer.old_tasks[0].id
+    path = trainer.old_paths[tea]
+    assert len(path) == len(plan)
+    assert path.action[:len(path)].tolist() == list(plan.actions)
+    assert path.option[:len(path)].tolist() == [i % 2 for i in range(len(plan))]
+    obs, ks, actions = path.obs[:len(path)], path.option[:len(path)], path.action[:len(path)]
+
+    def lead(values, wanted):
+        others = values.copy()
+        others[np.arange(len(wanted)), wanted] = -np.inf
+        return (values[np.arange(len(wanted)), wanted] - others.max(axis=1)).min()
+    blocks = [trainer.remind()['path_losses']['make_tea'] for _ in range(40)]
+    assert blocks[-1] < blocks[0]
+    # the greedy episode's choices lead: the master's sub-policy, each sub-policy's action
+    assert lead(trainer.agent.masters[tea].values_rows(obs), ks) > 0
+    for k in (0, 1):
+        assert lead(trainer.agent.subpolicies[k].values_rows(obs[ks == k]), actions[ks == k]) > 0
+    trainer.save()
+    resumed = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', world=world,
+                            resume=True, init_checkpoint=tmp_path / 'first',
+                            out_dir=tmp_path / 'paths')
+    assert resumed.old_paths[tea].action.tolist() == path.action.tolist()
 
 
 def test_reset_old_masters_needs_masters_that_start_at_the_subpolicies():

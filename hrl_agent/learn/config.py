@@ -197,6 +197,17 @@ class HRLConfig:
     also updates that task's master on its master buffer, against the sub-policies as they
     are now, so its correction follows them. Its minibatches are drawn from a generator of
     their own: the sub-policies' training is the same, step for step, as without."""
+    remind_paths: bool = False
+    """Algorithm 3: when the stage starts from its init checkpoint, each old task's greedy
+    episode from the fixed start is recorded, if it solves the task; every remind iteration
+    on that task (in the block and after each step) is then followed by one large-margin
+    step on that path (``QLearner.fit_margin``): at each of its steps the acting
+    sub-policy's value of the action taken must lead its other allowed actions' by
+    ``path_margin``, and the task's master's value of that sub-policy its other choices'.
+    The new task's updates then cannot flip the few choices the old greedy episode hangs on,
+    which a remind by TD targets does not guard."""
+    path_margin: float = 1.0
+    """The lead ``remind_paths`` asks for (in reward units)."""
     finish_episode: bool = False
     """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
     master_init: str = 'random'
@@ -268,6 +279,7 @@ class HRLConfig:
                  self.remind_updates_per_step, '>= 0')
         _require(self.remind_target in ('td', 'snapshot'), 'remind_target', self.remind_target,
                  "'td' or 'snapshot'")
+        _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
                  'reset_old_masters', self.reset_old_masters,
                  "false with master_init 'random' (the old tasks would get random masters)")

@@ -15,6 +15,7 @@ import concurrent.futures
 import copy
 import os
 import threading
+import typing
 
 import numpy as np
 import torch
@@ -214,6 +215,17 @@ class CountTables:
         step = obs_rows.itemsize * obs_rows.shape[-1]
         get = self.rows.get
         return np.array([get(raw[i:i + step], 0) for i in range(0, len(raw), step)], np.intp)
+
+
+class PathMargin(typing.NamedTuple):
+    """An ``UpdateRunner`` job's target asking for a large-margin step (``fit_margin``).
+
+    The wanted output of each row is its ``action`` (a sub-policy's primitive action) or, with
+    ``on_option``, its ``option`` (a master's choice of sub-policy).
+    """
+
+    margin: float
+    on_option: bool = False
 
 
 class QLearner:
@@ -551,6 +563,36 @@ class QLearner:
         self.count_update()
         return loss
 
+    def fit_margin(self, batch: Batch, wanted: np.ndarray, margin: float) -> float:
+        """One large-margin step: each row's ``wanted`` output above the others by ``margin``.
+
+        The loss is the mean over rows of max_a (Q(s, a) + margin [a != wanted]) - Q(s,
+        wanted), the max over the outputs the greedy policy may choose (``allowed``, where
+        masks apply); a row already ahead by the margin adds nothing. No step is taken (and
+        0 is returned) when every row is.
+        """
+        inputs = self.net_inputs(batch.obs.astype(np.float32))
+        q = self.backprop.forward(inputs).numpy()
+        if self.prior is not None:
+            q = q + self.prior(batch.obs).astype(np.float32)
+        rows = np.arange(len(wanted))
+        scored = q + np.float32(margin)
+        scored[rows, wanted] = q[rows, wanted]
+        if self.config.mask_untried or self.config.mask_self_loops:
+            scored[~self.allowed(batch.obs)] = -np.inf
+        best = scored.argmax(axis=1)
+        behind = best != wanted
+        if not behind.any():
+            return 0.0
+        grad = np.zeros_like(q)
+        weight = np.float32(1.0 / len(wanted))
+        grad[rows[behind], best[behind]] = weight
+        grad[rows[behind], wanted[behind]] = -weight
+        self.backprop.backward(torch.from_numpy(grad))
+        self.adam_step.step(self.optimizer)
+        self.count_update()
+        return float((scored[rows, best] - q[rows, wanted]).mean())
+
     def count_update(self):
         """Count one update; every ``target_update``-th syncs the target network."""
         self.updates += 1
@@ -643,7 +685,8 @@ class UpdateRunner:
     A job is ``(learner, buffer, indices, target)``: one update of ``learner`` on the
     transitions of ``buffer`` at ``indices``: a Q-learning update (``target`` True: the
     stored option is the action, as for a master), or, with a network as ``target``, a fit
-    of every action's value to that network's (``QLearner.fit_to``). Every learner's jobs
+    of every action's value to that network's (``QLearner.fit_to``), or, with a
+    ``PathMargin``, a large-margin step (``QLearner.fit_margin``). Every learner's jobs
     run in the order given and never two at once; different learners share nothing, so
     running them on different threads changes no weight: the indices are drawn before the
     block, and each update is the same operations on the same tensors, with the caller's
@@ -719,6 +762,10 @@ def _run_jobs(learner, jobs, losses):
         batch = buffer.gather(indices)
         if isinstance(target, nn.Module):
             losses[slot] = learner.fit_to(batch, target)
+            continue
+        if isinstance(target, PathMargin):
+            wanted = batch.option if target.on_option else batch.action
+            losses[slot] = learner.fit_margin(batch, wanted.astype(np.int64), target.margin)
             continue
         if target:
             batch = batch._replace(action=batch.option)

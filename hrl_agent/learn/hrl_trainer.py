@@ -7,11 +7,12 @@ import numpy as np
 import torch
 
 from hrl_agent.learn import checkpoint
-from hrl_agent.learn.dqn import UpdateRunner, usable_cores
+from hrl_agent.learn.dqn import PathMargin, UpdateRunner, usable_cores
 from hrl_agent.learn.dqn_trainer import episode_bounds
 from hrl_agent.learn.hrl import derived_seed, HierarchicalAgent
-from hrl_agent.learn.metrics import SuccessTracker
+from hrl_agent.learn.metrics import greedy_episode, SuccessTracker
 from hrl_agent.learn.policy import task_id_of
+from hrl_agent.learn.replay import ReplayBuffer
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.trainer import locked, mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
@@ -40,6 +41,7 @@ class HRLTrainer(Trainer):
         self._buffer_files = {}  # (kind, task id) -> file in out_dir/replay holding it
         # remind_masters' minibatches: apart from self.rng, which drives everything else
         self.master_remind_rng = np.random.default_rng(derived_seed(self.seed, 6))
+        self.old_paths = {}  # remind_paths: old task id -> its greedy episode (a buffer)
 
     @property
     def algorithm(self) -> int:
@@ -211,6 +213,7 @@ class HRLTrainer(Trainer):
                     old = self.old_tasks[int(rng.integers(len(self.old_tasks)))]
                     jobs += self.agent.remind_jobs(old.id, rng) or []
                     jobs += self._old_master_jobs(old, 1)
+                    jobs += self._path_jobs(old)
         self._updates.run(jobs)
 
     def _store_episode(self, task, episode):
@@ -267,7 +270,7 @@ class HRLTrainer(Trainer):
         """The remind block: for every old task, I_phi iterations updating all sub-policies.
 
         With ``remind_masters`` each old task's iterations are followed by as many updates
-        of its master.
+        of its master, with ``remind_paths`` by as many large-margin steps on its path.
         """
         problem = self.remind_problem()
         if problem is not None:
@@ -276,18 +279,64 @@ class HRLTrainer(Trainer):
         jobs = {task.name: [job for _ in range(count)
                             for job in self.agent.remind_jobs(task.id, self.rng) or ()]
                 for task in self.old_tasks}
-        master_jobs = {task.name: self._old_master_jobs(task, count) for task in self.old_tasks}
+        extra = {'master_losses': {task.name: self._old_master_jobs(task, count)
+                                   for task in self.old_tasks},
+                 'path_losses': {task.name: [job for _ in range(count)
+                                             for job in self._path_jobs(task)]
+                                 for task in self.old_tasks}}
         # one block over all old tasks: each sub-policy's updates stay in task order
-        losses = iter(self._updates.run([job for name, block in jobs.items()
-                                         for job in block + master_jobs[name]]))
-        result = {'losses': {}, 'master_losses': {}}
+        losses = iter(self._updates.run([
+            job for name, block in jobs.items()
+            for job in block + extra['master_losses'][name] + extra['path_losses'][name]]))
+        result = {'losses': {}, 'master_losses': {}, 'path_losses': {}}
         for name, block in jobs.items():
             result['losses'][name] = mean_or_none([next(losses) for _ in block])
-            result['master_losses'][name] = mean_or_none(
-                [next(losses) for _ in master_jobs[name]])
-        if not self.config.remind_masters:
-            del result['master_losses']
+            for kind, per_task in extra.items():
+                result[kind][name] = mean_or_none([next(losses) for _ in per_task[name]])
+        for kind, switch in (('master_losses', 'remind_masters'),
+                             ('path_losses', 'remind_paths')):
+            if not getattr(self.config, switch):
+                del result[kind]
         return result
+
+    def _path_jobs(self, task) -> list:
+        """``remind_paths``: one large-margin step on an old task's path, per learner on it.
+
+        A job for each sub-policy acting on the path (its own steps) and one for the
+        task's master; none for a task without a recorded path.
+        """
+        path = self.old_paths.get(task.id)
+        if path is None:
+            return []
+        margin = self.config.path_margin
+        options = path.option[:len(path)]
+        jobs = [(self.agent.subpolicies[k], path, np.flatnonzero(options == k),
+                 PathMargin(margin)) for k in np.unique(options)]
+        jobs.append((self.agent.masters[task.id], path, np.arange(len(path)),
+                     PathMargin(margin, on_option=True)))
+        return jobs
+
+    def _record_old_paths(self):
+        """``remind_paths``: each old task's greedy episode from the fixed start, if solved."""
+        act = self.greedy_act()
+        start = self.world.initial_state()
+        for task in self.old_tasks:
+            if task.id not in self.agent.masters:
+                continue
+            steps = []
+
+            def recording(obs, step=None):
+                choice = act(obs, step)
+                steps.append((obs, *choice))
+                return choice
+            solved, length, _, _ = greedy_episode(self.world, task, recording, start,
+                                                  self.config.env.max_episode_steps)
+            if not solved:
+                continue
+            path = ReplayBuffer(length, OBS_SIZE)
+            for obs, k, action in steps:
+                path.add(obs, action, 0.0, obs, False, option=k)
+            self.old_paths[task.id] = path
 
     def _old_master_jobs(self, task, count: int) -> list:
         """``remind_masters``: ``count`` updates of an old task's master (none without one)."""
@@ -370,7 +419,8 @@ class HRLTrainer(Trainer):
         # reminded old masters are trained across cycles: their targets and optimisers count
         state.update(self.agent.state_dict(
             full_masters=not cfg.reset_master_each_cycle or cfg.remind_masters))
-        state.update(master_remind_rng=json.dumps(self.master_remind_rng.bit_generator.state))
+        state.update(master_remind_rng=json.dumps(self.master_remind_rng.bit_generator.state),
+                     old_paths={str(t): path.state_dict() for t, path in self.old_paths.items()})
         state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
                      added_subpolicies=self.added_subpolicies,
                      master_reset_step={str(t): s for t, s in self.master_reset_step.items()})
@@ -435,6 +485,10 @@ class HRLTrainer(Trainer):
             if 'master_remind_rng' in state:  # older checkpoints: none
                 self.master_remind_rng.bit_generator.state = json.loads(
                     state['master_remind_rng'])
+            for task, path_state in (state.get('old_paths') or {}).items():
+                path = self.old_paths[int(task)] = ReplayBuffer(int(path_state['capacity']),
+                                                                OBS_SIZE)
+                path.load_state_dict(path_state)
             self.cycle = int(state['cycle'])
             self.master_reset_step = {int(t): s for t, s in state['master_reset_step'].items()}
         else:
@@ -445,3 +499,5 @@ class HRLTrainer(Trainer):
                 for task in self.old_tasks:
                     if task.id in self.agent.masters:
                         self.agent.reset_master(task.id, 0)
+            if self.config.remind_paths and self.new_task is not None:
+                self._record_old_paths()
