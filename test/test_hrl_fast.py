@@ -11,7 +11,9 @@ import torch
 
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import load_hparams
+from hrl_agent.learn.replay import ReplayBuffer
 from hrl_agent.learn.trainers import build_trainer
+from kitchen_sim import Planner
 
 torch.set_num_threads(1)
 
@@ -159,6 +161,52 @@ def test_hrl_fast_resumes_bit_identically(tmp_path):
     for sub_a, sub_b in zip(a['subpolicies'], b['subpolicies']):
         for name, tensor in sub_a['online'].items():
             assert torch.equal(tensor, sub_b['online'][name]), name
+
+
+def planned_path(trainer, task) -> ReplayBuffer:
+    """The planner's episode for ``task`` from the start as a remembered path (k cycling)."""
+    world = trainer.world
+    plan = Planner(world).plan(world.initial_state(), task)
+    path = ReplayBuffer(len(plan), world.observe(0, 0).size)
+    for i, (state, action) in enumerate(zip(plan.states, plan.actions)):
+        obs = world.observe(state, task.id)
+        path.add(obs, action, 0.0, obs, False, option=i % trainer.agent.num_subpolicies)
+    return path
+
+
+def test_a_lifelong_stage_with_remembered_paths_resumes_bit_identically(tmp_path):
+    short = {'collect_steps': 100, 'env': {'max_episode_steps': 100}}  # cycles end on time
+    first = build_trainer('hrl', fast(**short), ['make_soup'], seed=1,
+                          out_dir=tmp_path / 'first')
+    first.run(max_steps=400)
+    config = fast(remind_paths=True, remind_masters=True, **short)
+
+    def stage(name, resume=False):
+        trainer = build_trainer('hrl', config, ['make_soup'], new_task='make_tea', seed=1,
+                                init_checkpoint=tmp_path / 'first', out_dir=tmp_path / name,
+                                resume=resume)
+        soup = trainer.old_tasks[0]
+        if not resume:  # so short a first stage leaves make_soup unsolved: give it a path
+            assert soup.id not in trainer.old_paths
+            trainer.old_paths[soup.id] = planned_path(trainer, soup)
+        return trainer
+    whole = stage('whole')
+    whole.run(max_steps=300)
+    part = stage('part')
+    part.run(max_steps=100)
+    part.save()
+    resumed = stage('part', resume=True)
+    assert resumed.old_paths.keys() == whole.old_paths.keys()
+    resumed.run(max_steps=300)
+    a = checkpoint.load(whole.save(tmp_path / 'a.pt'))
+    b = checkpoint.load(resumed.save(tmp_path / 'b.pt'))
+    assert a['steps'] == b['steps']
+    soup = str(whole.old_tasks[0].id)
+    for net_a, net_b in [(x['online'], y['online']) for x, y in
+                         zip(a['subpolicies'], b['subpolicies'])] + \
+            [(a['masters'][soup]['online'], b['masters'][soup]['online'])]:
+        for name, tensor in net_a.items():
+            assert torch.equal(tensor, net_b[name]), name
 
 
 def repeats_while_others_were_left(trainer) -> int:
