@@ -1,7 +1,9 @@
 # The main job (scripts/main): the whole chapter-4 curriculum on the compact kitchen, one
 # seed, for the tabular references of both agents (which learn every stage in minutes) and
-# the neural agents on their efficient sets (hrl_fast, dqn_main), each neural stage capped at
-# 10,000 environment steps so that the job stays within about ten minutes on two cores.
+# the neural agents on their efficient sets (the hierarchy's hrl_fast_remind_paths: hrl_fast
+# whose lifelong stages guard the old tasks' greedy episodes; dqn_main), each neural stage
+# capped at 10,000 environment steps so that the job stays within about ten minutes on two
+# cores.
 name: main
 description: 'Whole curriculum, tabular references and efficient neural sets, one seed.'
 seeds: [0]
@@ -10,7 +12,7 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
-  hrl: hrl_fast
+  hrl: hrl_fast_remind_paths
   dqn: dqn_main
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 1e4, dqn: 1e4}
 stop_at_threshold: true
