@@ -9,7 +9,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast)': 'hrl', 'Q-learning (dqn_main)': 'dqn'}
+          'HRL (hrl_fast_remind_paths)': 'hrl', 'Q-learning (dqn_main)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
@@ -56,19 +56,28 @@ def test_main_job_wall_time_is_the_runners_own():
 
 
 def test_main_job_rerun_time_is_its_summarys():
-    rerun = json.loads((REPO / 'results/main_job/rerun_2026-12-21T16-12_summary.json')
-                       .read_text())
-    committed = json.loads((REPO / 'results/main_job/summary.json').read_text())
-    # "the same steps, accuracies and retention at every stage"
-    assert rerun['metrics'] == committed['metrics']
-    for stage, agents in committed['stages'].items():
+    folder = REPO / 'results/main_job'
+    morning = json.loads((folder / 'hrl_fast_2026-12-21T13-52_summary.json').read_text())
+    rerun = json.loads((folder / 'rerun_2026-12-21T16-12_summary.json').read_text())
+    committed = json.loads((folder / 'summary.json').read_text())
+    # the previous version (hrl_fast) run twice: the same steps, accuracies and retention
+    assert rerun['metrics'] == morning['metrics']
+    for stage, agents in morning['stages'].items():
         for agent, result in agents.items():
             for name in ('steps', 'accuracy', 'retention', 'reached'):
                 assert rerun['stages'][stage][agent][name] == result[name]
-    since = rerun['run_time']['since_launch_s']
+                # this version trains everything but the hierarchy's guarded stages alike
+                if agent != 'hrl' or stage not in ('4.1.5', '4.1.6'):
+                    assert committed['stages'][stage][agent][name] == result[name]
     text = ' '.join(README.split())
-    assert f'took {since:.0f} s from the start of `scripts/main`' in text
-    assert f'({since / 600:.2f}x the ten minutes;' in text
+    morning_s = morning['run_time']['since_launch_s']
+    assert f'which finished in {morning_s:.0f} s ({morning_s / 600:.2f}x the ten minutes;' in text
+    rerun_s = rerun['run_time']['since_launch_s']
+    assert f'which took {rerun_s:.0f} s ({rerun_s / 600:.2f}x;' in text
+    seconds = [round(run['stages']['4.1.4']['hrl']['time_s'][0])
+               for run in (committed, morning, rerun)]
+    assert "its 4.1.4 took {} s here, {} s in that version's run".format(*seconds[:2]) in text
+    assert f'and {seconds[2]} s in a rerun' in text
 
 
 def test_detour_table_matches_its_file():
