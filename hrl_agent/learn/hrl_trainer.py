@@ -279,24 +279,23 @@ class HRLTrainer(Trainer):
         jobs = {task.name: [job for _ in range(count)
                             for job in self.agent.remind_jobs(task.id, self.rng) or ()]
                 for task in self.old_tasks}
-        extra = {'master_losses': {task.name: self._old_master_jobs(task, count)
-                                   for task in self.old_tasks},
-                 'path_losses': {task.name: [job for _ in range(count)
-                                             for job in self._path_jobs(task)]
-                                 for task in self.old_tasks}}
+        extra = {}  # loss name -> old task -> its jobs after the block's iterations
+        if self.config.remind_masters:
+            extra['master_losses'] = {task.name: self._old_master_jobs(task, count)
+                                      for task in self.old_tasks}
+        if self.config.remind_paths:
+            extra['path_losses'] = {task.name: [job for _ in range(count)
+                                                for job in self._path_jobs(task)]
+                                    for task in self.old_tasks}
         # one block over all old tasks: each sub-policy's updates stay in task order
         losses = iter(self._updates.run([
             job for name, block in jobs.items()
-            for job in block + extra['master_losses'][name] + extra['path_losses'][name]]))
-        result = {'losses': {}, 'master_losses': {}, 'path_losses': {}}
+            for job in block + [j for per_task in extra.values() for j in per_task[name]]]))
+        result = {'losses': {}, **{kind: {} for kind in extra}}
         for name, block in jobs.items():
             result['losses'][name] = mean_or_none([next(losses) for _ in block])
             for kind, per_task in extra.items():
                 result[kind][name] = mean_or_none([next(losses) for _ in per_task[name]])
-        for kind, switch in (('master_losses', 'remind_masters'),
-                             ('path_losses', 'remind_paths')):
-            if not getattr(self.config, switch):
-                del result[kind]
         return result
 
     def _path_jobs(self, task) -> list:
