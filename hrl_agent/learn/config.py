@@ -65,6 +65,10 @@ class QLearnerConfig:
     """The TD target is at least the best return the transition's own episode shows from it
     (loops the episode wandered through cut out; a lower bound of Q in a deterministic
     world): the goal's reward reaches the whole episode at once, the neural backward sweep."""
+    graph_bound: bool = False
+    """With ``return_bound``: the bound is the best return through every transition the
+    buffer has stored (``TransitionGraph``: the known graph's shortest way to the goal), not
+    only through the transition's own episode, and it rises as later episodes find ways."""
     input_encoding: str = 'raw'
     """Network input: 'raw' (the 29 numbers), 'one_hot_xy' (x and y each one-hot over the
     20 columns / rows, flags and task bits as they are) or 'one_hot_cell' (one one-hot over
@@ -112,6 +116,13 @@ class QLearnerConfig:
                  f'one of {ENCODINGS}')
         _require(self.output_bias is None or math.isfinite(self.output_bias), 'output_bias',
                  self.output_bias, 'finite or unset')
+        _require(self.return_bound or not self.graph_bound, 'graph_bound', self.graph_bound,
+                 'false without return_bound (the graph raises the return bound)')
+
+    @property
+    def replay_graph_gamma(self) -> float | None:
+        """The discount of the ``TransitionGraph`` the learner's buffers keep, or None."""
+        return self.gamma if self.graph_bound else None
 
 
 NAMES = typing.Tuple[str, ...]  # a list of strings in YAML (may be empty)

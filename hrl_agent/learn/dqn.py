@@ -779,7 +779,7 @@ class DQNAgent:
                  generator: torch.Generator):
         self.config = config
         self.q = QLearner(config, obs_size, num_actions, generator)
-        self.buffer = ReplayBuffer(config.buffer_size, obs_size)
+        self.buffer = ReplayBuffer(config.buffer_size, obs_size, config.replay_graph_gamma)
         self.slots = {}  # (observation, action) bytes -> buffer slot (unique_replay)
 
     def act(self, obs: torch.Tensor, eps: float, rng: np.random.Generator,

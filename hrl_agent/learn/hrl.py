@@ -62,8 +62,10 @@ class HierarchicalAgent:
         self._share_counts()
         self.masters = {}  # task id -> QLearner over K outputs
         self.remind_teachers = None  # frozen sub-policy networks (remind_target 'snapshot')
-        self.master_replay = TaskReplay(config.master.buffer_size, obs_size)
-        self.subpolicy_replay = TaskReplay(config.subpolicy.buffer_size, obs_size)
+        self.master_replay = TaskReplay(config.master.buffer_size, obs_size,
+                                        config.master.replay_graph_gamma)
+        self.subpolicy_replay = TaskReplay(config.subpolicy.buffer_size, obs_size,
+                                           config.subpolicy.replay_graph_gamma)
 
     @property
     def num_subpolicies(self) -> int:

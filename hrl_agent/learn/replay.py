@@ -4,12 +4,16 @@ Observations are small integers (grid coordinates below 256 and 0/1 flags), so t
 stored as uint8: a 1e6-transition buffer of 29-number observations takes 58 MB instead of
 232 MB. Every transition also records ``option``, the master's choice k under which it was
 collected (0 for the flat baseline), and ``bound``, a lower bound of its return when one is
-known (the discounted return its episode actually got from it on; -inf otherwise).
+known (the discounted return its episode actually got from it on; -inf otherwise). A buffer
+may also keep the ``TransitionGraph`` of everything stored in it (``graph_gamma``); a sampled
+row's bound is then the higher of its own and the graph's.
 """
 
 import typing
 
 import numpy as np
+
+from hrl_agent.learn.graph import TransitionGraph
 
 FIELDS = ('obs', 'action', 'option', 'reward', 'next_obs', 'terminated', 'bound')
 
@@ -27,9 +31,13 @@ class Batch(typing.NamedTuple):
 
 
 class ReplayBuffer:
-    """A ring of ``capacity`` transitions; ``pos`` is the next slot, ``full`` once wrapped."""
+    """A ring of ``capacity`` transitions; ``pos`` is the next slot, ``full`` once wrapped.
 
-    def __init__(self, capacity: int, obs_size: int):
+    With ``graph_gamma`` set, every transition added also goes into a ``TransitionGraph`` of
+    that discount (``graph``), which keeps it after the ring drops it.
+    """
+
+    def __init__(self, capacity: int, obs_size: int, graph_gamma: float | None = None):
         if capacity < 1:
             raise ValueError(f'capacity must be >= 1, got {capacity}')
         self.capacity = int(capacity)
@@ -44,6 +52,7 @@ class ReplayBuffer:
         self.pos = 0
         self.full = False
         self.added = 0  # transitions ever added (monotone; the ring keeps the last capacity)
+        self.graph = None if graph_gamma is None else TransitionGraph(graph_gamma)
 
     def __len__(self):
         return self.capacity if self.full else self.pos
@@ -59,6 +68,8 @@ class ReplayBuffer:
         self.reward[i] = reward
         self.terminated[i] = terminated
         self.bound[i] = bound
+        if self.graph is not None:
+            self.graph.add(self.obs[i], action, reward, self.next_obs[i], terminated)
         self.pos = i + 1
         if self.pos == self.capacity:
             self.pos = 0
@@ -87,10 +98,14 @@ class ReplayBuffer:
         return None if indices is None else self.gather(indices)
 
     def gather(self, indices) -> Batch:
-        """The transitions at the given slots."""
+        """The transitions at the given slots (bounds raised to the graph's, if kept)."""
+        reward, next_obs, terminated = (self.reward[indices], self.next_obs[indices],
+                                        self.terminated[indices])
+        bound = self.bound[indices]
+        if self.graph is not None:
+            bound = np.maximum(bound, self.graph.bounds(reward, next_obs, terminated))
         return Batch(self.obs[indices], self.action[indices], self.option[indices],
-                     self.reward[indices], self.next_obs[indices], self.terminated[indices],
-                     self.bound[indices])
+                     reward, next_obs, terminated, bound)
 
     def recent(self, count: int) -> dict:
         """The last ``count`` transitions in insertion order, as field -> array."""
@@ -112,6 +127,10 @@ class ReplayBuffer:
         if count > self.capacity:
             start = count - self.capacity
             self.added += start
+        if self.graph is not None:
+            for row in zip(*(arrays[name] for name in
+                             ('obs', 'action', 'reward', 'next_obs', 'terminated'))):
+                self.graph.add(*row)
         while start < count:
             take = min(count - start, self.capacity - self.pos)
             for name in FIELDS:
@@ -128,6 +147,8 @@ class ReplayBuffer:
         state = {name: getattr(self, name) for name in FIELDS}
         state.update(capacity=self.capacity, obs_size=self.obs_size, pos=self.pos,
                      full=self.full, added=self.added)
+        if self.graph is not None:
+            state['graph'] = self.graph.state_dict()
         return state
 
     def load_state_dict(self, state: dict):
@@ -150,20 +171,36 @@ class ReplayBuffer:
         if not 0 <= pos < self.capacity:
             raise ValueError(f'replay buffer pos {pos} outside 0..{self.capacity - 1}')
         self.pos, self.full, self.added = pos, bool(state['full']), int(state['added'])
+        if self.graph is not None:
+            self._load_graph(state.get('graph'))
+
+    def _load_graph(self, graph_state):
+        """The stored graph, or (a state written without one) the graph of what is held."""
+        gamma = self.graph.gamma
+        if graph_state is not None and float(graph_state['gamma']) == gamma:
+            self.graph = TransitionGraph.from_state_dict(graph_state)
+            return
+        self.graph = TransitionGraph(gamma)
+        held = self.recent(len(self))
+        for row in zip(*(held[name] for name in
+                         ('obs', 'action', 'reward', 'next_obs', 'terminated'))):
+            self.graph.add(*row)
 
 
 class TaskReplay:
     """One buffer per task id, created on first use (task-specific experience replay)."""
 
-    def __init__(self, capacity: int, obs_size: int):
+    def __init__(self, capacity: int, obs_size: int, graph_gamma: float | None = None):
         self.capacity = capacity
         self.obs_size = obs_size
+        self.graph_gamma = graph_gamma
         self.buffers = {}
 
     def __getitem__(self, task_id: int) -> ReplayBuffer:
         buffer = self.buffers.get(task_id)
         if buffer is None:
-            buffer = self.buffers[task_id] = ReplayBuffer(self.capacity, self.obs_size)
+            buffer = self.buffers[task_id] = ReplayBuffer(self.capacity, self.obs_size,
+                                                          self.graph_gamma)
         return buffer
 
     def __contains__(self, task_id):

@@ -1,0 +1,141 @@
+"""The known transition graph of one replay buffer and the best return it shows from a state.
+
+The world is deterministic and the observation is the whole state (with the task bits), so
+every stored transition is an edge of the one true graph and any way to the goal through
+stored edges can really be taken: its discounted return is a lower bound of the optimal
+value. ``episode_bounds`` gives that bound through one episode's own edges; the graph gives
+it through every edge ever stored, so a state that an earlier episode passed through gets the
+return of a way to the goal that a later episode found from a state after it (and a detour
+gets the return of the shorter way once one is known). It is exact shortest-path bookkeeping,
+no approximation: values only rise, to the least fixed point of
+``V(s) = max over stored edges (r + gamma V(s'))`` (``r`` for an edge that ends the task).
+Every reward short of the goal is at most 0 and every step discounts, so no loop raises a
+value and the propagation ends.
+"""
+
+import heapq
+
+import numpy as np
+
+
+class TransitionGraph:
+    """Distinct stored transitions and the best known return from each state.
+
+    :param gamma: the discount of the learner whose targets the bound floors
+    """
+
+    def __init__(self, gamma: float):
+        self.gamma = float(gamma)
+        self.value = {}  # state bytes -> best known discounted return from it
+        self._into = {}  # state bytes -> [(predecessor bytes, reward), ...]
+        self._out = {}  # state bytes -> {action: (reward, next state bytes, terminated)}
+        self._rows = []  # the distinct transitions in the order added (for state_dict)
+
+    def __len__(self):
+        return len(self._rows)
+
+    def add(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray,
+            terminated: bool):
+        """Add a transition (uint8 observations); a known one changes nothing."""
+        key = obs.tobytes()
+        leaving = self._out.setdefault(key, {})
+        if int(action) in leaving:
+            return
+        reward = float(np.float32(reward))  # as the buffer keeps it
+        leaving[int(action)] = (reward, next_obs.tobytes(), bool(terminated))
+        self._rows.append((key, int(action), reward, next_obs.tobytes(), bool(terminated)))
+        if terminated:
+            self._raise(key, reward)
+            return
+        next_key = next_obs.tobytes()
+        self._into.setdefault(next_key, []).append((key, reward))
+        next_value = self.value.get(next_key)
+        if next_value is not None:
+            self._raise(key, reward + self.gamma * next_value)
+
+    def _raise(self, key: bytes, candidate: float):
+        """Set V(key) to ``candidate`` if higher, and carry the rise back to its predecessors.
+
+        Highest value first, so a state whose way to the goal is short settles once.
+        """
+        value, into, gamma = self.value, self._into, self.gamma
+        if candidate <= value.get(key, -np.inf):
+            return
+        value[key] = candidate
+        heap = [(-candidate, key)]
+        while heap:
+            negative, state = heapq.heappop(heap)
+            state_value = -negative
+            if state_value != value[state]:
+                continue  # raised again since it was pushed
+            for before, reward in into.get(state, ()):
+                raised = reward + gamma * state_value
+                if raised > value.get(before, -np.inf):
+                    value[before] = raised
+                    heapq.heappush(heap, (-raised, before))
+
+    def best_way(self, obs: np.ndarray) -> list | None:
+        """The actions of the best known way to the goal from ``obs``, or None if none.
+
+        From each state the stored action whose return is the state's value, until one ends
+        the task. ``obs`` of any integer or float type (it is keyed as the buffers store it,
+        uint8).
+        """
+        key, actions = np.asarray(obs).astype(np.uint8).tobytes(), []
+        while key in self.value and len(actions) <= len(self._rows):
+            value = self.value[key]
+            for action, (reward, after, end) in self._out[key].items():
+                if (reward if end else reward + self.gamma * self.value.get(after, -np.inf)) \
+                        == value:
+                    break
+            else:  # not reached: the value came from one of the state's own edges
+                return None
+            actions.append(action)
+            if end:
+                return actions
+            key = after
+        return None
+
+    def bounds(self, reward: np.ndarray, next_obs: np.ndarray,
+               terminated: np.ndarray) -> np.ndarray:
+        """float32 (rows,): the best known return of each row's transition, -inf if none.
+
+        ``r`` where the transition ends the task, else ``r + gamma V(s')`` where a way to
+        the goal from ``s'`` is known.
+        """
+        rows = np.ascontiguousarray(next_obs)
+        raw = rows.tobytes()
+        step = rows.itemsize * rows.shape[-1]
+        get = self.value.get
+        after = np.array([get(raw[i:i + step], -np.inf) for i in range(0, len(raw), step)],
+                         np.float64)
+        known = reward.astype(np.float64) + self.gamma * after
+        return np.where(terminated, reward, known).astype(np.float32)
+
+    def state_dict(self) -> dict:
+        """The distinct transitions as arrays (the values are recomputed on load)."""
+        count = len(self._rows)
+        keys, actions, rewards, next_keys, ends = zip(*self._rows) if count else ((),) * 5
+        obs_size = len(keys[0]) if count else 0
+
+        def rows(raw):
+            return np.frombuffer(b''.join(raw), np.uint8).reshape(count, obs_size).copy()
+        return {'obs': rows(keys), 'action': np.array(actions, np.int64),
+                'reward': np.array(rewards, np.float32), 'next_obs': rows(next_keys),
+                'terminated': np.array(ends, np.bool_), 'gamma': self.gamma}
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> 'TransitionGraph':
+        """Inverse of ``state_dict``: the same transitions, the same values.
+
+        The values are the least fixed point above, which does not depend on the order the
+        edges arrive in, so they come out as they were.
+        """
+        graph = cls(float(state['gamma']))
+        columns = [np.asarray(state[name]) for name in
+                   ('obs', 'action', 'reward', 'next_obs', 'terminated')]
+        if len({len(column) for column in columns}) > 1:
+            raise ValueError('transition graph: columns of different lengths')
+        for obs, action, reward, next_obs, end in zip(*columns):
+            graph.add(obs, int(action), float(reward), next_obs, bool(end))
+        return graph
