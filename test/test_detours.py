@@ -75,3 +75,28 @@ def test_the_command_writes_every_task_of_a_trained_run(tmp_path, capsys):
     assert 'clean_stove:' in capsys.readouterr().out
     assert detours.main([str(tmp_path / 'none'), '--out', str(out)]) == 2
     assert detours.main([str(tmp_path / 'run'), '--max-steps', '0', '--out', str(out)]) == 2
+
+
+@pytest.mark.timeout(180)
+def test_a_neural_run_gets_the_best_way_its_stored_transitions_hold(tmp_path):
+    trainer = build_trainer('dqn', 'dqn_main', ['clean_stove'], seed=1, out_dir=tmp_path / 'run')
+    trainer.run(max_steps=3000)
+    trainer.save()
+    graph = detours.stored_graph(tmp_path / 'run')
+    assert len(graph) > 0
+    world, task = trainer.world, trainer.world.recipes.task('clean_stove')
+    start = world.initial_state()
+    way = graph.best_way(world.observe(start, task.id))
+    assert way is not None  # 3,000 steps find clean_stove's goal on this seed
+    state = start
+    for action in way[:-1]:  # the stored way really is a way to the goal in the world
+        state = world.step(state, action)[0]
+        assert not task.holds(state & world.fact_mask)
+    assert task.holds(world.step(state, way[-1])[0] & world.fact_mask)
+    (record,) = detours.run_detours(tmp_path / 'run')
+    assert record['known_length'] == len(way) >= record['optimal']
+    table = build_trainer('dqn_table', 'dqn_table', ['clean_stove'], seed=0,
+                          out_dir=tmp_path / 'table')
+    table.run(max_steps=500)
+    table.save()
+    assert detours.stored_graph(tmp_path / 'table') is None

@@ -7,6 +7,12 @@ the optimality gap splits by the kind of the wasting step: a move, a fact change
 adequate action the goal did not need then, such as fetching an item no recipe step uses),
 or a no-op (an inadequate action or a bump, which leaves the state as it was).
 
+For a neural run, whose checkpoint keeps its replay buffers, the record also holds
+``known_length``: the steps of the best way to the goal through the transitions the run has
+stored (``TransitionGraph``, the learner's discount). Where it equals the greedy length the
+policy takes the best way its experience holds, and the rest of the gap is ways it never
+tried.
+
 Example::
 
     hrl_detours runs/experiments/main/*/seed0/4.1.6/train --out results/optimality/main_job.json
@@ -32,13 +38,14 @@ def step_kind(state: int, action: int, next_state: int) -> str:
     return 'move' if action in MOVE_ACTIONS else 'fact_change'
 
 
-def greedy_detours(world, policy, task, planner, max_steps: int = 1000) -> dict:
+def greedy_detours(world, policy, task, planner, max_steps: int = 1000, graph=None) -> dict:
     """The greedy episode from the layout's start and its waste per kind of step.
 
     The episode is the evaluation's (``metrics.greedy_episode``), its states replayed from
     the actions it took.
 
     :param policy: anything with ``act(obs, step) -> (k, a)``
+    :param graph: the run's ``TransitionGraph`` (adds ``known_length``), or None
     """
     taken = []
 
@@ -55,6 +62,9 @@ def greedy_detours(world, policy, task, planner, max_steps: int = 1000) -> dict:
         states.append(world.step(states[-1], action)[0])
     path = list(zip(states, taken, states[1:]))
     record = {'task': task.name, 'solved': solved, 'length': len(path), 'optimal': optimal}
+    if graph is not None:
+        way = graph.best_way(world.observe(start, task.id))
+        record['known_length'] = None if way is None else len(way)
     if not solved:
         return record
     waste = dict.fromkeys(KINDS, 0)
@@ -71,13 +81,50 @@ def greedy_detours(world, policy, task, planner, max_steps: int = 1000) -> dict:
     return record
 
 
+def stored_graph(run):
+    """The ``TransitionGraph`` of every transition a neural run's checkpoint keeps, or None.
+
+    The hierarchy's buffers (every task's master and sub-policy buffer) or the flat DQN's
+    (its snapshot and chunks), at the discount of the learner they train; None for a table
+    run or a checkpoint with no buffer.
+    """
+    from hrl_agent.learn import checkpoint
+    from hrl_agent.learn.graph import TransitionGraph
+    from hrl_agent.learn.replay import FIELDS
+    path = pathlib.Path(run)
+    path = path / 'checkpoint.pt' if path.is_dir() else path
+    state = checkpoint.load(path)
+    folder = path.parent / 'replay'
+    config = state.get('config') or {}
+    if 'buffer_files' in state:  # the hierarchy
+        gamma = config['subpolicy']['gamma']
+        chunks = [checkpoint.load(folder / name, 'replay')['replay']
+                  for per_task in state['buffer_files'].values() for name in per_task.values()]
+    elif 'replay_files' in state:  # the flat DQN
+        gamma = config['q']['gamma']
+        refs = state['replay_files']
+        chunks = [checkpoint.load(folder / refs['snapshot'], 'replay')['replay']]
+        chunks += [checkpoint.load(folder / name, 'replay')['chunk'] for name in refs['chunks']]
+    else:
+        return None
+    graph = TransitionGraph(gamma)
+    for chunk in chunks:
+        held = int(chunk['capacity']) if chunk.get('full') else int(chunk.get('pos', len(
+            chunk['action'])))
+        columns = [chunk[name][:held] for name in FIELDS if name not in ('option', 'bound')]
+        for row in zip(*columns):
+            graph.add(*row)
+    return graph
+
+
 def run_detours(run, tasks=None, max_steps: int = 1000) -> list:
     """``greedy_detours`` of every task of one run folder or checkpoint."""
     from hrl_agent.lab.stages import load_run, policy_tasks
     from kitchen_sim.planner import Planner
     policy, world, _ = load_run(run)
     planner = Planner(world)
-    return [greedy_detours(world, policy, task, planner, max_steps)
+    graph = stored_graph(run)
+    return [greedy_detours(world, policy, task, planner, max_steps, graph)
             for task in policy_tasks(policy, world, tasks)]
 
 
@@ -103,8 +150,10 @@ def main(argv=None) -> int:
         for record in records:
             split = ', '.join(f'{kind} {record["waste"][kind]}' for kind in KINDS) \
                 if record['solved'] else 'not solved'
+            known = f', best stored way {record["known_length"]}' \
+                if 'known_length' in record else ''
             print(f'{run} {record["task"]}: {record["length"]} steps, optimum '
-                  f'{record["optimal"]} ({split})')
+                  f'{record["optimal"]}{known} ({split})')
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({'command': 'hrl_detours ' + ' '.join(argv or sys.argv[1:]),
