@@ -105,7 +105,7 @@ def test_detour_table_matches_its_file():
 
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
                                   'fast_sets_alone', 'fast_omelette_seed1_long',
-                                  'dqn_main_alone', 'fast_open_house'])
+                                  'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -238,16 +238,17 @@ def test_neural_ablation_table_matches_its_records(learner):
                          else f"{record['greedy_length_ratio']:.2f}")
 
 
-def test_lifelong_table_is_the_summary_of_its_records():
+@pytest.mark.parametrize('path', ['results/lifelong/chain_fast.json',
+                                  'results/lifelong/graph_bound_seed0.json'])
+def test_lifelong_table_is_the_summary_of_its_records(path):
     from hrl_agent.lab import lifelong
-    path = 'results/lifelong/chain_fast.json'
     data = json.loads((REPO / path).read_text())
     summary = data['summary']
     assert summary == json.loads(json.dumps(lifelong.summarize(data['records'])))
     marker = f'<!-- lifelong: {path} -->'
     text = README[README.index(marker) + len(marker):].strip()
     table = lifelong.markdown(summary).splitlines()
-    assert text.splitlines()[:len(table)] == table
+    assert [line.strip() for line in text.splitlines()[:len(table)]] == table
 
 
 @pytest.mark.parametrize('path', sorted((REPO / 'results/competence').glob('*.json')),
