@@ -89,14 +89,16 @@ def test_detour_table_matches_its_file():
         for record in records:
             if record['solved'] and (stage != '4.1.3' or record['task'] == 'make_omelette'):
                 waste = record['waste']
+                known = record.get('known_length')
                 expected.append([stage, labels[agent], record['task'],
                                  f'{record["length"]} / {record["optimal"]}',
+                                 '-' if known is None else str(known),
                                  str(waste['move']), str(waste['fact_change']),
                                  str(waste['no_op'])])
                 assert sum(waste.values()) == record['gap'] == record['length'] - \
                     record['optimal']
     assert table_after('<!-- detours: results/optimality/main_job.json -->') == expected
-    total = [sum(int(row[i]) for row in expected) for i in (4, 5, 6)]
+    total = [sum(int(row[i]) for row in expected) for i in (5, 6, 7)]
     assert f'Of the {sum(total)} extra steps of these {len(expected)} episodes, {total[1]} ' \
         'are fact changes' in ' '.join(README.split())
     assert f'{total[0]} are moves and {"none" if not total[2] else total[2]} are no-ops' in \
