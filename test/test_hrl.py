@@ -351,3 +351,42 @@ def test_master_epsilon_clock(world, since_reset):
     step_in_run = records[-1]['steps'] - 1  # the last step's epsilon
     clock = step_in_run - 100 if since_reset else step_in_run
     assert records[-1]['epsilons']['master'] == pytest.approx(epsilon(clock, 1.0, 0.1, 50))
+
+
+def test_best_stored_paths_take_the_buffers_best_way_where_the_greedy_one_is_longer_or_fails(
+        world, tmp_path):
+    changes = {'master_init': 'subpolicies', 'parallel_updates': False}
+    first = build_trainer('hrl', smoke(cycles=2, **changes), ['make_tea'], world=world,
+                          out_dir=tmp_path / 'first')
+    first.run()
+    tea = world.recipes.task('make_tea')
+    plan = Planner(world).plan(world.initial_state(), 'make_tea')
+    buffer = first.agent.subpolicy_replay[tea.id]
+    for state, action in zip(plan.states, plan.actions):  # an episode that took the plan
+        next_state, reward, done = first._env_step(state, action, tea)
+        buffer.add(first._observe(state, tea.id)[1], action, reward,
+                   first._observe(next_state, tea.id)[1], done)
+    first.save()
+    greedy_length = first.evaluate(tasks=['make_tea'], episodes=1)['mean_length']['make_tea']
+    assert greedy_length > len(plan)  # two smoke cycles: the greedy episode is longer or fails
+    paths = {}
+    for source in ('greedy', 'best_stored'):
+        config = smoke(cycles=2, remind_paths=True, path_source=source, **changes)
+        trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', world=world,
+                                init_checkpoint=tmp_path / 'first', out_dir=tmp_path / source)
+        paths[source] = trainer.old_paths.get(tea.id)
+    if greedy_length >= 1000:
+        assert paths['greedy'] is None  # not solved: nothing to keep
+    path = paths['best_stored']
+    assert len(path) == len(plan)  # the plan is a shortest way, so the best stored one is too
+    state = world.initial_state()
+    for i, action in enumerate(path.action[:len(path)]):
+        assert np.array_equal(path.obs[i], first._observe(state, tea.id)[1])
+        state = world.step(state, int(action))[0]
+    assert tea.holds(state & world.fact_mask)
+    assert set(path.option[:len(path)].tolist()) <= set(range(trainer.agent.num_subpolicies))
+
+
+def test_an_unknown_path_source_is_refused():
+    with pytest.raises(ValueError, match='path_source'):
+        load_hparams(smoke(path_source='shortest'), 'hrl')

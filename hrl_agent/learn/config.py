@@ -219,6 +219,14 @@ class HRLConfig:
     which a remind by TD targets does not guard."""
     path_margin: float = 1.0
     """The lead ``remind_paths`` asks for (in reward units)."""
+    path_source: str = 'greedy'
+    """Which episode ``remind_paths`` records for an old task: 'greedy' (its greedy episode,
+    if it solves the task) or 'best_stored' (the best way to the goal through the
+    transitions the task's sub-policy buffer holds, ``TransitionGraph.best_way``, where it is
+    shorter than the greedy episode or that does not solve the task; each step's sub-policy
+    the one whose values rank its action best). The buffers, relabelled from later tasks'
+    episodes, often hold shorter ways than the greedy episode, and ways for tasks never
+    greedy-solved."""
     finish_episode: bool = False
     """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
     master_init: str = 'random'
@@ -291,6 +299,8 @@ class HRLConfig:
         _require(self.remind_target in ('td', 'snapshot'), 'remind_target', self.remind_target,
                  "'td' or 'snapshot'")
         _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')
+        _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
+                 self.path_source, "'greedy' or 'best_stored'")
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
                  'reset_old_masters', self.reset_old_masters,
                  "false with master_init 'random' (the old tasks would get random masters)")

@@ -9,6 +9,7 @@ import torch
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.dqn import PathMargin, UpdateRunner, usable_cores
 from hrl_agent.learn.dqn_trainer import episode_bounds
+from hrl_agent.learn.graph import TransitionGraph
 from hrl_agent.learn.hrl import derived_seed, HierarchicalAgent
 from hrl_agent.learn.metrics import greedy_episode, SuccessTracker
 from hrl_agent.learn.policy import task_id_of
@@ -316,7 +317,12 @@ class HRLTrainer(Trainer):
         return jobs
 
     def _record_old_paths(self):
-        """``remind_paths``: each old task's greedy episode from the fixed start, if solved."""
+        """``remind_paths``: a way to the goal from the fixed start for each old task.
+
+        Its greedy episode if it solves the task; with ``path_source: best_stored`` the best
+        way the task's sub-policy buffer holds instead where that is shorter, or where the
+        greedy episode does not solve the task.
+        """
         act = self.greedy_act()
         start = self.world.initial_state()
         for task in self.old_tasks:
@@ -330,12 +336,45 @@ class HRLTrainer(Trainer):
                 return choice
             solved, length, _, _ = greedy_episode(self.world, task, recording, start,
                                                   self.config.env.max_episode_steps)
+            if self.config.path_source == 'best_stored':
+                stored = self._best_stored_way(task, start)
+                if stored is not None and (not solved or len(stored) < length):
+                    solved, steps = True, stored
             if not solved:
                 continue
-            path = ReplayBuffer(length, OBS_SIZE)
+            path = ReplayBuffer(len(steps), OBS_SIZE)
             for obs, k, action in steps:
                 path.add(obs, action, 0.0, obs, False, option=k)
             self.old_paths[task.id] = path
+
+    def _best_stored_way(self, task, start) -> list | None:
+        """(obs, k, action) of each step of the best way the task's sub-policy buffer holds.
+
+        k is the sub-policy whose allowed values rank the step's action best (the smallest
+        gap to its best value there; the lowest k on a tie). None without a stored way.
+        """
+        buffer = self.agent.subpolicy_replay[task.id]
+        graph = TransitionGraph(self.config.subpolicy.gamma)
+        held = buffer.recent(len(buffer))
+        for row in zip(*(held[name] for name in
+                         ('obs', 'action', 'reward', 'next_obs', 'terminated'))):
+            graph.add(*row)
+        way = graph.best_way(self._observe(start, task.id)[1])
+        if way is None:
+            return None
+        observations, state = [], start
+        for action in way:
+            observations.append(self._observe(state, task.id)[1])
+            state = self.world.step(state, action)[0]
+        rows = np.stack(observations)
+        actions = np.array(way)
+        gaps = []
+        for learner in self.agent.subpolicies:
+            values = learner.values_rows(rows).astype(np.float64)
+            values[~learner.allowed(rows)] = -np.inf
+            gaps.append(values.max(axis=1) - values[np.arange(len(way)), actions])
+        options = np.argmin(np.stack(gaps, axis=1), axis=1)
+        return [(obs, int(k), int(a)) for obs, k, a in zip(observations, options, way)]
 
     def _old_master_jobs(self, task, count: int) -> list:
         """``remind_masters``: ``count`` updates of an old task's master (none without one)."""
