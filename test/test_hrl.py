@@ -390,3 +390,36 @@ def test_best_stored_paths_take_the_buffers_best_way_where_the_greedy_one_is_lon
 def test_an_unknown_path_source_is_refused():
     with pytest.raises(ValueError, match='path_source'):
         load_hparams(smoke(path_source='shortest'), 'hrl')
+
+
+def test_imprint_new_way_records_the_new_tasks_stored_way_each_cycle_and_steps_on_it(
+        world, tmp_path, monkeypatch):
+    changes = {'master_init': 'subpolicies', 'parallel_updates': False,
+               'subpolicy_updates_per_step': 1}
+    first = build_trainer('hrl', smoke(cycles=1, **changes), ['make_tea'], world=world,
+                          out_dir=tmp_path / 'first')
+    first.run()
+    first.save()
+    config = smoke(cycles=2, remind_paths=True, path_source='best_stored',
+                   imprint_new_way=True, collect_steps=50, **changes)
+    trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', world=world,
+                            init_checkpoint=tmp_path / 'first', out_dir=tmp_path / 'new')
+    soup = world.recipes.task('make_soup')
+    plan = Planner(world).plan(world.initial_state(), 'make_soup')
+    buffer = trainer.agent.subpolicy_replay[soup.id]
+    for state, action in zip(plan.states, plan.actions):
+        next_state, reward, done = trainer._env_step(state, action, soup)
+        buffer.add(trainer._observe(state, soup.id)[1], action, reward,
+                   trainer._observe(next_state, soup.id)[1], done)
+    imprinted = []
+    original = HRLTrainer._path_jobs
+
+    def counting(self, task, path=None):
+        if path is not None:
+            imprinted.append((task.name, len(path)))
+        return original(self, task, path)
+    monkeypatch.setattr(HRLTrainer, '_path_jobs', counting)
+    trainer.run(max_steps=trainer.steps + 60)
+    assert trainer.new_way is not None and len(trainer.new_way) == len(plan)
+    assert imprinted and set(imprinted) == {('make_soup', len(plan))}
+    assert len(imprinted) == trainer.steps  # one margin step on it after every step

@@ -227,6 +227,12 @@ class HRLConfig:
     the one whose values rank its action best). The buffers, relabelled from later tasks'
     episodes, often hold shorter ways than the greedy episode, and ways for tasks never
     greedy-solved."""
+    imprint_new_way: bool = False
+    """Algorithm 3: at the start of every cycle the new task's best stored way from the fixed
+    start (as ``path_source: best_stored`` finds it) is recorded, and every collected step's
+    updates are followed by a large-margin step on it (``path_margin``), so the new task's
+    greedy policy takes the best way its buffer holds instead of looping on near-tied
+    values."""
     finish_episode: bool = False
     """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
     master_init: str = 'random'

@@ -19,6 +19,14 @@ from hrl_agent.learn.trainer import locked, mean_or_none, remove_unlisted, REPLA
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
 
 
+def _path_buffer(steps) -> ReplayBuffer:
+    """A recorded way, (obs, k, action) per step, as a buffer for ``fit_margin`` jobs."""
+    path = ReplayBuffer(len(steps), OBS_SIZE)
+    for obs, k, action in steps:
+        path.add(obs, action, 0.0, obs, False, option=k)
+    return path
+
+
 def _bounds(rows, q_config) -> list:
     """The return bounds of an episode's stored rows under one learner's discount."""
     if not q_config.return_bound:
@@ -43,6 +51,9 @@ class HRLTrainer(Trainer):
         # remind_masters' minibatches: apart from self.rng, which drives everything else
         self.master_remind_rng = np.random.default_rng(derived_seed(self.seed, 6))
         self.old_paths = {}  # remind_paths: old task id -> its greedy episode (a buffer)
+        # imprint_new_way: the new task's best stored way, recorded at every cycle's start
+        # (so a resume, which starts at a cycle, records it again)
+        self.new_way = None
 
     @property
     def algorithm(self) -> int:
@@ -73,6 +84,9 @@ class HRLTrainer(Trainer):
         if cfg.reset_master_each_cycle or task.id not in self.agent.masters:
             self.agent.reset_master(task.id, cycle)
             self.master_reset_step[task.id] = self.steps
+        if cfg.imprint_new_way and self.algorithm == 3:
+            way = self._best_stored_way(task, self.world.initial_state())
+            self.new_way = None if way is None else _path_buffer(way)
         # every index is drawn here, in the order of the serial algorithm; the runner may
         # then run the master and each sub-policy on its own thread
         master_jobs = self.agent.master_jobs(task.id, cfg.master_updates, rng)
@@ -215,6 +229,8 @@ class HRLTrainer(Trainer):
                     jobs += self.agent.remind_jobs(old.id, rng) or []
                     jobs += self._old_master_jobs(old, 1)
                     jobs += self._path_jobs(old)
+            if self.algorithm == 3 and self.new_way is not None:
+                jobs += self._path_jobs(task, self.new_way)
         self._updates.run(jobs)
 
     def _store_episode(self, task, episode):
@@ -299,13 +315,13 @@ class HRLTrainer(Trainer):
                 result[kind][name] = mean_or_none([next(losses) for _ in per_task[name]])
         return result
 
-    def _path_jobs(self, task) -> list:
-        """``remind_paths``: one large-margin step on an old task's path, per learner on it.
+    def _path_jobs(self, task, path=None) -> list:
+        """One large-margin step on a task's path (default its ``remind_paths`` path).
 
         A job for each sub-policy acting on the path (its own steps) and one for the
         task's master; none for a task without a recorded path.
         """
-        path = self.old_paths.get(task.id)
+        path = self.old_paths.get(task.id) if path is None else path
         if path is None:
             return []
         margin = self.config.path_margin
@@ -340,12 +356,8 @@ class HRLTrainer(Trainer):
                 stored = self._best_stored_way(task, start)
                 if stored is not None and (not solved or len(stored) < length):
                     solved, steps = True, stored
-            if not solved:
-                continue
-            path = ReplayBuffer(len(steps), OBS_SIZE)
-            for obs, k, action in steps:
-                path.add(obs, action, 0.0, obs, False, option=k)
-            self.old_paths[task.id] = path
+            if solved:
+                self.old_paths[task.id] = _path_buffer(steps)
 
     def _best_stored_way(self, task, start) -> list | None:
         """(obs, k, action) of each step of the best way the task's sub-policy buffer holds.
