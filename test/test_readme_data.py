@@ -259,3 +259,23 @@ def test_every_competence_file_holds_the_summary_of_its_records(path):
     from hrl_agent.lab import competence
     data = json.loads(path.read_text())
     assert data['summary'] == json.loads(json.dumps(competence.summarize(data['records'])))
+
+
+def test_hierarchy_variants_table_matches_its_summaries():
+    files = [('hrl_fast_remind_paths', 'summary.json'),
+             ('hrl_fast_remind_best_ways', 'hierarchy_remind_best_ways_summary.json'),
+             ('hrl_fast_imprint_ways', 'hierarchy_imprint_ways_summary.json')]
+    expected = []
+    for stage in ('4.1.4', '4.1.5', '4.1.6'):
+        for name, file in files:
+            data = json.loads((REPO / 'results/main_job' / file).read_text())
+            assert data['profile']['hparams']['hrl'] == name
+            entry = data['stages'][stage]['hrl']
+            matrix = data['metrics']['hrl']['evaluation_matrix'][stage]
+            kept, old = entry['retention'][0]
+            solved = sum(values[0] >= 100 for values in matrix.values())
+            expected.append([stage, f'`{name}`',
+                             f"{int(entry['steps'][0]):,}" if entry['steps'] else '-',
+                             f"{entry['accuracy'][0]:.0f}%", f'{kept}/{old}',
+                             f'{solved}/{len(matrix)}'])
+    assert table_after('<!-- hierarchy variants: results/main_job/summary.json') == expected
