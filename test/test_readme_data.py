@@ -279,3 +279,19 @@ def test_hierarchy_variants_table_matches_its_summaries():
                              f"{entry['accuracy'][0]:.0f}%", f'{kept}/{old}',
                              f'{solved}/{len(matrix)}'])
     assert table_after('<!-- hierarchy variants: results/main_job/summary.json') == expected
+
+
+def test_the_quiet_rerun_of_the_main_job_trains_as_the_committed_one():
+    folder = REPO / 'results/main_job'
+    committed = json.loads((folder / 'summary.json').read_text())
+    rerun = json.loads((folder / 'rerun_2026-12-21T20-32_summary.json').read_text())
+    assert rerun['metrics'] == committed['metrics']
+    for stage, agents in committed['stages'].items():
+        for agent, result in agents.items():
+            for name in ('steps', 'accuracy', 'retention', 'reached'):
+                assert rerun['stages'][stage][agent][name] == result[name]
+    run_time = rerun['run_time']
+    text = ' '.join(README.split())
+    assert f'took {run_time["since_launch_s"]:.0f} s ' \
+        f'({run_time["since_launch_s"] / 600:.2f}x; the runner {run_time["wall_s"]:.0f} s;' in text
+    assert f'{run_time["since_launch_s"] - 600:.0f} s over the ten minutes' in text
