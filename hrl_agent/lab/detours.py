@@ -89,8 +89,7 @@ def stored_graph(run):
     run or a checkpoint with no buffer.
     """
     from hrl_agent.learn import checkpoint
-    from hrl_agent.learn.graph import TransitionGraph
-    from hrl_agent.learn.replay import FIELDS
+    from hrl_agent.learn.graph import COLUMNS, TransitionGraph
     path = pathlib.Path(run)
     path = path / 'checkpoint.pt' if path.is_dir() else path
     state = checkpoint.load(path)
@@ -111,9 +110,7 @@ def stored_graph(run):
     for chunk in chunks:
         held = int(chunk['capacity']) if chunk.get('full') else int(chunk.get('pos', len(
             chunk['action'])))
-        columns = [chunk[name][:held] for name in FIELDS if name not in ('option', 'bound')]
-        for row in zip(*columns):
-            graph.add(*row)
+        graph.add_rows({name: chunk[name][:held] for name in COLUMNS})
     return graph
 
 

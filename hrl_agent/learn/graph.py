@@ -17,6 +17,8 @@ import heapq
 
 import numpy as np
 
+COLUMNS = ('obs', 'action', 'reward', 'next_obs', 'terminated')  # a transition, as added
+
 
 class TransitionGraph:
     """Distinct stored transitions and the best known return from each state.
@@ -52,6 +54,11 @@ class TransitionGraph:
         next_value = self.value.get(next_key)
         if next_value is not None:
             self._raise(key, reward + self.gamma * next_value)
+
+    def add_rows(self, arrays: dict):
+        """Add transitions given as field -> array (a buffer's ``recent`` or state)."""
+        for row in zip(*(arrays[name] for name in COLUMNS)):
+            self.add(*row)
 
     def _raise(self, key: bytes, candidate: float):
         """Set V(key) to ``candidate`` if higher, and carry the rise back to its predecessors.
@@ -132,10 +139,8 @@ class TransitionGraph:
         edges arrive in, so they come out as they were.
         """
         graph = cls(float(state['gamma']))
-        columns = [np.asarray(state[name]) for name in
-                   ('obs', 'action', 'reward', 'next_obs', 'terminated')]
-        if len({len(column) for column in columns}) > 1:
+        columns = {name: np.asarray(state[name]) for name in COLUMNS}
+        if len({len(column) for column in columns.values()}) > 1:
             raise ValueError('transition graph: columns of different lengths')
-        for obs, action, reward, next_obs, end in zip(*columns):
-            graph.add(obs, int(action), float(reward), next_obs, bool(end))
+        graph.add_rows(columns)
         return graph

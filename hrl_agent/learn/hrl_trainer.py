@@ -366,11 +366,10 @@ class HRLTrainer(Trainer):
         gap to its best value there; the lowest k on a tie). None without a stored way.
         """
         buffer = self.agent.subpolicy_replay[task.id]
-        graph = TransitionGraph(self.config.subpolicy.gamma)
-        held = buffer.recent(len(buffer))
-        for row in zip(*(held[name] for name in
-                         ('obs', 'action', 'reward', 'next_obs', 'terminated'))):
-            graph.add(*row)
+        graph = buffer.graph  # graph_bound's, if kept (it also holds what the ring dropped)
+        if graph is None:
+            graph = TransitionGraph(self.config.subpolicy.gamma)
+            graph.add_rows(buffer.recent(len(buffer)))
         way = graph.best_way(self._observe(start, task.id)[1])
         if way is None:
             return None

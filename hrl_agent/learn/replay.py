@@ -128,9 +128,7 @@ class ReplayBuffer:
             start = count - self.capacity
             self.added += start
         if self.graph is not None:
-            for row in zip(*(arrays[name] for name in
-                             ('obs', 'action', 'reward', 'next_obs', 'terminated'))):
-                self.graph.add(*row)
+            self.graph.add_rows(arrays)
         while start < count:
             take = min(count - start, self.capacity - self.pos)
             for name in FIELDS:
@@ -181,10 +179,7 @@ class ReplayBuffer:
             self.graph = TransitionGraph.from_state_dict(graph_state)
             return
         self.graph = TransitionGraph(gamma)
-        held = self.recent(len(self))
-        for row in zip(*(held[name] for name in
-                         ('obs', 'action', 'reward', 'next_obs', 'terminated'))):
-            self.graph.add(*row)
+        self.graph.add_rows(self.recent(len(self)))
 
 
 class TaskReplay:
