@@ -176,3 +176,10 @@ def test_the_graph_sets_keep_graphs_and_resume_bit_identically(tmp_path, agent, 
     for net_a, net_b in zip(nets(a), nets(b)):
         for name, tensor in net_a['online'].items():
             assert np.array_equal(tensor.numpy(), net_b['online'][name].numpy()), name
+
+
+def test_a_graph_state_with_columns_of_different_lengths_is_refused():
+    state = graph_of([(0, 4, -0.1, 1, False), (1, 9, 100.0, 1, True)]).state_dict()
+    state['reward'] = state['reward'][:1]
+    with pytest.raises(ValueError, match='different lengths'):
+        TransitionGraph.from_state_dict(state)
