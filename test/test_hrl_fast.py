@@ -11,6 +11,7 @@ import torch
 
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import load_hparams
+from hrl_agent.learn.dqn import QLearner
 from hrl_agent.learn.replay import ReplayBuffer
 from hrl_agent.learn.trainers import build_trainer
 from kitchen_sim import Planner
@@ -273,3 +274,80 @@ def test_load_policy_acts_as_the_trainer_greedy_policy(tmp_path):
 def test_negative_per_step_reminds_are_refused_naming_the_key():
     with pytest.raises(ValueError, match='remind_updates_per_step'):
         load_hparams(fast(remind_updates_per_step=-1), 'hrl')
+
+
+def test_polishing_deviates_to_untried_actions_only_once_the_threshold_is_met(monkeypatch):
+    trainer = build_trainer('hrl', fast(polish_deviation=1.0), ['make_tea'], seed=0)
+    calls = []
+    original = QLearner.deviation
+
+    def recording(self, obs, exclude, rng):
+        choice = original(self, obs, exclude, rng)
+        calls.append(choice)
+        return choice
+    monkeypatch.setattr(QLearner, 'deviation', recording)
+    trainer.run(max_steps=150)
+    assert not trainer.tracker.reached and calls == []
+    trainer.tracker.threshold_steps = trainer.steps  # as if make_tea had met it
+    before = trainer.steps
+    trainer.run(max_steps=before + 150)
+    assert len(calls) == trainer.steps - before  # every step, with probability 1
+    assert any(choice is not None for choice in calls)
+
+
+def test_a_deviation_is_an_untried_allowed_action_and_none_once_all_were_tried():
+    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
+    learner = trainer.agent.subpolicies[0]
+    obs = trainer._observe(trainer.world.initial_state(), trainer.train_tasks[0].id)[1]
+    rng = np.random.default_rng(0)
+    for action in range(5):
+        learner.mark_tried(obs, action)
+    learner.mark_self_loop(obs, 7)
+    exclude = np.zeros(learner.num_actions, np.bool_)
+    exclude[8] = True
+    seen = {learner.deviation(obs, exclude, rng) for _ in range(300)}
+    assert seen == set(range(9, learner.num_actions)) | {5, 6}
+    for action in range(learner.num_actions):
+        learner.mark_tried(obs, action)
+    assert learner.deviation(obs, None, rng) is None
+
+
+def test_the_floor_keeps_an_untried_actions_network_value_where_it_is_higher():
+    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
+    learner = trainer.agent.subpolicies[0]
+    _, obs, obs_t = trainer._observe(trainer.world.initial_state(), trainer.train_tasks[0].id)
+    with torch.no_grad():
+        learner.online[-1].bias.zero_()
+        learner.online[-1].weight.zero_()
+        learner.online[-1].bias[3] = 50.0  # untried action 3: the network says 50
+    rng = np.random.default_rng(0)
+    picks = {learner.optimistic_greedy(obs, obs_t, rng) for _ in range(50)}
+    assert len(picks) > 1  # every untried action at untried_value: a tie
+    assert {learner.optimistic_greedy(obs, obs_t, rng, floor=True) for _ in range(20)} == {3}
+
+
+@pytest.mark.parametrize('deviation', [-0.1, 1.5])
+def test_a_polish_deviation_outside_zero_to_one_is_refused(deviation):
+    with pytest.raises(ValueError, match='polish_deviation'):
+        load_hparams(fast(polish_deviation=deviation), 'hrl')
+
+
+def test_polishing_resumes_bit_identically(tmp_path):
+    config = fast(polish_deviation=0.5)
+    whole = build_trainer('hrl', config, ['clean_stove'], seed=1, out_dir=tmp_path / 'w')
+    part = build_trainer('hrl', config, ['clean_stove'], seed=1, out_dir=tmp_path / 'p')
+    for trainer in (whole, part):  # polishing from the start (the tracker is checkpointed)
+        trainer.tracker.threshold_steps = 0
+    whole.run(max_steps=1200)
+    part.run(max_steps=600)
+    part.save()
+    resumed = build_trainer('hrl', config, ['clean_stove'], seed=1, out_dir=tmp_path / 'p',
+                            resume=True)
+    resumed.run(max_steps=1200)
+    assert resumed.tracker.reached
+    a = checkpoint.load(whole.save(tmp_path / 'a.pt'))
+    b = checkpoint.load(resumed.save(tmp_path / 'b.pt'))
+    assert a['steps'] == b['steps'] and a['polish_rng'] == b['polish_rng']
+    for sub_a, sub_b in zip(a['subpolicies'], b['subpolicies']):
+        for name, tensor in sub_a['online'].items():
+            assert torch.equal(tensor, sub_b['online'][name]), name

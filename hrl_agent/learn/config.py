@@ -233,6 +233,15 @@ class HRLConfig:
     updates are followed by a large-margin step on it (``path_margin``), so the new task's
     greedy policy takes the best way its buffer holds instead of looping on near-tied
     values."""
+    polish_deviation: float = 0.0
+    """Polishing, once every task of the run has met the threshold: untried actions act at
+    the higher of the network's value and ``untried_value`` (master and sub-policies, not
+    ``untried_value`` alone), and with this probability the acting sub-policy takes an
+    untried action (drawn uniformly among those not excluded or known costly no-ops) instead
+    of its choice. The greedy episode is the best way the buffers hold; a deviation from it
+    reaches states the networks' values, no longer overruled by the optimism, lead on from,
+    so shorter ways get found and stored. 0: off (its draws come from a generator of their
+    own, kept in checkpoints)."""
     finish_episode: bool = False
     """Let the episode running after N steps finish before the cycle ends (else it is cut)."""
     master_init: str = 'random'
@@ -305,6 +314,11 @@ class HRLConfig:
         _require(self.remind_target in ('td', 'snapshot'), 'remind_target', self.remind_target,
                  "'td' or 'snapshot'")
         _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')
+        _require(0 <= self.polish_deviation <= 1, 'polish_deviation', self.polish_deviation,
+                 'in [0, 1]')
+        _require(self.polish_deviation == 0 or self.subpolicy.count_optimism,
+                 'polish_deviation', self.polish_deviation,
+                 '0 without subpolicy.count_optimism (it deviates to untried actions)')
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,

@@ -405,16 +405,19 @@ class QLearner:
         return ~self.counts.tried[self.counts.row_indices(obs_rows)]
 
     def optimistic_greedy(self, obs: np.ndarray, obs_t: torch.Tensor, rng,
-                          exclude: np.ndarray | None = None) -> int:
+                          exclude: np.ndarray | None = None, floor: bool = False) -> int:
         """The greedy action with untried actions at ``untried_value`` (random among ties).
 
         ``exclude``: actions not to take while another action is left (one not excluded
-        and, with ``mask_self_loops``, not a known costly no-op).
+        and, with ``mask_self_loops``, not a known costly no-op). With ``floor`` an untried
+        action is worth the higher of its network value and ``untried_value``.
         """
         values = self.values_one(obs_t).numpy().reshape(-1).copy()
         row = self.counts.row_indices(obs[None])[0]
         if self.config.count_optimism:
-            values[~self.counts.tried[row]] = self.config.untried_value
+            untried = ~self.counts.tried[row]
+            values[untried] = np.maximum(values[untried], self.config.untried_value) if floor \
+                else self.config.untried_value
         if self.config.mask_self_loops:
             values[self.counts.loops[row]] = -np.inf
         if exclude is not None:
@@ -422,6 +425,22 @@ class QLearner:
             if left.any():
                 values[~left] = -np.inf
         return tie_break(values, rng)
+
+    def deviation(self, obs: np.ndarray, exclude: np.ndarray | None, rng) -> int | None:
+        """An untried action at ``obs`` drawn uniformly, or None where all were tried.
+
+        None excluded and no known costly no-op, where another untried action is left.
+        """
+        row = self.counts.row_indices(obs[None])[0]
+        untried = ~self.counts.tried[row]
+        if not untried.any():
+            return None
+        if self.config.mask_self_loops:
+            untried &= ~self.counts.loops[row]
+        if exclude is not None and (untried & ~exclude).any():
+            untried &= ~exclude
+        choices = np.flatnonzero(untried)
+        return int(choices[rng.integers(len(choices))]) if len(choices) else None
 
     def values_rows(self, obs_rows: np.ndarray) -> np.ndarray:
         """Q-values (rows, outputs) float32 of uint8 observation rows: one forward pass.

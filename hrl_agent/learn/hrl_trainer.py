@@ -50,6 +50,7 @@ class HRLTrainer(Trainer):
         self._buffer_files = {}  # (kind, task id) -> file in out_dir/replay holding it
         # remind_masters' minibatches: apart from self.rng, which drives everything else
         self.master_remind_rng = np.random.default_rng(derived_seed(self.seed, 6))
+        self.polish_rng = np.random.default_rng(derived_seed(self.seed, 7))  # its deviations
         self.old_paths = {}  # remind_paths: old task id -> its greedy episode (a buffer)
         # imprint_new_way: the new task's best stored way, recorded at every cycle's start
         # (so a resume, which starts at a cycle, records it again)
@@ -156,11 +157,12 @@ class HRLTrainer(Trainer):
             eps_master = epsilon(self.steps - master_base, m_cfg.eps_start, m_cfg.eps_end,
                                  m_cfg.eps_decay)
             eps_sub = epsilon(self.steps, s_cfg.eps_start, s_cfg.eps_end, s_decay)
+            polishing = cfg.polish_deviation > 0 and self.tracker.reached
             explored = rng.random() < eps_master
             if explored:
                 k = int(rng.integers(num_k))
             elif not memo:
-                k = master.optimistic_greedy(obs, obs_t, rng)
+                k = master.optimistic_greedy(obs, obs_t, rng, floor=polishing)
             else:
                 k = master_greedy.get(key)
                 if k is None:
@@ -169,7 +171,11 @@ class HRLTrainer(Trainer):
                 action = int(rng.integers(NUM_ACTIONS))
             elif not memo:
                 taken = episode_taken.get(key) if cfg.avoid_repeats else None
-                action = subpolicies[k].optimistic_greedy(obs, obs_t, rng, taken)
+                action = subpolicies[k].optimistic_greedy(obs, obs_t, rng, taken,
+                                                          floor=polishing)
+                if polishing and self.polish_rng.random() < cfg.polish_deviation:
+                    deviation = subpolicies[k].deviation(obs, taken, self.polish_rng)
+                    action = action if deviation is None else deviation
             else:
                 action = sub_greedy[k].get(key)
                 if action is None:
@@ -469,6 +475,7 @@ class HRLTrainer(Trainer):
         state.update(self.agent.state_dict(
             full_masters=not cfg.reset_master_each_cycle or cfg.remind_masters))
         state.update(master_remind_rng=json.dumps(self.master_remind_rng.bit_generator.state),
+                     polish_rng=json.dumps(self.polish_rng.bit_generator.state),
                      old_paths={str(t): path.state_dict() for t, path in self.old_paths.items()})
         state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
                      added_subpolicies=self.added_subpolicies,
@@ -531,9 +538,9 @@ class HRLTrainer(Trainer):
         if self.config.remind_target == 'snapshot' and self.new_task is not None:
             self.agent.freeze_remind_teachers(state.get('remind_teachers') if resume else None)
         if resume:
-            if 'master_remind_rng' in state:  # older checkpoints: none
-                self.master_remind_rng.bit_generator.state = json.loads(
-                    state['master_remind_rng'])
+            for name in ('master_remind_rng', 'polish_rng'):  # older checkpoints: none
+                if name in state:
+                    getattr(self, name).bit_generator.state = json.loads(state[name])
             for task, path_state in (state.get('old_paths') or {}).items():
                 path = self.old_paths[int(task)] = ReplayBuffer(int(path_state['capacity']),
                                                                 OBS_SIZE)
