@@ -295,3 +295,20 @@ def test_the_quiet_rerun_of_the_main_job_trains_as_the_committed_one():
     assert f'took {run_time["since_launch_s"]:.0f} s ' \
         f'({run_time["since_launch_s"] / 600:.2f}x; the runner {run_time["wall_s"]:.0f} s;' in text
     assert f'{run_time["since_launch_s"] - 600:.0f} s over the ten minutes' in text
+
+
+def test_polish_table_matches_its_run_summaries():
+    expected = []
+    for task in ('make_pancakes', 'make_soup', 'clean_stove'):
+        for seed in (0, 1):
+            row = [task, str(seed)]
+            for name in ('hrl_fast', 'hrl_fast_polish'):
+                run = json.loads((REPO / f'results/polish/{name}_{task}_seed{seed}.json')
+                                 .read_text())
+                assert run['tasks'] == [task] and run['steps'] >= 30000
+                threshold = run['steps_to_threshold']
+                row += [f'{threshold:,}' if threshold else '-',
+                        f"{run['accuracy'][task] * 100:.0f}%, {run['mean_length'][task]:.0f}"
+                        f" / {run['optimal_length'][task]:.0f}"]
+            expected.append(row)
+    assert table_after('<!-- polish: results/polish/ -->') == expected
