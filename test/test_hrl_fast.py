@@ -302,11 +302,13 @@ def test_a_deviation_is_an_untried_allowed_action_and_none_once_all_were_tried()
     rng = np.random.default_rng(0)
     for action in range(5):
         learner.mark_tried(obs, action)
-    learner.mark_self_loop(obs, 7)
     exclude = np.zeros(learner.num_actions, np.bool_)
     exclude[8] = True
     seen = {learner.deviation(obs, exclude, rng) for _ in range(300)}
-    assert seen == set(range(9, learner.num_actions)) | {5, 6}
+    assert seen == set(range(5, learner.num_actions)) - {8}
+    exclude[5:] = True  # every untried action excluded: any of them
+    assert {learner.deviation(obs, exclude, rng) for _ in range(300)} == \
+        set(range(5, learner.num_actions))
     for action in range(learner.num_actions):
         learner.mark_tried(obs, action)
     assert learner.deviation(obs, None, rng) is None

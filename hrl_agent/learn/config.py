@@ -237,8 +237,8 @@ class HRLConfig:
     """Polishing, once every task of the run has met the threshold: untried actions act at
     the higher of the network's value and ``untried_value`` (master and sub-policies, not
     ``untried_value`` alone), and with this probability the acting sub-policy takes an
-    untried action (drawn uniformly among those not excluded or known costly no-ops) instead
-    of its choice. The greedy episode is the best way the buffers hold; a deviation from it
+    untried action (drawn uniformly; none ``avoid_repeats`` excludes while another is left)
+    instead of its choice. The greedy episode is the best way the buffers hold; a deviation from it
     reaches states the networks' values, no longer overruled by the optimism, lead on from,
     so shorter ways get found and stored. 0: off (its draws come from a generator of their
     own, kept in checkpoints)."""

@@ -429,18 +429,16 @@ class QLearner:
     def deviation(self, obs: np.ndarray, exclude: np.ndarray | None, rng) -> int | None:
         """An untried action at ``obs`` drawn uniformly, or None where all were tried.
 
-        None excluded and no known costly no-op, where another untried action is left.
+        None of ``exclude`` while another untried action is left (a costly no-op is known
+        only once tried, so none is untried).
         """
-        row = self.counts.row_indices(obs[None])[0]
-        untried = ~self.counts.tried[row]
+        untried = ~self.counts.tried[self.counts.row_indices(obs[None])[0]]
         if not untried.any():
             return None
-        if self.config.mask_self_loops:
-            untried &= ~self.counts.loops[row]
         if exclude is not None and (untried & ~exclude).any():
             untried &= ~exclude
         choices = np.flatnonzero(untried)
-        return int(choices[rng.integers(len(choices))]) if len(choices) else None
+        return int(choices[rng.integers(len(choices))])
 
     def values_rows(self, obs_rows: np.ndarray) -> np.ndarray:
         """Q-values (rows, outputs) float32 of uint8 observation rows: one forward pass.
