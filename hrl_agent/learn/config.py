@@ -278,6 +278,9 @@ class HRLConfig:
     """torch.set_num_threads for the run (per update worker); 0 leaves torch's default."""
     parallel_updates: bool = True
     """Run the master's and each sub-policy's updates on their own threads (same weights)."""
+    fuse_updates: bool = False
+    """Without ``parallel_updates``: run the sub-policies' updates of a step as one batched
+    pass (``fused.fused_update``; the same weights, bit for bit, at one torch thread)."""
     flush_denormal: bool = True
     """Flush subnormal floats to zero in training (subnormal CPU arithmetic is far slower)."""
     master: QLearnerConfig = QLearnerConfig(
@@ -324,6 +327,9 @@ class HRLConfig:
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
                  'reset_old_masters', self.reset_old_masters,
                  "false with master_init 'random' (the old tasks would get random masters)")
+        _require(not (self.fuse_updates and self.parallel_updates), 'fuse_updates',
+                 self.fuse_updates, 'false with parallel_updates (it fuses the one-thread '
+                 "runner's updates)")
         _require(self.master_init == 'random' or not self.parallel_updates, 'parallel_updates',
                  self.parallel_updates, "false with master_init 'subpolicies' (a master's "
                  'update reads the sub-policies)')

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from hrl_agent.learn import fused
 from hrl_agent.learn.config import QLearnerConfig
 from hrl_agent.learn.float_mode import set_flush_denormal
 from hrl_agent.learn.networks import encode, encode_cells, encoded_size, init_network, \
@@ -709,13 +710,19 @@ class UpdateRunner:
     block, and each update is the same operations on the same tensors, with the caller's
     torch thread count, whichever thread runs it. Torch releases the GIL inside its
     operations, so the threads run on separate cores.
+
+    With ``fuse`` (one thread) the Q-learning updates of learners of one shape run as
+    batched passes (``fused.fused_update``): the r-th jobs of consecutive fusable lanes
+    together, lane order kept around every learner that is not fusable (a master reads the
+    sub-policies through its prior). The same weights, bit for bit.
     """
 
-    def __init__(self, threads: int = 1, flush_denormal: bool = False):
+    def __init__(self, threads: int = 1, flush_denormal: bool = False, fuse: bool = False):
         if threads < 1:
             raise ValueError(f'update threads must be >= 1, got {threads}')
         self.threads = threads
         self.flush_denormal = flush_denormal
+        self.fuse = fuse
         self._executor = None
 
     def run(self, jobs) -> list:
@@ -731,6 +738,9 @@ class UpdateRunner:
         workers = min(self.threads, len(lanes))
         if workers <= 1:
             self._set_float_mode()
+            if self.fuse:
+                _run_lanes_fused(lanes, losses)
+                return losses
             for lane in lanes:
                 _run_jobs(lane.learner, lane.jobs, losses)
             return losses
@@ -772,6 +782,54 @@ class UpdateRunner:
     def _set_float_mode(self):
         # flush-to-zero is per thread: this thread and its own OpenMP workers
         set_flush_denormal(self.flush_denormal)
+
+
+def _run_lanes_fused(lanes, losses):
+    """The serial runner's work with the updates of consecutive fusable lanes fused."""
+    segment = []
+    for lane in lanes:
+        if fused.fusable(lane.learner):
+            segment.append(lane)
+            continue
+        _run_segment(segment, losses)
+        segment = []
+        _run_jobs(lane.learner, lane.jobs, losses)
+    _run_segment(segment, losses)
+
+
+def _run_segment(lanes, losses):
+    """Lanes of independent learners, round by round: each round's Q updates fused.
+
+    Round r holds the r-th job of every lane; each lane's jobs stay in order, and learners
+    of different lanes share nothing an update writes, so the rounds compute what running
+    the lanes one after the other computes.
+    """
+    if len(lanes) < 2:
+        for lane in lanes:
+            _run_jobs(lane.learner, lane.jobs, losses)
+        return
+    for r in range(max(len(lane.jobs) for lane in lanes)):
+        groups = {}  # fusion key -> [(learner, slot, batch)]
+        for lane in lanes:
+            if r >= len(lane.jobs):
+                continue
+            slot, buffer, indices, target = lane.jobs[r]
+            if not isinstance(target, bool):
+                _run_jobs(lane.learner, [lane.jobs[r]], losses)
+                continue
+            batch = buffer.gather(indices)
+            if target:
+                batch = batch._replace(action=batch.option)
+            key = fused.fusion_key(lane.learner, len(indices))
+            groups.setdefault(key, []).append((lane.learner, slot, batch))
+        for group in groups.values():
+            if len(group) == 1:
+                learner, slot, batch = group[0]
+                losses[slot] = learner.update(batch)
+                continue
+            learners, slots, batches = zip(*group)
+            for slot, loss in zip(slots, fused.fused_update(learners, batches)):
+                losses[slot] = loss
 
 
 def _run_jobs(learner, jobs, losses):

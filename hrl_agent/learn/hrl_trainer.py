@@ -42,7 +42,7 @@ class HRLTrainer(Trainer):
     def _build_agent(self):
         self.agent = HierarchicalAgent(self.config, OBS_SIZE, NUM_ACTIONS, self.seed)
         self._updates = UpdateRunner(usable_cores() if self.config.parallel_updates else 1,
-                                     self.config.flush_denormal)
+                                     self.config.flush_denormal, self.config.fuse_updates)
         self.cycle = 0
         self.added_subpolicies = 0
         self.master_reset_step = {}  # task id -> env step of its master's last reset

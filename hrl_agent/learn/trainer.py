@@ -30,7 +30,7 @@ REPLAY_DIR = 'replay'
 # leave the learning rule as it is (flush_denormal only rounds values below 1.2e-38 to 0;
 # a run resumed with it changed is a valid continuation, not a bit-identical one)
 RESUMABLE_CHANGES = {'cycles', 'episodes', 'checkpoint', 'torch_threads', 'parallel_updates',
-                     'flush_denormal'}
+                     'flush_denormal', 'fuse_updates'}
 
 
 def locked(method):
