@@ -21,6 +21,7 @@ avoid_repeats: true
 relabel: true
 polish_deviation: 0.05
 parallel_updates: false
+fuse_updates: true
 torch_threads: 1
 master:
   hidden_sizes: [64, 64]

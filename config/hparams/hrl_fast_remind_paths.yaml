@@ -22,6 +22,7 @@ shared_counts: true
 avoid_repeats: true
 relabel: true
 parallel_updates: false
+fuse_updates: true
 torch_threads: 1
 master:
   hidden_sizes: [64, 64]

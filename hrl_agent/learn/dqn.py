@@ -249,6 +249,7 @@ class QLearner:
         # uint8 rows -> (rows, outputs) added to every output of both networks (a master's
         # prior from its sub-policies); None: the networks alone
         self.prior = None
+        self.fused_stack = None  # the fused._Stack its parameters are views of, once fused
         self.reinitialise(generator)
 
     def _clear_tables(self):

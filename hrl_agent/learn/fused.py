@@ -17,7 +17,7 @@ the serial updates. Only learners ``fusable`` covers take this path; the runner
 import numpy as np
 import torch
 
-from hrl_agent.learn.networks import CellInput, encode_cells, linear_layers
+from hrl_agent.learn.networks import CellInput, encode_cells, linear_layers, MLPBackprop
 
 
 def fusable(learner) -> bool:
@@ -38,13 +38,69 @@ def fusion_key(learner, batch_size: int) -> tuple:
     return learner.config, learner.num_actions, batch_size
 
 
+class _Stack:
+    """K learners' online and target parameters as slices of stacked tensors.
+
+    Made on a fused call: each parameter (and each online ``.grad``) becomes a view of its
+    slice, so the optimisers, target syncs and weight loads, which all write in place, keep
+    the stack current, and a fused pass reads and writes the K networks without copies.
+    ``holds`` tells whether the views still stand (a learner given a new network leaves).
+    """
+
+    def __init__(self, learners):
+        self.learners = tuple(learners)
+        self.nets = [(learner.online, learner.target) for learner in learners]
+        self.online = _adopt([learner.online for learner in learners], grads=True)
+        self.target = _adopt([learner.target for learner in learners], grads=False)
+        self._views = [(param, param.data_ptr(), None if param.grad is None
+                        else param.grad.data_ptr())
+                       for online, target in self.nets
+                       for net in (online, target) for param in net.parameters()]
+        for learner in learners:
+            # the old MLPBackprop keeps views of the old bias tensors; the bound Adam step
+            # the old gradient tensors
+            learner.backprop = MLPBackprop(learner.online)
+            learner.adam_step.reset()
+            learner.fused_stack = self
+
+    def holds(self, learners) -> bool:
+        """Whether this stack is these learners', in this order, all views standing."""
+        return len(learners) == len(self.learners) and \
+            all(a is b for a, b in zip(learners, self.learners)) and \
+            all(learner.online is online and learner.target is target
+                for learner, (online, target) in zip(learners, self.nets)) and \
+            all(param.data_ptr() == data and (grad is None or (
+                param.grad is not None and param.grad.data_ptr() == grad))
+                for param, data, grad in self._views)
+
+
 @torch.no_grad()
-def _stacked(nets) -> list:
-    """[(weights (K, out, in), biases (K, out))] per layer, input first: copies."""
+def _adopt(nets, grads: bool) -> list:
+    """[(weights (K, out, in), biases (K, out)[, their gradients])] per layer, input first.
+
+    The stacks start as copies of the networks' parameters, which then become views of
+    their slices (and, with ``grads``, their ``.grad`` views of the gradient stacks).
+    """
     per_net = [linear_layers(net) for net in nets]
-    return [(torch.stack([layers[i].weight for layers in per_net]),
-             torch.stack([layers[i].bias for layers in per_net]))
-            for i in range(len(per_net[0]))]
+    layers = []
+    for i in range(len(per_net[0])):
+        weight = torch.stack([net[i].weight.detach() for net in per_net])
+        bias = torch.stack([net[i].bias.detach() for net in per_net])
+        stacks = (weight, bias) + ((torch.zeros_like(weight), torch.zeros_like(bias))
+                                   if grads else ())
+        for k, net in enumerate(per_net):
+            for j, param in enumerate((net[i].weight, net[i].bias)):
+                param.data = stacks[j][k]
+                if grads:
+                    param.grad = stacks[2 + j][k]
+        layers.append(stacks)
+    return layers
+
+
+def stack_of(learners) -> _Stack:
+    """The learners' ``_Stack``, made (their parameters moved into it) when none holds."""
+    stack = getattr(learners[0], 'fused_stack', None)
+    return stack if stack is not None and stack.holds(learners) else _Stack(learners)
 
 
 def _cell_columns(weight: torch.Tensor, cells: torch.Tensor) -> torch.Tensor:
@@ -53,13 +109,20 @@ def _cell_columns(weight: torch.Tensor, cells: torch.Tensor) -> torch.Tensor:
 
 
 def _target_pass(layers, x: CellInput, shape) -> torch.Tensor:
-    """``run_network`` of each slice on its rows (batch-major, as ``first_layer`` runs)."""
-    cells, rest = x.cell.view(shape), x.rest.view(*shape, -1)
-    weight, bias = layers[0]
+    """``run_network`` of each slice on its rows (batch-major, as ``first_layer`` runs).
+
+    ``shape``: (K, rows); the rows of ``x`` are the K slices' rows one after the other, or
+    (``x`` of ``rows`` rows) the same rows for every slice.
+    """
+    cells, rest = x.cell, x.rest
+    if len(cells) == shape[1]:
+        cells, rest = cells.expand(shape), rest.expand(shape[0], *rest.shape)
+    cells, rest = cells.reshape(shape), rest.reshape(*shape, -1)
+    weight, bias = layers[0][:2]
     split = weight.shape[2] - rest.shape[2]
     out = torch.baddbmm(bias.unsqueeze(1), rest, weight[:, :, split:].transpose(1, 2))
     out.add_(_cell_columns(weight, cells).transpose(1, 2))
-    for weight, bias in layers[1:]:
+    for weight, bias in (layer[:2] for layer in layers[1:]):
         out = torch.baddbmm(bias.unsqueeze(1), torch.relu(out), weight.transpose(1, 2))
     return out
 
@@ -67,47 +130,50 @@ def _target_pass(layers, x: CellInput, shape) -> torch.Tensor:
 def _online_pass(layers, x: CellInput, shape) -> list:
     """``MLPBackprop.forward`` of each slice (feature-major): every layer's output (K, out, B)."""
     cells, rest = x.cell.view(shape), x.rest.view(*shape, -1)
-    weight, bias = layers[0]
+    weight, bias = layers[0][:2]
     split = weight.shape[2] - rest.shape[2]
     out = _cell_columns(weight, cells)
     out.baddbmm_(weight[:, :, split:], rest.transpose(1, 2))
     out.add_(bias.unsqueeze(2))
     outputs = [out]
-    for weight, bias in layers[1:]:
+    for weight, bias in (layer[:2] for layer in layers[1:]):
         outputs[-1].relu_()
         outputs.append(torch.baddbmm(bias.unsqueeze(2), weight, outputs[-1]))
     return outputs
 
 
-def _backward(learners, layers, outputs, x: CellInput, shape, grad_output: torch.Tensor):
-    """``MLPBackprop.backward`` of each slice, into each learner's ``.grad`` tensors."""
+def _backward(layers, outputs, x: CellInput, shape, grad_output: torch.Tensor):
+    """``MLPBackprop.backward`` of each slice, into the stacked ``.grad`` tensors."""
     cells, rest = x.cell.view(shape), x.rest.view(*shape, -1)
-    own = [linear_layers(learner.online) for learner in learners]
     ones = torch.ones(shape[1])
     top = len(layers) - 1
     grad = grad_output  # batch-major (K, B, out)
     grad_t = grad_output.transpose(1, 2).contiguous()
     for i in range(top, -1, -1):
+        weight, _, weight_grad, bias_grad = layers[i]
         if i == 0:
-            for k, per_learner in enumerate(own):
-                weight_grad = per_learner[0].weight.grad
-                split = weight_grad.shape[1] - rest.shape[2]
-                weight_grad[:, :split].zero_()
-                weight_grad[:, :split].index_add_(1, cells[k], grad_t[k])
-                torch.mm(grad_t[k], rest[k], out=weight_grad[:, split:])
+            split = weight_grad.shape[2] - rest.shape[2]
+            weight_grad[:, :, :split].zero_()
+            for k in range(shape[0]):
+                weight_grad[k, :, :split].index_add_(1, cells[k], grad_t[k])
+                torch.mm(grad_t[k], rest[k], out=weight_grad[k, :, split:])
         else:
-            weight_grads = torch.bmm(grad_t, outputs[i - 1].transpose(1, 2))
-            for k, per_learner in enumerate(own):
-                per_learner[i].weight.grad.copy_(weight_grads[k])
-        for k, per_learner in enumerate(own):
-            torch.mv(grad_t[k], ones, out=per_learner[i].bias.grad)
+            torch.bmm(grad_t, outputs[i - 1].transpose(1, 2), out=weight_grad)
+        for k in range(shape[0]):  # the sum over rows, as mv (a batched sum rounds apart)
+            torch.mv(grad_t[k], ones, out=bias_grad[k])
         if i > 0:
-            below_t = torch.bmm(grad, layers[i][0]).transpose(1, 2).contiguous()
+            below_t = torch.bmm(grad, weight).transpose(1, 2).contiguous()
             torch.ops.aten.threshold_backward.grad_input(below_t, outputs[i - 1], 0.0,
                                                          grad_input=below_t)
             if i > 1:
                 grad = below_t.transpose(1, 2).contiguous()
             grad_t = below_t
+
+
+@torch.no_grad()
+def stacked_values(learners, x: CellInput) -> torch.Tensor:
+    """(K, rows, outputs): every learner's ``run_network`` values of the same rows."""
+    return _target_pass(stack_of(learners).online, x, (len(learners), len(x.cell)))
 
 
 def _next_values(learners, batches, values: np.ndarray) -> np.ndarray:
@@ -141,9 +207,9 @@ def fused_update(learners, batches) -> list:
     cfg = learners[0].config
     shape = (len(learners), len(batches[0].obs))
     rows = np.arange(shape[1])
+    stack = stack_of(learners)
     next_inputs = encode_cells(np.concatenate([b.next_obs for b in batches]).astype(np.float32))
-    next_values = _target_pass(_stacked([learner.target for learner in learners]),
-                               next_inputs, shape).numpy()
+    next_values = _target_pass(stack.target, next_inputs, shape).numpy()
     next_q = _next_values(learners, batches, next_values).reshape(shape)
     reward = np.stack([batch.reward for batch in batches])
     terminated = np.stack([batch.terminated for batch in batches])
@@ -154,7 +220,7 @@ def fused_update(learners, batches) -> list:
         target = np.stack([np.maximum(t, b.bound) if b.bound is not None else t
                            for t, b in zip(target, batches)])
     target = target.astype(np.float32)
-    layers = _stacked([learner.online for learner in learners])
+    layers = stack.online
     inputs = encode_cells(np.concatenate([batch.obs for batch in batches]))
     outputs = _online_pass(layers, inputs, shape)
     q_all = outputs[-1].transpose(1, 2).numpy()
@@ -172,7 +238,7 @@ def fused_update(learners, batches) -> list:
     grad_out = np.zeros(q_all.shape, np.float32)
     for k in range(shape[0]):
         grad_out[k, rows, actions[k]] = grad_q[k]
-    _backward(learners, layers, outputs, inputs, shape, torch.from_numpy(grad_out))
+    _backward(layers, outputs, inputs, shape, torch.from_numpy(grad_out))
     for learner in learners:
         learner.adam_step.step(learner.optimizer)
         learner.count_update()

@@ -11,6 +11,7 @@ import copy
 import numpy as np
 import torch
 
+from hrl_agent.learn import fused
 from hrl_agent.learn.config import HRLConfig
 from hrl_agent.learn.dqn import load_weights, QLearner
 from hrl_agent.learn.networks import grow_output
@@ -113,6 +114,16 @@ class HierarchicalAgent:
         first = self.subpolicies[0]
         inputs = first.net_inputs(obs_rows.astype(np.float32))
         masks = first.acting_masks(obs_rows)
+        if self.config.fuse_updates and self.config.shared_counts and \
+                all(fused.fusable(learner) for learner in self.subpolicies):
+            # one batched pass for all K (the same values as K passes, bit for bit)
+            values = fused.stacked_values(self.subpolicies, inputs).numpy().astype(np.float64)
+            untried, loops = masks
+            if untried is not None:
+                values[:, untried] = first.config.untried_value
+            if loops is not None:
+                values[:, loops] = -np.inf
+            return np.ascontiguousarray(values.max(axis=2).T)
         return np.stack([learner.acting_values(
             obs_rows, inputs, masks if learner.counts is first.counts else None).max(axis=1)
             for learner in self.subpolicies], axis=1)
