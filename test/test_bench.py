@@ -123,3 +123,26 @@ def test_sparse_bench_refuses_bad_flags(capsys):
         sparse_bench.main(['--rounds', '0'])
     assert exit_info.value.code == 2
     assert '--rounds must be at least 1' in capsys.readouterr().err
+
+
+def test_fused_bench_times_both_paths_to_the_same_weights(tmp_path):
+    from hrl_agent.lab import fused_bench
+    out = tmp_path / 'fused.json'
+    assert fused_bench.main(['--warm', '600', '--blocks', '3', '--rounds', '1',
+                             '--out', str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report['same_weights'] is True
+    for name in ('serial', 'fused'):
+        (measured,) = report['paths'][name]
+        assert measured['ms_per_block'] > 0
+        # 3 sub-policies on the new task, 2 reminds of 3, and the new task's master once its
+        # buffer holds a batch (600 steps may all have been the other task's)
+        assert measured['updates_per_block'] in (9, 10)
+
+
+def test_fused_bench_refuses_bad_flags(capsys):
+    from hrl_agent.lab import fused_bench
+    with pytest.raises(SystemExit) as exit_info:
+        fused_bench.main(['--blocks', '1'])
+    assert exit_info.value.code == 2
+    assert '--blocks must be at least 2' in capsys.readouterr().err

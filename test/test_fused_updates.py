@@ -167,3 +167,25 @@ def test_a_fused_lifelong_stage_trains_the_serial_weights(tmp_path):
 def test_fused_updates_need_the_serial_runner():
     with pytest.raises(ValueError, match='fuse_updates'):
         HRLConfig(fuse_updates=True, parallel_updates=True, master_init='random')
+
+
+def test_a_fused_run_resumes_bit_identically(tmp_path):
+    """A resume loads into fresh parameters, which the first fused call stacks again."""
+    config = fast_lifelong(True)
+    whole = build_trainer('hrl', config, ['make_tea'], seed=2, out_dir=tmp_path / 'w')
+    whole.run(max_steps=600)
+    part = build_trainer('hrl', config, ['make_tea'], seed=2, out_dir=tmp_path / 'p')
+    part.run(max_steps=300)
+    part.save()
+    resumed = build_trainer('hrl', config, ['make_tea'], seed=2, out_dir=tmp_path / 'p',
+                            resume=True)
+    assert all(learner.fused_stack is None for learner in resumed.agent.subpolicies)
+    resumed.run(max_steps=600)
+    assert resumed.agent.subpolicies[0].fused_stack is not None
+    a = checkpoint.load(whole.save(tmp_path / 'a.pt'))
+    b = checkpoint.load(resumed.save(tmp_path / 'b.pt'))
+    assert a['steps'] == b['steps']
+    for sub_a, sub_b in zip(a['subpolicies'], b['subpolicies']):
+        for net in ('online', 'target'):
+            for name, tensor in sub_a[net].items():
+                assert torch.equal(tensor, sub_b[net][name]), (net, name)

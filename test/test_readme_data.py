@@ -55,29 +55,23 @@ def test_main_job_wall_time_is_the_runners_own():
     assert f'{run_time["since_launch_s"] / 600:.2f}x the ten minutes' in text
 
 
-def test_main_job_rerun_time_is_its_summarys():
+def test_main_job_earlier_runs_are_quoted_from_their_summaries():
     folder = REPO / 'results/main_job'
     morning = json.loads((folder / 'hrl_fast_2026-12-21T13-52_summary.json').read_text())
     rerun = json.loads((folder / 'rerun_2026-12-21T16-12_summary.json').read_text())
-    committed = json.loads((folder / 'summary.json').read_text())
-    # the previous version (hrl_fast) run twice: the same steps, accuracies and retention
+    # the version before the guarded stages (hrl_fast) run twice: the same steps, accuracies
+    # and retention
     assert rerun['metrics'] == morning['metrics']
     for stage, agents in morning['stages'].items():
         for agent, result in agents.items():
             for name in ('steps', 'accuracy', 'retention', 'reached'):
                 assert rerun['stages'][stage][agent][name] == result[name]
-                # this version trains everything but the hierarchy's guarded stages alike
-                if agent != 'hrl' or stage not in ('4.1.5', '4.1.6'):
-                    assert committed['stages'][stage][agent][name] == result[name]
     text = ' '.join(README.split())
-    morning_s = morning['run_time']['since_launch_s']
-    assert f'which finished in {morning_s:.0f} s ({morning_s / 600:.2f}x the ten minutes;' in text
-    rerun_s = rerun['run_time']['since_launch_s']
-    assert f'which took {rerun_s:.0f} s ({rerun_s / 600:.2f}x;' in text
-    seconds = [round(run['stages']['4.1.4']['hrl']['time_s'][0])
-               for run in (committed, morning, rerun)]
-    assert "its 4.1.4 took {} s here, {} s in that version's run".format(*seconds[:2]) in text
-    assert f'and {seconds[2]} s in a rerun' in text
+    for run, wording in ((morning, 'finished in {:.0f} s on a fresh clone in the morning '
+                                   '({:.2f}x;'),
+                         (rerun, 'in {:.0f} s in a loaded rerun ({:.2f}x;')):
+        seconds = run['run_time']['since_launch_s']
+        assert wording.format(seconds, seconds / 600) in text
 
 
 def test_detour_table_matches_its_file():
@@ -281,20 +275,30 @@ def test_hierarchy_variants_table_matches_its_summaries():
     assert table_after('<!-- hierarchy variants: results/main_job/summary.json') == expected
 
 
-def test_the_quiet_rerun_of_the_main_job_trains_as_the_committed_one():
+def test_the_serial_runs_of_the_main_job_train_as_the_committed_fused_one():
     folder = REPO / 'results/main_job'
     committed = json.loads((folder / 'summary.json').read_text())
-    rerun = json.loads((folder / 'rerun_2026-12-21T20-32_summary.json').read_text())
-    assert rerun['metrics'] == committed['metrics']
-    for stage, agents in committed['stages'].items():
-        for agent, result in agents.items():
-            for name in ('steps', 'accuracy', 'retention', 'reached'):
-                assert rerun['stages'][stage][agent][name] == result[name]
-    run_time = rerun['run_time']
+    assert committed['profile']['hparams']['hrl'] == 'hrl_fast_remind_paths'
     text = ' '.join(README.split())
-    assert f'took {run_time["since_launch_s"]:.0f} s ' \
-        f'({run_time["since_launch_s"] / 600:.2f}x; the runner {run_time["wall_s"]:.0f} s;' in text
-    assert f'{run_time["since_launch_s"] - 600:.0f} s over the ten minutes' in text
+    serial = {name: json.loads((folder / f'{name}_summary.json').read_text())
+              for name in ('serial_2026-12-21T18-59', 'rerun_2026-12-21T20-32')}
+    for run in serial.values():
+        assert run['metrics'] == committed['metrics']
+        for stage, agents in committed['stages'].items():
+            for agent, result in agents.items():
+                for name in ('steps', 'accuracy', 'retention', 'reached'):
+                    assert run['stages'][stage][agent][name] == result[name]
+    loaded = serial['serial_2026-12-21T18-59']['run_time']['since_launch_s']
+    assert f'whose committed run took {loaded:.0f} s on a loaded machine ' \
+        f'({loaded / 600:.2f}x;' in text
+    quiet = serial['rerun_2026-12-21T20-32']['run_time']
+    assert f'took {quiet["since_launch_s"]:.0f} s ({quiet["since_launch_s"] / 600:.2f}x; ' \
+        f'the runner {quiet["wall_s"]:.0f} s;' in text
+    seconds = [', '.join(f"{run['stages'][stage]['hrl']['time_s'][0]:.0f}"
+                         for stage in ('4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
+               for run in (committed, serial['rerun_2026-12-21T20-32'])]
+    assert 'reached their thresholds in {} and {} s of training here against {} and {} s in ' \
+        'that rerun'.format(*seconds[0], *seconds[1]) in text
 
 
 def test_polish_table_matches_its_run_summaries():
@@ -312,3 +316,19 @@ def test_polish_table_matches_its_run_summaries():
                         f" / {run['optimal_length'][task]:.0f}"]
             expected.append(row)
     assert table_after('<!-- polish: results/polish/ -->') == expected
+
+
+def test_the_fused_updates_figures_are_the_benchmarks_and_the_main_jobs():
+    docs = ' '.join((REPO / 'docs/agents.md').read_text(encoding='utf-8').split())
+    bench = json.loads((REPO / 'results/bench/fused_updates.json').read_text())
+    assert bench['same_weights'] is True
+    mean = bench['mean_ms_per_block']
+    assert f"{mean['serial']:.1f} ms a block serial, {mean['fused']:.1f} ms fused " \
+        f"({bench['fused_over_serial']:.2f}x)" in docs
+    assert f"`{bench['command']}`" in docs
+    folder = REPO / 'results/main_job'
+    fused, serial = (json.loads((folder / name).read_text())['stages'] for name in
+                     ('summary.json', 'rerun_2026-12-21T20-32_summary.json'))
+    ratios = [fused[stage]['hrl']['time_s'][0] / serial[stage]['hrl']['time_s'][0]
+              for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    assert f'thresholds in {min(ratios):.2f}-{max(ratios):.2f}x the seconds' in docs
