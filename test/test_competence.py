@@ -63,3 +63,39 @@ def test_bad_input_is_refused_before_any_run(tmp_path, capsys):
                             '--out', str(out)]) == 2
     assert competence.main(['--layout', 'nowhere', '--out', str(out)]) == 2
     assert not out.exists()
+
+
+def test_near_optimal_runs_train_on_to_a_short_greedy_episode():
+    record = competence.measure('dqn_table', 'dqn_table', 'make_pancakes', 0, None, 60000,
+                                2000, 1, near_optimal=100.0)  # any solving episode is short
+    assert record['near_optimal'] == 100.0
+    assert record['near_optimal_steps'] == record['greedy_steps']
+    assert record['near_optimal_length_ratio'] == record['greedy_length_ratio']
+    strict = competence.measure('dqn_table', 'dqn_table', 'make_pancakes', 0, None, 14000,
+                                2000, 1, near_optimal=1.0)
+    # the table's greedy episode stays 3.1x the optimum: the run trains on to its budget
+    assert strict['greedy_steps'] is not None and strict['greedy_length_ratio'] > 1.0
+    assert strict['near_optimal_steps'] is None and strict['near_optimal_length_ratio'] is None
+    assert strict['steps'] >= 14000 and strict['evaluations'][-1][0] >= 14000
+
+
+def test_near_optimal_fields_appear_only_in_the_rows_of_runs_that_asked():
+    base = {'learner': 'x', 'layout': 'l', 'task': 't', 'threshold_time_s': 1.0,
+            'threshold_steps': 5, 'greedy_time_s': 1.0, 'greedy_steps': 6,
+            'greedy_length_ratio': 1.5, 'steps': 10}
+    (plain,) = competence.summarize([base])
+    assert 'near_optimal' not in plain and 'near' not in competence.markdown([plain])
+    asked = [dict(base, near_optimal=1.1, near_optimal_steps=steps, near_optimal_time_s=2.0,
+                  near_optimal_length_ratio=1.0) for steps in (8, 12)]
+    (row,) = competence.summarize(asked)
+    assert row['near_optimal_reached'] == 2 and row['median_near_optimal_steps'] == 10
+    table = competence.markdown([row])
+    assert 'greedy within 1.1x: seeds, median steps, s |' in table
+    assert table.splitlines()[-1].endswith('| 2/2, 10, 2.0 |')
+    (missed,) = competence.summarize([asked[0], dict(asked[1], near_optimal_steps=None)])
+    assert missed['near_optimal_reached'] == 1 and missed['median_near_optimal_steps'] is None
+
+
+def test_a_near_optimal_ratio_below_one_is_refused(tmp_path, capsys):
+    assert competence.main(['--near-optimal', '0.9', '--out', str(tmp_path / 'c.json')]) == 2
+    assert '--near-optimal must be at least 1' in capsys.readouterr().err

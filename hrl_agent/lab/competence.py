@@ -7,9 +7,11 @@ greedy policy every ``--eval-every`` steps, and records the first step (and trai
 at which the 75-of-100 threshold was met and at which greedy accuracy reached 100%, with the
 greedy length over the planner's optimum there, and the training success curve (the success
 rate over the task's last 100 training episodes at every evaluation) that ``hrl_transfer``
-integrates for the normalised-AUC forward transfer. Records are appended to ``--out`` (JSON) as
-they finish, so an interrupted run continues where it stopped; ``--markdown`` prints the
-summary table. Runs go to ``--workers`` processes, one torch thread each.
+integrates for the normalised-AUC forward transfer. With ``--near-optimal R`` a run also
+trains on until a greedy policy solves every evaluation episode within R times the optimum
+(or ``--max-steps``), and records the first step (and seconds) it did. Records are appended
+to ``--out`` (JSON) as they finish, so an interrupted run continues where it stopped;
+``--markdown`` prints the summary table. Runs go to ``--workers`` processes, one torch thread each.
 
 Example::
 
@@ -36,7 +38,7 @@ DEFAULT_HPARAMS = {'hrl': 'thesis_hrl', 'dqn': 'thesis_dqn', 'hrl_table': 'hrl_t
 
 
 def measure(learner: str, hparams, task: str, seed: int, layout: str | None, max_steps: int,
-            eval_every: int, eval_episodes: int) -> dict:
+            eval_every: int, eval_episodes: int, near_optimal: float | None = None) -> dict:
     """Train one learner on one task from scratch; the record of its competence."""
     import torch
 
@@ -47,7 +49,8 @@ def measure(learner: str, hparams, task: str, seed: int, layout: str | None, max
     record = {'learner': learner, 'hparams': str(hparams), 'task': task, 'seed': seed,
               'layout': config.env.layout}
     started = time.perf_counter()
-    record.update(train_to_competence(trainer, task, max_steps, eval_every, eval_episodes))
+    record.update(train_to_competence(trainer, task, max_steps, eval_every, eval_episodes,
+                                      near_optimal))
     status = trainer.status()
     record.update(threshold_steps=status['threshold_steps'],
                   threshold_time_s=status['threshold_time_s'], steps=trainer.steps,
@@ -67,15 +70,20 @@ def set_on_layout(learner: str, hparams, layout: str | None):
 
 
 def train_to_competence(trainer, task: str, max_steps: int, eval_every: int,
-                        eval_episodes: int) -> dict:
+                        eval_episodes: int, near_optimal: float | None = None) -> dict:
     """Train until ``task`` is at the threshold and greedy-solved, or ``max_steps``.
 
     Evaluates the greedy policy on ``task`` every ``eval_every`` steps; returns the first
     step (and training seconds) of 100% greedy accuracy, the greedy length over the optimum
     there, the evaluations and the training success curve (steps, rate of the last 100).
+    With ``near_optimal`` (a ratio) it also waits for, and returns, the first evaluation
+    solving every episode at a length ratio of at most ``near_optimal``.
     """
     result = {'greedy_steps': None, 'greedy_time_s': None, 'greedy_length_ratio': None,
               'evaluations': [], 'success_curve': []}
+    if near_optimal is not None:
+        result.update(near_optimal=near_optimal, near_optimal_steps=None,
+                      near_optimal_time_s=None, near_optimal_length_ratio=None)
     task_id = trainer.world.recipes.task(task).id
     while trainer.steps < max_steps:
         trainer.run(max_steps=min(max_steps, trainer.steps + eval_every))
@@ -83,10 +91,16 @@ def train_to_competence(trainer, task: str, max_steps: int, eval_every: int,
         accuracy = evaluation['accuracy'][task]
         result['evaluations'].append([trainer.steps, accuracy])
         result['success_curve'].append([trainer.steps, trainer.tracker.success_rate(task_id)])
+        ratio = evaluation['length_ratio'][task]
         if accuracy >= 1.0 and result['greedy_steps'] is None:
             result.update(greedy_steps=trainer.steps, greedy_time_s=trainer.elapsed_s,
-                          greedy_length_ratio=evaluation['length_ratio'][task])
-        if result['greedy_steps'] is not None and trainer.tracker.reached:
+                          greedy_length_ratio=ratio)
+        if near_optimal is not None and result['near_optimal_steps'] is None and \
+                accuracy >= 1.0 and ratio <= near_optimal:
+            result.update(near_optimal_steps=trainer.steps, near_optimal_time_s=trainer.elapsed_s,
+                          near_optimal_length_ratio=ratio)
+        if result['greedy_steps'] is not None and trainer.tracker.reached and (
+                near_optimal is None or result['near_optimal_steps'] is not None):
             break
     return result
 
@@ -123,6 +137,15 @@ def summarize(records: list) -> list:
                 'greedy_length_ratio')},
             'max_steps': max(r['steps'] for r in group),
         })
+        ratios = {r['near_optimal'] for r in group if 'near_optimal' in r}
+        if ratios:  # runs with --near-optimal (older files have none: their rows as they were)
+            rows[-1].update(
+                near_optimal=max(ratios),
+                near_optimal_reached=sum(r.get('near_optimal_steps') is not None
+                                         for r in group),
+                **{f'median_{name}': median_of_all(
+                    [{name: r.get(name)} for r in group], name)
+                   for name in ('near_optimal_steps', 'near_optimal_time_s')})
     return rows
 
 
@@ -130,11 +153,13 @@ def markdown(rows: list) -> str:
     """The summary as a Markdown table."""
     def cell(value, fmt):
         return '-' if value is None else format(value, fmt)
+    near = [row['near_optimal'] for row in rows if 'near_optimal' in row]
+    extra = f' greedy within {max(near):g}x: seeds, median steps, s |' if near else ''
     lines = ['| learner | layout | task | threshold: seeds, median steps, s | 100% greedy: '
-             'seeds, median steps, s | greedy length / optimal |',
-             '|---|---|---|---|---|---|']
+             'seeds, median steps, s | greedy length / optimal |' + extra,
+             '|---|---|---|---|---|---|' + ('---|' if near else '')]
     for row in rows:
-        lines.append(
+        line = (
             f"| {row['learner']} | {row['layout']} | {row['task']} | "
             f"{row['threshold_reached']}/{row['seeds']}, "
             f"{cell(row['median_threshold_steps'], ',.0f')}, "
@@ -142,6 +167,11 @@ def markdown(rows: list) -> str:
             f"{row['greedy_reached']}/{row['seeds']}, {cell(row['median_greedy_steps'], ',.0f')}, "
             f"{cell(row['median_greedy_time_s'], '.1f')} | "
             f"{cell(row['median_greedy_length_ratio'], '.2f')} |")
+        if near:
+            line += (f" {row.get('near_optimal_reached', 0)}/{row['seeds']}, "
+                     f"{cell(row.get('median_near_optimal_steps'), ',.0f')}, "
+                     f"{cell(row.get('median_near_optimal_time_s'), '.1f')} |")
+        lines.append(line)
     return '\n'.join(lines)
 
 
@@ -159,6 +189,9 @@ def parse_args(argv=None):
     parser.add_argument('--max-steps', type=float, default=2e6)
     parser.add_argument('--eval-every', type=float, default=5000)
     parser.add_argument('--eval-episodes', type=int, default=10)
+    parser.add_argument('--near-optimal', type=float, metavar='RATIO',
+                        help='also train on until the greedy episodes are at most RATIO times '
+                             'the optimum (e.g. 1.1), and record when')
     parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
     parser.add_argument('--out', required=True, help='JSON file of the records (resumed)')
     parser.add_argument('--markdown', action='store_true', help='print the summary table')
@@ -222,6 +255,10 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as error:
         print(f'hrl_competence: {error}', file=sys.stderr)
         return 2
+    if args.near_optimal is not None and args.near_optimal < 1:
+        print(f'hrl_competence: --near-optimal must be at least 1 (a length over the '
+              f'optimum), got {args.near_optimal}', file=sys.stderr)
+        return 2
     out = pathlib.Path(args.out)
     data = read_records(out)
     done = {(r['learner'], r['hparams'], r['task'], r['seed'], r['layout'])
@@ -235,7 +272,7 @@ def main(argv=None) -> int:
                     if (learner, name, task, seed, layout) not in done:
                         jobs.append((learner, name, task, seed, args.layout,
                                      int(args.max_steps), int(args.eval_every),
-                                     args.eval_episodes))
+                                     args.eval_episodes, args.near_optimal))
     print(f'hrl_competence: {len(jobs)} runs to do, {len(done)} already in {out}', flush=True)
     run_jobs(_job, jobs, out, data, summarize, args.workers, lambda record: (
         f"[{record['learner']} {record['task']} seed{record['seed']}] threshold "
