@@ -318,6 +318,31 @@ def test_polish_table_matches_its_run_summaries():
     assert table_after('<!-- polish: results/polish/ -->') == expected
 
 
+def polish_steps_rows() -> list:
+    """The rows the README's polishing-steps table must show, from the competence records."""
+    data = json.loads((REPO / 'results/competence/polish_near_optimal.json').read_text())
+    rows = []
+    for name in ('hrl_fast', 'hrl_fast_polish', 'hrl_fast_polish_20'):
+        for task in ('make_pancakes', 'make_soup', 'clean_stove'):
+            runs = sorted((r for r in data['records'] if r['hparams'] == name and
+                           r['task'] == task), key=lambda r: r['seed'])
+            assert [r['seed'] for r in runs] == [0, 1]
+            assert all(r['near_optimal'] == 1.1 and r['threshold_steps'] for r in runs)
+
+            def cells(values):
+                return ', '.join('-' if v is None else f'{v:,}' for v in values)
+            near = [r['near_optimal_steps'] for r in runs]
+            rows.append([f'`{name}`', task, cells(r['threshold_steps'] for r in runs),
+                         cells(near), cells(None if n is None else n - r['threshold_steps']
+                                            for n, r in zip(near, runs))])
+    return rows
+
+
+def test_polishing_steps_table_matches_the_competence_records():
+    assert table_after('<!-- polish steps: results/competence/polish_near_optimal.json -->') \
+        == polish_steps_rows()
+
+
 def test_the_fused_updates_figures_are_the_benchmarks_and_the_main_jobs():
     docs = ' '.join((REPO / 'docs/agents.md').read_text(encoding='utf-8').split())
     bench = json.loads((REPO / 'results/bench/fused_updates.json').read_text())
