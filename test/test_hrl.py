@@ -387,6 +387,35 @@ def test_best_stored_paths_take_the_buffers_best_way_where_the_greedy_one_is_lon
     assert set(path.option[:len(path)].tolist()) <= set(range(trainer.agent.num_subpolicies))
 
 
+@pytest.mark.parametrize('cycle_way', [False, True])
+def test_imprint_cycle_way_imprints_algorithm_2s_cycle_task_too(world, monkeypatch, cycle_way):
+    config = smoke(cycles=2, collect_steps=50, master_init='subpolicies',
+                   parallel_updates=False, subpolicy_updates_per_step=1, imprint_new_way=True,
+                   imprint_cycle_way=cycle_way)
+    trainer = build_trainer('hrl', config, ['make_soup'], world=world)
+    soup = world.recipes.task('make_soup')
+    plan = Planner(world).plan(world.initial_state(), 'make_soup')
+    buffer = trainer.agent.subpolicy_replay[soup.id]
+    for state, action in zip(plan.states, plan.actions):
+        next_state, reward, done = trainer._env_step(state, action, soup)
+        buffer.add(trainer._observe(state, soup.id)[1], action, reward,
+                   trainer._observe(next_state, soup.id)[1], done)
+    imprinted = []
+    original = HRLTrainer._path_jobs
+
+    def counting(self, task, path=None):
+        imprinted.append((task.name, len(path)))
+        return original(self, task, path)
+    monkeypatch.setattr(HRLTrainer, '_path_jobs', counting)
+    trainer.run(max_steps=60)
+    if not cycle_way:  # imprint_new_way alone is algorithm 3's
+        assert trainer.imprinted_way is None and not imprinted
+        return
+    assert len(trainer.imprinted_way) <= len(plan)  # the best stored way: the plan or shorter
+    assert imprinted and {name for name, _ in imprinted} == {'make_soup'}
+    assert len(imprinted) == trainer.steps
+
+
 def test_an_unknown_path_source_is_refused():
     with pytest.raises(ValueError, match='path_source'):
         load_hparams(smoke(path_source='shortest'), 'hrl')
@@ -420,6 +449,6 @@ def test_imprint_new_way_records_the_new_tasks_stored_way_each_cycle_and_steps_o
         return original(self, task, path)
     monkeypatch.setattr(HRLTrainer, '_path_jobs', counting)
     trainer.run(max_steps=trainer.steps + 60)
-    assert trainer.new_way is not None and len(trainer.new_way) == len(plan)
+    assert trainer.imprinted_way is not None and len(trainer.imprinted_way) == len(plan)
     assert imprinted and set(imprinted) == {('make_soup', len(plan))}
     assert len(imprinted) == trainer.steps  # one margin step on it after every step

@@ -322,7 +322,7 @@ def polish_steps_rows() -> list:
     """The rows the README's polishing-steps table must show, from the competence records."""
     data = json.loads((REPO / 'results/competence/polish_near_optimal.json').read_text())
     rows = []
-    for name in ('hrl_fast', 'hrl_fast_polish', 'hrl_fast_polish_20'):
+    for name in ('hrl_fast', 'hrl_fast_polish', 'hrl_fast_polish_20', 'hrl_fast_polish_imprint'):
         for task in ('make_pancakes', 'make_soup', 'clean_stove'):
             runs = sorted((r for r in data['records'] if r['hparams'] == name and
                            r['task'] == task), key=lambda r: r['seed'])

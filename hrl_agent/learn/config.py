@@ -233,6 +233,9 @@ class HRLConfig:
     updates are followed by a large-margin step on it (``path_margin``), so the new task's
     greedy policy takes the best way its buffer holds instead of looping on near-tied
     values."""
+    imprint_cycle_way: bool = False
+    """``imprint_new_way`` in both algorithms: every cycle's task (algorithm 2's drawn task,
+    algorithm 3's new task) gets its best stored way recorded and imprinted."""
     polish_deviation: float = 0.0
     """Polishing, once every task of the run has met the threshold: untried actions act at
     the higher of the network's value and ``untried_value`` (master and sub-policies, not

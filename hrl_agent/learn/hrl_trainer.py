@@ -52,9 +52,9 @@ class HRLTrainer(Trainer):
         self.master_remind_rng = np.random.default_rng(derived_seed(self.seed, 6))
         self.polish_rng = np.random.default_rng(derived_seed(self.seed, 7))  # its deviations
         self.old_paths = {}  # remind_paths: old task id -> its greedy episode (a buffer)
-        # imprint_new_way: the new task's best stored way, recorded at every cycle's start
-        # (so a resume, which starts at a cycle, records it again)
-        self.new_way = None
+        # imprint_new_way, imprint_cycle_way: the cycle's task's best stored way, recorded at
+        # every cycle's start (so a resume, which starts at a cycle, records it again)
+        self.imprinted_way = None
 
     @property
     def algorithm(self) -> int:
@@ -85,9 +85,9 @@ class HRLTrainer(Trainer):
         if cfg.reset_master_each_cycle or task.id not in self.agent.masters:
             self.agent.reset_master(task.id, cycle)
             self.master_reset_step[task.id] = self.steps
-        if cfg.imprint_new_way and self.algorithm == 3:
+        if cfg.imprint_cycle_way or (cfg.imprint_new_way and self.algorithm == 3):
             way = self._best_stored_way(task, self.world.initial_state())
-            self.new_way = None if way is None else _path_buffer(way)
+            self.imprinted_way = None if way is None else _path_buffer(way)
         # every index is drawn here, in the order of the serial algorithm; the runner may
         # then run the master and each sub-policy on its own thread
         master_jobs = self.agent.master_jobs(task.id, cfg.master_updates, rng)
@@ -235,8 +235,8 @@ class HRLTrainer(Trainer):
                     jobs += self.agent.remind_jobs(old.id, rng) or []
                     jobs += self._old_master_jobs(old, 1)
                     jobs += self._path_jobs(old)
-            if self.algorithm == 3 and self.new_way is not None:
-                jobs += self._path_jobs(task, self.new_way)
+            if self.imprinted_way is not None:
+                jobs += self._path_jobs(task, self.imprinted_way)
         self._updates.run(jobs)
 
     def _store_episode(self, task, episode):
