@@ -332,15 +332,30 @@ def polish_steps_rows() -> list:
             def cells(values):
                 return ', '.join('-' if v is None else f'{v:,}' for v in values)
             near = [r['near_optimal_steps'] for r in runs]
+            after = [[accuracy for steps, accuracy in r['evaluations']
+                      if steps > r['threshold_steps']] for r in runs]
             rows.append([f'`{name}`', task, cells(r['threshold_steps'] for r in runs),
                          cells(near), cells(None if n is None else n - r['threshold_steps']
-                                            for n, r in zip(near, runs))])
+                                            for n, r in zip(near, runs)),
+                         ', '.join(f'{sum(a < 1 for a in accuracies)}/{len(accuracies)}'
+                                   for accuracies in after)])
     return rows
 
 
 def test_polishing_steps_table_matches_the_competence_records():
     assert table_after('<!-- polish steps: results/competence/polish_near_optimal.json -->') \
         == polish_steps_rows()
+    failed = {}
+    for row in polish_steps_rows():
+        for cell in row[-1].split(', '):
+            lost, evaluations = (int(n) for n in cell.split('/'))
+            totals = failed.setdefault(row[0].strip('`'), [0, 0])
+            totals[0] += lost
+            totals[1] += evaluations
+    text = ' '.join(README.split())
+    assert '({} of {} evaluations with `hrl_fast_polish`, {} of {} without polishing)'.format(
+        *failed['hrl_fast_polish'], *failed['hrl_fast']) in text
+    assert 'more of the time ({} of {})'.format(*failed['hrl_fast_polish_imprint']) in text
 
 
 def test_the_fused_updates_figures_are_the_benchmarks_and_the_main_jobs():
