@@ -372,3 +372,6 @@ def test_the_fused_updates_figures_are_the_benchmarks_and_the_main_jobs():
     ratios = [fused[stage]['hrl']['time_s'][0] / serial[stage]['hrl']['time_s'][0]
               for stage in ('4.1.4', '4.1.5', '4.1.6')]
     assert f'thresholds in {min(ratios):.2f}-{max(ratios):.2f}x the seconds' in docs
+    before, after = (json.loads((folder / name).read_text())['run_time']['since_launch_s']
+                     for name in ('rerun_2026-12-21T20-32_summary.json', 'summary.json'))
+    assert f'the whole job went from {before:.0f} s to {after:.0f} s' in docs
