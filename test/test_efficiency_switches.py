@@ -369,3 +369,67 @@ def test_dqn_avoid_repeats_takes_no_action_twice_from_an_observation_in_an_episo
         return count
     assert repeats(True) == 0
     assert repeats(False) > 0
+
+
+def imprinting_dqn(**changes):
+    """dqn_main with imprint_way, every 300 steps (so short runs record several times)."""
+    config = load_hparams('dqn_main', 'dqn')
+    return dataclasses.replace(config, imprint_way=True, imprint_every=300, **changes)
+
+
+def store_the_plan(trainer, task_name):
+    """Store the planner's episode of ``task_name`` in the trainer's buffer; its actions."""
+    from kitchen_sim import Planner
+    world = trainer.world
+    task = world.recipes.task(task_name)
+    plan = Planner(world).plan(world.initial_state(), task_name)
+    for state, action in zip(plan.states, plan.actions):
+        next_state, reward, done = trainer._env_step(state, action, task)
+        trainer.agent.store(trainer._observe(state, task.id)[1], action, reward,
+                            trainer._observe(next_state, task.id)[1], done)
+    return list(plan.actions)
+
+
+def test_imprint_way_records_the_buffers_best_way_and_steps_on_it(monkeypatch):
+    trainer = build_trainer('dqn', imprinting_dqn(), ['make_soup'], seed=0)
+    plan = store_the_plan(trainer, 'make_soup')
+    margins = []
+    original = QLearner.fit_margin
+
+    def counting(self, batch, wanted, margin):
+        margins.append((len(wanted), margin))
+        return original(self, batch, wanted, margin)
+    monkeypatch.setattr(QLearner, 'fit_margin', counting)
+    trainer.run(max_steps=200)
+    (way,) = trainer.ways.values()
+    assert way.action[:len(way)].tolist() == plan  # the optimum: nothing shorter exists
+    assert margins and set(margins) == {(len(plan), 1.0)}
+    assert len(margins) == trainer.steps  # after every step's updates
+    assert trainer.ways_recorded == 0
+
+
+def test_an_imprinting_dqn_resumes_bit_identically(tmp_path):
+    config = imprinting_dqn()
+
+    def trainer(name, resume=False):
+        made = build_trainer('dqn', config, ['clean_stove'], seed=0, out_dir=tmp_path / name,
+                             resume=resume)
+        if not resume:
+            store_the_plan(made, 'clean_stove')
+        return made
+    whole = trainer('w')
+    whole.run(max_steps=1500)
+    part = trainer('p')
+    part.run(max_steps=700)
+    part.save()
+    resumed = trainer('p', resume=True)
+    assert part.ways and resumed.ways.keys() == part.ways.keys()
+    assert resumed.ways_recorded == part.ways_recorded
+    resumed.run(max_steps=1500)
+    assert whole.ways_recorded > part.ways_recorded  # recorded again after the resume point
+    same_steps_and_weights(whole, resumed, tmp_path)
+
+
+def test_imprint_way_is_refused_with_lockstep_environments():
+    with pytest.raises(ValueError, match='imprint_way'):
+        imprinting_dqn(num_envs=4)

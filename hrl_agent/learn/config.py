@@ -395,6 +395,17 @@ class DQNConfig:
     observation has another action left (``HRLConfig.avoid_repeats``; with
     ``count_optimism``, whose counts are kept when the episode is stored, a state revisited
     in an episode would otherwise get the same untried action again)."""
+    imprint_way: bool = False
+    """At an episode's start, once every ``imprint_every`` steps, the best way to each
+    training task's goal from the fixed start that the buffer holds is recorded
+    (``TransitionGraph.best_way``); after every step's updates a large-margin step
+    (``QLearner.fit_margin``, ``path_margin``) on the episode's task's way, so the greedy
+    policy takes the best stored way instead of looping on near-tied values (the flat
+    agent's ``HRLConfig.imprint_cycle_way``)."""
+    imprint_every: int = 1000
+    """Steps between two recordings of the ways (``imprint_way``)."""
+    path_margin: float = 1.0
+    """The lead ``imprint_way``'s margin steps ask of the way's action over the others."""
     novelty_value: float = 1.0
     """Novelty of an untried (state, action); with ``table_behaviour`` the table's Q0."""
     novelty_gamma: float = 0.99
@@ -421,6 +432,10 @@ class DQNConfig:
         _require(not self.store_at_step or self.q.unique_replay, 'store_at_step',
                  self.store_at_step, 'false without q.unique_replay (the episode would be '
                  'stored twice)')
+        _require(self.imprint_every >= 1, 'imprint_every', self.imprint_every, '>= 1')
+        _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')
+        _require(self.num_envs == 1 or not self.imprint_way, 'imprint_way', self.imprint_way,
+                 'false with num_envs > 1 (the margin step follows one episode at a time)')
         _require(self.num_envs == 1 or not (self.novelty_bonus or self.table_behaviour or
                                             self.explore_until_goal), 'num_envs', self.num_envs,
                  '1 with novelty_bonus, table_behaviour or explore_until_goal (their tables '

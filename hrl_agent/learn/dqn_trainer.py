@@ -7,6 +7,8 @@ import torch
 
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.dqn import DQNAgent
+from hrl_agent.learn.graph import TransitionGraph
+from hrl_agent.learn.replay import path_buffer, ReplayBuffer
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.tabular import QTable
 from hrl_agent.learn.trainer import mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
@@ -32,6 +34,8 @@ class DQNTrainer(Trainer):
         self.novelty = QTable(NUM_ACTIONS, self.config.novelty_value)
         self.goals_seen = set()  # ids of the tasks an episode has solved (explore_until_goal)
         self._replay_files = {'snapshot': None, 'chunks': [], 'saved_added': 0, 'saves': 0}
+        self.ways = {}  # imprint_way: task id -> its best stored way from the start (a buffer)
+        self.ways_recorded = None  # imprint_way: steps // imprint_every when last recorded
 
     def _units_done(self):
         return self.episodes
@@ -66,6 +70,8 @@ class DQNTrainer(Trainer):
         episode_taken = {}  # observation bytes -> actions taken from it (avoid_repeats)
         novelty_alone = cfg.explore_until_goal and task.id not in self.goals_seen
         explore = cfg.novelty_bonus or cfg.table_behaviour or novelty_alone
+        if cfg.imprint_way and self.steps // cfg.imprint_every != self.ways_recorded:
+            self._record_ways()
         while True:
             eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
             if explore and not (eps > 0 and rng.random() < eps):
@@ -91,6 +97,10 @@ class DQNTrainer(Trainer):
             total += reward
             if self.steps % cfg.update_every == 0:
                 self._update(cfg.updates_per_step, losses)
+                if task.id in self.ways:
+                    way = self.ways[task.id]
+                    agent.q.fit_margin(way.gather(np.arange(len(way))),
+                                       way.action[:len(way)].astype(np.int64), cfg.path_margin)
             if terminated or length >= cfg.env.max_episode_steps:
                 break
             state, obs, obs_t = next_state, next_obs, next_obs_t
@@ -110,6 +120,24 @@ class DQNTrainer(Trainer):
                 'subpolicy_usage': [length],
                 'success_rate': {t.name: self.tracker.success_rate(t.id) for t in tasks},
                 'threshold_reached': self.tracker.reached}
+
+    def _record_ways(self):
+        """``imprint_way``: each training task's best way from the start the buffer holds."""
+        graph = TransitionGraph(self.config.q.gamma)
+        buffer = self.agent.buffer
+        graph.add_rows(buffer.recent(len(buffer)))
+        self.ways = {}
+        start = self.world.initial_state()
+        for task in self.train_tasks:
+            way = graph.best_way(self._observe(start, task.id)[1])
+            if way is None:
+                continue
+            steps, state = [], start
+            for action in way:
+                steps.append((self._observe(state, task.id)[1], 0, action))
+                state = self.world.step(state, action)[0]
+            self.ways[task.id] = path_buffer(steps)
+        self.ways_recorded = self.steps // self.config.imprint_every
 
     def _update(self, count: int, losses: list):
         """``count`` minibatch updates; their losses appended to ``losses``."""
@@ -263,6 +291,9 @@ class DQNTrainer(Trainer):
             state['novelty'] = self.novelty.state_dict()
         if cfg.explore_until_goal:
             state['goals_seen'] = sorted(self.goals_seen)
+        if cfg.imprint_way:
+            state['ways'] = {str(t): way.state_dict() for t, way in self.ways.items()}
+            state['ways_recorded'] = -1 if self.ways_recorded is None else self.ways_recorded
         if inline_replay:
             state['replay'] = self.agent.buffer.state_dict()
         return state
@@ -297,6 +328,13 @@ class DQNTrainer(Trainer):
         if 'novelty' in state:
             self.novelty = QTable.from_state_dict(state['novelty'])
         self.goals_seen = {int(t) for t in state.get('goals_seen', [])}
+        if resume and self.config.imprint_way and 'ways' in state:
+            self.ways = {}
+            for task, way_state in state['ways'].items():
+                way = self.ways[int(task)] = ReplayBuffer(int(way_state['capacity']), OBS_SIZE)
+                way.load_state_dict(way_state)
+            recorded = int(state['ways_recorded'])
+            self.ways_recorded = None if recorded < 0 else recorded
         buffer = self.agent.buffer
         if 'replay' in state:
             buffer.load_state_dict(state['replay'])

@@ -13,18 +13,10 @@ from hrl_agent.learn.graph import TransitionGraph
 from hrl_agent.learn.hrl import derived_seed, HierarchicalAgent
 from hrl_agent.learn.metrics import greedy_episode, SuccessTracker
 from hrl_agent.learn.policy import task_id_of
-from hrl_agent.learn.replay import ReplayBuffer
+from hrl_agent.learn.replay import path_buffer, ReplayBuffer
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.trainer import locked, mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
-
-
-def _path_buffer(steps) -> ReplayBuffer:
-    """A recorded way, (obs, k, action) per step, as a buffer for ``fit_margin`` jobs."""
-    path = ReplayBuffer(len(steps), OBS_SIZE)
-    for obs, k, action in steps:
-        path.add(obs, action, 0.0, obs, False, option=k)
-    return path
 
 
 def _bounds(rows, q_config) -> list:
@@ -87,7 +79,7 @@ class HRLTrainer(Trainer):
             self.master_reset_step[task.id] = self.steps
         if cfg.imprint_cycle_way or (cfg.imprint_new_way and self.algorithm == 3):
             way = self._best_stored_way(task, self.world.initial_state())
-            self.imprinted_way = None if way is None else _path_buffer(way)
+            self.imprinted_way = None if way is None else path_buffer(way)
         # every index is drawn here, in the order of the serial algorithm; the runner may
         # then run the master and each sub-policy on its own thread
         master_jobs = self.agent.master_jobs(task.id, cfg.master_updates, rng)
@@ -363,7 +355,7 @@ class HRLTrainer(Trainer):
                 if stored is not None and (not solved or len(stored) < length):
                     solved, steps = True, stored
             if solved:
-                self.old_paths[task.id] = _path_buffer(steps)
+                self.old_paths[task.id] = path_buffer(steps)
 
     def _best_stored_way(self, task, start) -> list | None:
         """(obs, k, action) of each step of the best way the task's sub-policy buffer holds.

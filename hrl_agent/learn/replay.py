@@ -204,3 +204,16 @@ class TaskReplay:
     def task_ids(self) -> list:
         """Ids of the tasks that have a buffer, sorted."""
         return sorted(self.buffers)
+
+
+def path_buffer(steps) -> ReplayBuffer:
+    """A recorded way, (obs, option, action) per step, as a buffer for margin steps.
+
+    Rewards, next observations and ends are not kept (a margin step reads only the
+    observation and the wanted output).
+    """
+    steps = list(steps)
+    path = ReplayBuffer(len(steps), len(steps[0][0]))
+    for obs, option, action in steps:
+        path.add(obs, action, 0.0, obs, False, option=option)
+    return path
