@@ -358,6 +358,41 @@ def test_polishing_steps_table_matches_the_competence_records():
     assert 'more of the time ({} of {})'.format(*failed['hrl_fast_polish_imprint']) in text
 
 
+def dqn_imprint_rows() -> list:
+    """The README's flat-imprint table: dqn_main (fast_sets.json) beside dqn_main_imprint."""
+    folder = REPO / 'results/competence'
+    plain = {(r['task'], r['seed']): r for r in json.loads(
+        (folder / 'fast_sets.json').read_text())['records'] if r['learner'] == 'dqn'}
+    imprint = {(r['task'], r['seed']): r for r in json.loads(
+        (folder / 'dqn_imprint.json').read_text())['records']}
+    assert {r['hparams'] for r in imprint.values()} == {'dqn_main_imprint'}
+
+    def steps(value):
+        return '-' if value is None else f'{value:,}'
+    rows = []
+    for task in ('make_pancakes', 'make_tea', 'clean_stove', 'make_soup'):
+        for seed in (0, 1, 2):
+            row = [task, str(seed)]
+            for run in (plain[task, seed], imprint[task, seed]):
+                ratio = run['greedy_length_ratio']
+                row += [steps(run['threshold_steps']), steps(run['greedy_steps']),
+                        '-' if ratio is None else f'{ratio:.2f}']
+            rows.append(row)
+    return rows
+
+
+def test_flat_imprint_table_matches_the_competence_records():
+    assert table_after('<!-- dqn imprint: results/competence/dqn_imprint.json -->') == \
+        dqn_imprint_rows()
+    rows = dqn_imprint_rows()
+    solved = [sum(row[i] != '-' for row in rows) for i in (3, 6)]
+    ratios = [[float(row[i]) for row in rows if row[i] != '-'] for i in (4, 7)]
+    text = ' '.join(README.split())
+    assert f'({solved[1]} of {len(rows)}, against {solved[0]} of {len(rows)} in 60,000' in text
+    assert f'the greedy episodes are {min(ratios[1]):.2f}-{max(ratios[1]):.2f}x the optimum ' \
+        f"(`dqn_main`'s {min(ratios[0]):.2f}-{max(ratios[0]):.2f} where it solved)" in text
+
+
 def test_the_fused_updates_figures_are_the_benchmarks_and_the_main_jobs():
     docs = ' '.join((REPO / 'docs/agents.md').read_text(encoding='utf-8').split())
     bench = json.loads((REPO / 'results/bench/fused_updates.json').read_text())
