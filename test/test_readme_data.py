@@ -381,6 +381,25 @@ def dqn_imprint_rows() -> list:
     return rows
 
 
+def test_the_flat_imprint_curriculum_is_quoted_from_its_summary():
+    folder = REPO / 'results/main_job'
+    imprint = json.loads((folder / 'flat_imprint_summary.json').read_text())
+    plain = json.loads((folder / 'summary.json').read_text())
+    assert imprint['profile']['hparams']['dqn'] == 'dqn_main_imprint'
+    stages = imprint['stages']
+    assert sum(stages[stage]['dqn']['reached'] for stage in stages) == 0
+    accuracy = [run['stages']['4.1.1']['dqn']['accuracy'][0] for run in (imprint, plain)]
+    kept = [run['stages']['4.1.5']['dqn']['retention'][0] for run in (imprint, plain)]
+    final = imprint['metrics']['dqn']['evaluation_matrix']['4.1.6']
+    text = ' '.join(README.split())
+    assert f"solves 4.1.1's make_pancakes ({accuracy[0]:.0f}% against `dqn_main`'s " \
+        f'{accuracy[1]:.0f}%)' in text
+    assert kept[0] == [2, 3] and kept[1] == [1, 3]
+    assert 'keeps two of three old tasks after 4.1.5 (against one)' in text
+    assert sum(values[0] >= 100 for values in final.values()) == 0 and len(final) == 5
+    assert 'after 4.1.6 it solves none of five' in text
+
+
 def test_flat_imprint_table_matches_the_competence_records():
     assert table_after('<!-- dqn imprint: results/competence/dqn_imprint.json -->') == \
         dqn_imprint_rows()
