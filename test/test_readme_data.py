@@ -398,6 +398,7 @@ def test_the_flat_imprint_curriculum_is_quoted_from_its_summary():
     assert 'keeps two of three old tasks after 4.1.5 (against one)' in text
     assert sum(values[0] >= 100 for values in final.values()) == 0 and len(final) == 5
     assert 'after 4.1.6 it solves none of five' in text
+    assert f"the runner {imprint['run_time']['wall_s']:.0f} s on two cores" in text
 
 
 def test_flat_imprint_table_matches_the_competence_records():
