@@ -387,12 +387,12 @@ def test_best_stored_paths_take_the_buffers_best_way_where_the_greedy_one_is_lon
     assert set(path.option[:len(path)].tolist()) <= set(range(trainer.agent.num_subpolicies))
 
 
-@pytest.mark.parametrize('cycle_way', [False, True])
-def test_imprint_cycle_way_imprints_algorithm_2s_cycle_task_too(world, monkeypatch, cycle_way):
-    config = smoke(cycles=2, collect_steps=50, master_init='subpolicies',
-                   parallel_updates=False, subpolicy_updates_per_step=1, imprint_new_way=True,
-                   imprint_cycle_way=cycle_way)
-    trainer = build_trainer('hrl', config, ['make_soup'], world=world)
+def store_soup_plan_and_count_imprints(trainer, world, monkeypatch):
+    """Store the planner's make_soup episode in its sub-policy buffer; count imprint jobs.
+
+    Returns the plan and the list that collects (task name, path length) of every
+    ``_path_jobs`` call given an explicit path (an imprinted way, not an old task's path).
+    """
     soup = world.recipes.task('make_soup')
     plan = Planner(world).plan(world.initial_state(), 'make_soup')
     buffer = trainer.agent.subpolicy_replay[soup.id]
@@ -404,9 +404,20 @@ def test_imprint_cycle_way_imprints_algorithm_2s_cycle_task_too(world, monkeypat
     original = HRLTrainer._path_jobs
 
     def counting(self, task, path=None):
-        imprinted.append((task.name, len(path)))
+        if path is not None:
+            imprinted.append((task.name, len(path)))
         return original(self, task, path)
     monkeypatch.setattr(HRLTrainer, '_path_jobs', counting)
+    return plan, imprinted
+
+
+@pytest.mark.parametrize('cycle_way', [False, True])
+def test_imprint_cycle_way_imprints_algorithm_2s_cycle_task_too(world, monkeypatch, cycle_way):
+    config = smoke(cycles=2, collect_steps=50, master_init='subpolicies',
+                   parallel_updates=False, subpolicy_updates_per_step=1, imprint_new_way=True,
+                   imprint_cycle_way=cycle_way)
+    trainer = build_trainer('hrl', config, ['make_soup'], world=world)
+    plan, imprinted = store_soup_plan_and_count_imprints(trainer, world, monkeypatch)
     trainer.run(max_steps=60)
     if not cycle_way:  # imprint_new_way alone is algorithm 3's
         assert trainer.imprinted_way is None and not imprinted
@@ -433,21 +444,7 @@ def test_imprint_new_way_records_the_new_tasks_stored_way_each_cycle_and_steps_o
                    imprint_new_way=True, collect_steps=50, **changes)
     trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', world=world,
                             init_checkpoint=tmp_path / 'first', out_dir=tmp_path / 'new')
-    soup = world.recipes.task('make_soup')
-    plan = Planner(world).plan(world.initial_state(), 'make_soup')
-    buffer = trainer.agent.subpolicy_replay[soup.id]
-    for state, action in zip(plan.states, plan.actions):
-        next_state, reward, done = trainer._env_step(state, action, soup)
-        buffer.add(trainer._observe(state, soup.id)[1], action, reward,
-                   trainer._observe(next_state, soup.id)[1], done)
-    imprinted = []
-    original = HRLTrainer._path_jobs
-
-    def counting(self, task, path=None):
-        if path is not None:
-            imprinted.append((task.name, len(path)))
-        return original(self, task, path)
-    monkeypatch.setattr(HRLTrainer, '_path_jobs', counting)
+    plan, imprinted = store_soup_plan_and_count_imprints(trainer, world, monkeypatch)
     trainer.run(max_steps=trainer.steps + 60)
     assert trainer.imprinted_way is not None and len(trainer.imprinted_way) == len(plan)
     assert imprinted and set(imprinted) == {('make_soup', len(plan))}
