@@ -1,9 +1,10 @@
 # The main job (scripts/main): the whole chapter-4 curriculum on the compact kitchen, one
 # seed, for the tabular references of both agents (which learn every stage in minutes) and
 # the neural agents on their efficient sets (the hierarchy's hrl_fast_remind_paths: hrl_fast
-# whose lifelong stages guard the old tasks' greedy episodes; dqn_main), each neural stage
-# capped at 10,000 environment steps so that the job stays within about ten minutes on two
-# cores.
+# whose lifelong stages guard the old tasks' greedy episodes; dqn_main_imprint: dqn_main
+# that imprints its best stored ways), each neural stage capped so that the job stays within
+# about ten minutes on two cores: the hierarchy at 10,000 environment steps, the flat agent,
+# whose steps cost about a quarter of the hierarchy's, at 15,000.
 name: main
 description: 'Whole curriculum, tabular references and efficient neural sets, one seed.'
 seeds: [0]
@@ -13,8 +14,8 @@ hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
   hrl: hrl_fast_remind_paths
-  dqn: dqn_main
-max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 1e4, dqn: 1e4}
+  dqn: dqn_main_imprint
+max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 1e4, dqn: 1.5e4}
 stop_at_threshold: true
 threshold: 75
 eval_episodes: 20
