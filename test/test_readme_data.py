@@ -9,7 +9,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_remind_paths)': 'hrl', 'Q-learning (dqn_main)': 'dqn'}
+          'HRL (hrl_fast_remind_paths)': 'hrl', 'Q-learning (dqn_main_imprint)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
@@ -277,7 +277,7 @@ def test_hierarchy_variants_table_matches_its_summaries():
 
 def test_the_serial_runs_of_the_main_job_train_as_the_committed_fused_one():
     folder = REPO / 'results/main_job'
-    committed = json.loads((folder / 'summary.json').read_text())
+    committed = json.loads((folder / 'fused_2026-12-21T22-54_summary.json').read_text())
     assert committed['profile']['hparams']['hrl'] == 'hrl_fast_remind_paths'
     text = ' '.join(README.split())
     serial = {name: json.loads((folder / f'{name}_summary.json').read_text())
@@ -297,8 +297,38 @@ def test_the_serial_runs_of_the_main_job_train_as_the_committed_fused_one():
     seconds = [', '.join(f"{run['stages'][stage]['hrl']['time_s'][0]:.0f}"
                          for stage in ('4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
                for run in (committed, serial['rerun_2026-12-21T20-32'])]
-    assert 'reached their thresholds in {} and {} s of training here against {} and {} s in ' \
-        'that rerun'.format(*seconds[0], *seconds[1]) in text
+    assert 'reached their thresholds in {} and {} s of training in the fused run against {} ' \
+        'and {} s in that rerun'.format(*seconds[0], *seconds[1]) in text
+
+
+def test_the_main_job_trains_the_hierarchy_and_tables_as_its_previous_version():
+    """Only the flat set changed (dqn_main -> dqn_main_imprint, 15,000 steps)."""
+    folder = REPO / 'results/main_job'
+    current, previous = (json.loads((folder / name).read_text()) for name in
+                         ('summary.json', 'fused_2026-12-21T22-54_summary.json'))
+    assert (current['profile']['hparams']['dqn'], previous['profile']['hparams']['dqn']) == \
+        ('dqn_main_imprint', 'dqn_main')
+    assert (current['profile']['max_steps']['dqn'], previous['profile']['max_steps']['dqn']) \
+        == (15000, 10000)
+    for agent in ('hrl', 'hrl_table', 'dqn_table'):
+        assert current['metrics'][agent] == previous['metrics'][agent]
+        for stage, agents in previous['stages'].items():
+            for name in ('steps', 'accuracy', 'retention', 'reached'):
+                assert current['stages'][stage][agent][name] == agents[agent][name]
+    flat = current['stages']
+    assert [flat[stage]['dqn']['reached'] for stage in flat] == [1, 0, 0, 0, 0, 0]
+    text = ' '.join(README.split())
+    assert f"meets the threshold of 4.1.1 alone, at {flat['4.1.1']['dqn']['steps'][0]:,.0f} " \
+        'steps' in text
+    kept = [flat[stage]['dqn']['retention'][0] for stage in ('4.1.5', '4.1.6')]
+    before = [previous['stages'][stage]['dqn']['retention'][0] for stage in ('4.1.5', '4.1.6')]
+    assert f'after 4.1.5 and 4.1.6 ({kept[0][0]}/{kept[0][1]}, {kept[1][0]}/{kept[1][1]})' in text
+    assert f'kept {before[0][0]}/{before[0][1]} and {before[1][0]}/{before[1][1]}' in text
+    seconds = ', '.join(f"{flat[stage]['hrl']['time_s'][0]:.0f}"
+                        for stage in ('4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
+    assert '({} and {} s in this one)'.format(*seconds) in text
+    ratio = current['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
+    assert f'make_pancakes in {16 * ratio:.0f} steps ({ratio:.2f}x the optimum)' in text
 
 
 def test_polish_table_matches_its_run_summaries():
@@ -384,8 +414,9 @@ def dqn_imprint_rows() -> list:
 def test_the_flat_imprint_curriculum_is_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
     imprint = json.loads((folder / 'flat_imprint_summary.json').read_text())
-    plain = json.loads((folder / 'summary.json').read_text())
+    plain = json.loads((folder / 'fused_2026-12-21T22-54_summary.json').read_text())
     assert imprint['profile']['hparams']['dqn'] == 'dqn_main_imprint'
+    assert plain['profile']['hparams']['dqn'] == 'dqn_main'
     stages = imprint['stages']
     assert sum(stages[stage]['dqn']['reached'] for stage in stages) == 0
     accuracy = [run['stages']['4.1.1']['dqn']['accuracy'][0] for run in (imprint, plain)]
@@ -423,10 +454,12 @@ def test_the_fused_updates_figures_are_the_benchmarks_and_the_main_jobs():
     assert f"`{bench['command']}`" in docs
     folder = REPO / 'results/main_job'
     fused, serial = (json.loads((folder / name).read_text())['stages'] for name in
-                     ('summary.json', 'rerun_2026-12-21T20-32_summary.json'))
+                     ('fused_2026-12-21T22-54_summary.json',
+                      'rerun_2026-12-21T20-32_summary.json'))
     ratios = [fused[stage]['hrl']['time_s'][0] / serial[stage]['hrl']['time_s'][0]
               for stage in ('4.1.4', '4.1.5', '4.1.6')]
     assert f'thresholds in {min(ratios):.2f}-{max(ratios):.2f}x the seconds' in docs
     before, after = (json.loads((folder / name).read_text())['run_time']['since_launch_s']
-                     for name in ('rerun_2026-12-21T20-32_summary.json', 'summary.json'))
+                     for name in ('rerun_2026-12-21T20-32_summary.json',
+                                  'fused_2026-12-21T22-54_summary.json'))
     assert f'the whole job went from {before:.0f} s to {after:.0f} s' in docs
