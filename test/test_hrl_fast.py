@@ -15,6 +15,7 @@ from hrl_agent.learn.dqn import QLearner
 from hrl_agent.learn.replay import ReplayBuffer
 from hrl_agent.learn.trainers import build_trainer
 from kitchen_sim import Planner
+from kitchen_sim.vocabulary import OBS_TASK_START
 
 torch.set_num_threads(1)
 
@@ -353,3 +354,80 @@ def test_polishing_resumes_bit_identically(tmp_path):
     for sub_a, sub_b in zip(a['subpolicies'], b['subpolicies']):
         for name, tensor in sub_a['online'].items():
             assert torch.equal(tensor, sub_b['online'][name]), name
+
+
+def test_a_cap_ranks_every_tried_action_below_the_untried_ones():
+    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
+    learner = trainer.agent.subpolicies[0]
+    _, obs, obs_t = trainer._observe(trainer.world.initial_state(), trainer.train_tasks[0].id)
+    with torch.no_grad():
+        learner.online[-1].bias.zero_()
+        learner.online[-1].weight.zero_()
+        learner.online[-1].bias[3] = 50.0  # a tried action the network rates far above 1
+    for action in range(6):
+        learner.mark_tried(obs, action)
+    rng = np.random.default_rng(0)
+    assert {learner.optimistic_greedy(obs, obs_t, rng) for _ in range(20)} == {3}
+    cap = 0.95 * learner.config.untried_value
+    assert {learner.optimistic_greedy(obs, obs_t, rng, cap=cap) for _ in range(200)} == \
+        set(range(6, learner.num_actions))
+    for action in range(learner.num_actions):  # all tried: the cap ties them, 3 among them
+        learner.mark_tried(obs, action)
+    assert 3 in {learner.optimistic_greedy(obs, obs_t, rng, cap=cap) for _ in range(200)}
+
+
+def test_cap_unsolved_needs_count_optimism():
+    with pytest.raises(ValueError, match='cap_unsolved'):
+        load_hparams(fast(cap_unsolved=True, subpolicy={'count_optimism': False}), 'hrl')
+
+
+def store_planned_episode(trainer, task):
+    """Store the planner's episode for ``task`` as if collected (relabelled as the run does)."""
+    world = trainer.world
+    plan = Planner(world).plan(world.initial_state(), task)
+    trainer._store_episode(task, [(state, 0, action, world.step(state, action)[0], False)
+                                  for state, action in zip(plan.states, plan.actions)])
+
+
+def test_cap_unsolved_caps_a_task_until_its_goal_is_stored(monkeypatch):
+    """Capped steps until an episode (own or relabelled) reaches the goal, none after."""
+    short = {'collect_steps': 100, 'env': {'max_episode_steps': 100}}  # many cycles
+    trainer = build_trainer('hrl', fast(cap_unsolved=True, **short),
+                            ['clean_stove', 'make_soup'], seed=0)
+    caps = []
+    original = QLearner.optimistic_greedy
+
+    def recording(self, obs, obs_t, rng, exclude=None, floor=False, cap=None):
+        if self.num_actions == 29:
+            task_bits = ''.join(str(int(bit)) for bit in obs[OBS_TASK_START:])
+            caps.append((int(task_bits, 2), cap))
+        return original(self, obs, obs_t, rng, exclude, floor, cap)
+    monkeypatch.setattr(QLearner, 'optimistic_greedy', recording)
+    stove, soup = trainer.train_tasks
+    trainer.run(max_steps=400)
+    assert not trainer.goal_known
+    capped = trainer.config.subpolicy.gamma * trainer.config.subpolicy.untried_value
+    assert {cap for _, cap in caps} == {capped}
+    store_planned_episode(trainer, stove)  # clean_stove's way; make_soup's goal not on it
+    assert trainer.goal_known == {stove.id}
+    caps.clear()
+    trainer.run(max_steps=2000)
+    assert {(task, cap) for task, cap in caps} == {(stove.id, None), (soup.id, capped)}
+
+
+def test_the_goals_known_survive_a_checkpoint_and_come_from_the_buffers_without_one(tmp_path):
+    config = fast(cap_unsolved=True)
+    trainer = build_trainer('hrl', config, ['clean_stove', 'make_soup'], seed=0,
+                            out_dir=tmp_path / 'run')
+    trainer.run(max_steps=200)
+    store_planned_episode(trainer, trainer.train_tasks[1])  # make_soup
+    trainer.save()
+    assert trainer.goal_known == {trainer.train_tasks[1].id}
+    resumed = build_trainer('hrl', config, ['clean_stove', 'make_soup'], seed=0,
+                            out_dir=tmp_path / 'run', resume=True)
+    assert resumed.goal_known == trainer.goal_known
+    state = checkpoint.load(trainer.save(tmp_path / 'older.pt'))
+    del state['goal_known']  # a checkpoint from before the switch
+    fresh = build_trainer('hrl', config, ['clean_stove', 'make_soup'], seed=0)
+    fresh._restore_agent(state, tmp_path / 'older.pt', resume=False)
+    assert fresh.goal_known == trainer.goal_known

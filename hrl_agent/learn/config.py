@@ -236,6 +236,14 @@ class HRLConfig:
     imprint_cycle_way: bool = False
     """``imprint_new_way`` in both algorithms: every cycle's task (algorithm 2's drawn task,
     algorithm 3's new task) gets its best stored way recorded and imprinted."""
+    cap_unsolved: bool = False
+    """Until a task's buffers hold a transition reaching its goal, collection on it ranks
+    every tried action (sub-policies and master) at no more than ``subpolicy.gamma x
+    subpolicy.untried_value``: while no goal is known the best a tried step can lead to is
+    an untried one, so an untried action always comes first. Without the cap, values the
+    shared networks fitted on other tasks' observations (those differ in the task bits only)
+    outrank the new task's untried actions and it is not explored. Greedy evaluation is not
+    affected."""
     polish_deviation: float = 0.0
     """Polishing, once every task of the run has met the threshold: untried actions act at
     the higher of the network's value and ``untried_value`` (master and sub-policies, not
@@ -325,6 +333,9 @@ class HRLConfig:
         _require(self.polish_deviation == 0 or self.subpolicy.count_optimism,
                  'polish_deviation', self.polish_deviation,
                  '0 without subpolicy.count_optimism (it deviates to untried actions)')
+        _require(not self.cap_unsolved or self.subpolicy.count_optimism, 'cap_unsolved',
+                 self.cap_unsolved, 'false without subpolicy.count_optimism (it caps tried '
+                 'actions below the untried ones)')
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,

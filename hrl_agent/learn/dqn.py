@@ -407,14 +407,18 @@ class QLearner:
         return ~self.counts.tried[self.counts.row_indices(obs_rows)]
 
     def optimistic_greedy(self, obs: np.ndarray, obs_t: torch.Tensor, rng,
-                          exclude: np.ndarray | None = None, floor: bool = False) -> int:
+                          exclude: np.ndarray | None = None, floor: bool = False,
+                          cap: float | None = None) -> int:
         """The greedy action with untried actions at ``untried_value`` (random among ties).
 
         ``exclude``: actions not to take while another action is left (one not excluded
         and, with ``mask_self_loops``, not a known costly no-op). With ``floor`` an untried
-        action is worth the higher of its network value and ``untried_value``.
+        action is worth the higher of its network value and ``untried_value``. ``cap``: no
+        value above it (before the untried actions get theirs).
         """
         values = self.values_one(obs_t).numpy().reshape(-1).copy()
+        if cap is not None:
+            np.minimum(values, cap, out=values)
         row = self.counts.row_indices(obs[None])[0]
         if self.config.count_optimism:
             untried = ~self.counts.tried[row]

@@ -47,6 +47,7 @@ class HRLTrainer(Trainer):
         # imprint_new_way, imprint_cycle_way: the cycle's task's best stored way, recorded at
         # every cycle's start (so a resume, which starts at a cycle, records it again)
         self.imprinted_way = None
+        self.goal_known = set()  # task ids whose buffers got a transition reaching the goal
 
     @property
     def algorithm(self) -> int:
@@ -132,6 +133,7 @@ class HRLTrainer(Trainer):
             self.algorithm == 3 and cfg.remind_updates_per_step)
         optimistic = m_cfg.count_optimism or s_cfg.count_optimism or \
             cfg.master_init == 'subpolicies'
+        unsolved_cap = s_cfg.gamma * s_cfg.untried_value if cfg.cap_unsolved else None
         usage = [0] * num_k
         rewards, lengths = [], []
         # without updates or exact counts during the collection each network's greedy
@@ -150,11 +152,12 @@ class HRLTrainer(Trainer):
                                  m_cfg.eps_decay)
             eps_sub = epsilon(self.steps, s_cfg.eps_start, s_cfg.eps_end, s_decay)
             polishing = cfg.polish_deviation > 0 and self.tracker.reached
+            cap = None if task.id in self.goal_known else unsolved_cap
             explored = rng.random() < eps_master
             if explored:
                 k = int(rng.integers(num_k))
             elif not memo:
-                k = master.optimistic_greedy(obs, obs_t, rng, floor=polishing)
+                k = master.optimistic_greedy(obs, obs_t, rng, floor=polishing, cap=cap)
             else:
                 k = master_greedy.get(key)
                 if k is None:
@@ -164,7 +167,7 @@ class HRLTrainer(Trainer):
             elif not memo:
                 taken = episode_taken.get(key) if cfg.avoid_repeats else None
                 action = subpolicies[k].optimistic_greedy(obs, obs_t, rng, taken,
-                                                          floor=polishing)
+                                                          floor=polishing, cap=cap)
                 if polishing and self.polish_rng.random() < cfg.polish_deviation:
                     deviation = subpolicies[k].deviation(obs, taken, self.polish_rng)
                     action = action if deviation is None else deviation
@@ -185,6 +188,8 @@ class HRLTrainer(Trainer):
                 master.mark(obs, k, reward, next_obs)
             else:
                 master_buffer.add(obs, k, reward, next_obs, terminated, option=k)
+                if terminated:
+                    self.goal_known.add(task.id)
                 if not explored:
                     sub_buffer.add(obs, action, reward, next_obs, terminated, option=k)
             usage[k] += 1
@@ -251,6 +256,7 @@ class HRLTrainer(Trainer):
                 next_state, reward, done = self._env_step(state, action, other)
                 rows.append((state, action, reward, next_state, done, k, explored))
                 if done:
+                    self.goal_known.add(other.id)
                     break
             sub_bounds = _bounds(rows, cfg.subpolicy)
             buffer = self.agent.subpolicy_replay[other.id]
@@ -468,7 +474,8 @@ class HRLTrainer(Trainer):
             full_masters=not cfg.reset_master_each_cycle or cfg.remind_masters))
         state.update(master_remind_rng=json.dumps(self.master_remind_rng.bit_generator.state),
                      polish_rng=json.dumps(self.polish_rng.bit_generator.state),
-                     old_paths={str(t): path.state_dict() for t, path in self.old_paths.items()})
+                     old_paths={str(t): path.state_dict() for t, path in self.old_paths.items()},
+                     goal_known=sorted(self.goal_known))
         state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
                      added_subpolicies=self.added_subpolicies,
                      master_reset_step={str(t): s for t, s in self.master_reset_step.items()})
@@ -527,6 +534,10 @@ class HRLTrainer(Trainer):
                     if own:
                         self._buffer_files[kind, int(task)] = name
         self.added_subpolicies = added
+        # older checkpoints: every task with a stored transition reaching its goal
+        self.goal_known = set(state['goal_known']) if 'goal_known' in state else {
+            task_id for (_, task_id), buffer in self.agent.buffers().items()
+            if buffer.terminated[:len(buffer)].any()}
         if self.config.remind_target == 'snapshot' and self.new_task is not None:
             self.agent.freeze_remind_teachers(state.get('remind_teachers') if resume else None)
         if resume:
