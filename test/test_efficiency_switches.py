@@ -11,6 +11,7 @@ from hrl_agent.learn.config import load_hparams, QLearnerConfig
 from hrl_agent.learn.dqn import QLearner
 from hrl_agent.learn.replay import Batch
 from hrl_agent.learn.trainers import build_trainer
+from kitchen_sim.vocabulary import OBS_TASK_START
 
 torch.set_num_threads(1)
 BASE = QLearnerConfig(hidden_sizes=(16,), learning_rate=1e-2, gamma=0.5, batch_size=4,
@@ -433,3 +434,61 @@ def test_an_imprinting_dqn_resumes_bit_identically(tmp_path):
 def test_imprint_way_is_refused_with_lockstep_environments():
     with pytest.raises(ValueError, match='imprint_way'):
         imprinting_dqn(num_envs=4)
+
+
+def capped_dqn(**changes):
+    """dqn_main with cap_unsolved and a small network."""
+    config = load_hparams('dqn_main', 'dqn')
+    return dataclasses.replace(config, cap_unsolved=True, q=dataclasses.replace(
+        config.q, hidden_sizes=(32, 32)), **changes)
+
+
+def test_cap_unsolved_caps_the_flat_agents_tasks_until_their_goal_is_reached(monkeypatch):
+    from hrl_agent.learn.dqn import DQNAgent
+    config = capped_dqn()
+    config = dataclasses.replace(config, env=dataclasses.replace(config.env,
+                                                                 max_episode_steps=100))
+    trainer = build_trainer('dqn', config, ['clean_stove', 'make_soup'], seed=0)
+    calls = []
+    original = DQNAgent.act
+
+    def recording(self, obs, eps, rng, obs_uint8=None, exclude=None, cap=None):
+        bits = ''.join(str(int(bit)) for bit in obs_uint8[OBS_TASK_START:])
+        calls.append((int(bits, 2), cap, set(trainer.goals_seen)))
+        return original(self, obs, eps, rng, obs_uint8, exclude, cap)
+    monkeypatch.setattr(DQNAgent, 'act', recording)
+    trainer.run(max_steps=300)
+    stove, soup = trainer.train_tasks
+    trainer.goals_seen.add(stove.id)  # as if a clean_stove episode had reached its goal
+    trainer.run(max_steps=800)
+    capped = trainer.config.q.gamma * trainer.config.q.untried_value
+    for task_id, cap, seen in calls:
+        assert cap == (None if task_id in seen else capped)
+    assert {cap for _, cap, _ in calls} == {None, capped}
+
+
+def test_the_flat_agents_reached_goals_survive_a_checkpoint_or_come_from_its_buffer(tmp_path):
+    config = capped_dqn()
+    trainer = build_trainer('dqn', config, ['clean_stove', 'make_soup'], seed=0,
+                            out_dir=tmp_path / 'run')
+    store_the_plan(trainer, 'clean_stove')
+    stove = trainer.train_tasks[0]
+    trainer.goals_seen = {stove.id}
+    trainer.save()
+    resumed = build_trainer('dqn', config, ['clean_stove', 'make_soup'], seed=0,
+                            out_dir=tmp_path / 'run', resume=True)
+    assert resumed.goals_seen == {stove.id}
+    state = checkpoint.load(trainer.save(tmp_path / 'older.pt'))
+    del state['goals_seen']  # a checkpoint from before the switch
+    fresh = build_trainer('dqn', config, ['clean_stove', 'make_soup'], seed=0)
+    fresh._restore_agent(state, tmp_path / 'older.pt', resume=False)
+    assert fresh.goals_seen == {stove.id}
+
+
+@pytest.mark.parametrize('changes', [{'num_envs': 4}, {'q': {'count_optimism': False}}])
+def test_cap_unsolved_is_refused_without_one_optimistic_environment(changes):
+    config = load_hparams('dqn_main', 'dqn')
+    if 'q' in changes:
+        changes = {'q': dataclasses.replace(config.q, count_optimism=False)}
+    with pytest.raises(ValueError, match='cap_unsolved'):
+        dataclasses.replace(config, cap_unsolved=True, **changes)

@@ -415,6 +415,12 @@ class DQNConfig:
     agent's ``HRLConfig.imprint_cycle_way``)."""
     imprint_every: int = 1000
     """Steps between two recordings of the ways (``imprint_way``)."""
+    cap_unsolved: bool = False
+    """Until an episode of a task has reached its goal, the greedy choice on it ranks every
+    tried action at no more than ``q.gamma x q.untried_value`` (the hierarchy's
+    ``HRLConfig.cap_unsolved``): values the network fitted on other tasks' observations
+    cannot outrank the task's untried actions. The tasks whose goal was reached are kept in
+    checkpoints; older checkpoints give them from their buffer."""
     path_margin: float = 1.0
     """The lead ``imprint_way``'s margin steps ask of the way's action over the others."""
     novelty_value: float = 1.0
@@ -445,6 +451,12 @@ class DQNConfig:
                  'stored twice)')
         _require(self.imprint_every >= 1, 'imprint_every', self.imprint_every, '>= 1')
         _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')
+        _require(not self.cap_unsolved or self.q.count_optimism, 'cap_unsolved',
+                 self.cap_unsolved, 'false without q.count_optimism (it caps tried actions '
+                 'below the untried ones)')
+        _require(self.num_envs == 1 or not self.cap_unsolved, 'cap_unsolved',
+                 self.cap_unsolved, 'false with num_envs > 1 (lockstep collection acts '
+                 'uncapped)')
         _require(self.num_envs == 1 or not self.imprint_way, 'imprint_way', self.imprint_way,
                  'false with num_envs > 1 (the margin step follows one episode at a time)')
         _require(self.num_envs == 1 or not (self.novelty_bonus or self.table_behaviour or

@@ -863,16 +863,17 @@ class DQNAgent:
         self.slots = {}  # (observation, action) bytes -> buffer slot (unique_replay)
 
     def act(self, obs: torch.Tensor, eps: float, rng: np.random.Generator,
-            obs_uint8: np.ndarray | None = None, exclude: np.ndarray | None = None) -> int:
+            obs_uint8: np.ndarray | None = None, exclude: np.ndarray | None = None,
+            cap: float | None = None) -> int:
         """Epsilon-greedy action; the network runs only when the draw exploits.
 
-        With ``count_optimism`` (``obs_uint8`` given) the greedy choice is optimistic, and
-        takes none of ``exclude`` while another action is left.
+        With ``count_optimism`` (``obs_uint8`` given) the greedy choice is optimistic, takes
+        none of ``exclude`` while another action is left and ranks no value above ``cap``.
         """
         if eps > 0 and rng.random() < eps:
             return int(rng.integers(self.q.num_actions))
         if self.config.count_optimism:
-            return self.q.optimistic_greedy(obs_uint8, obs, rng, exclude)
+            return self.q.optimistic_greedy(obs_uint8, obs, rng, exclude, cap=cap)
         return self.q.greedy(obs)
 
     def act_rows(self, obs_rows: np.ndarray, eps: float, rng: np.random.Generator,

@@ -12,7 +12,7 @@ from hrl_agent.learn.replay import path_buffer, ReplayBuffer
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.tabular import QTable
 from hrl_agent.learn.trainer import mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
-from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, OBS_TASK_START
+from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, OBS_TASK_START, TASK_BITS
 
 
 class DQNTrainer(Trainer):
@@ -69,6 +69,8 @@ class DQNTrainer(Trainer):
         episode = []
         episode_taken = {}  # observation bytes -> actions taken from it (avoid_repeats)
         novelty_alone = cfg.explore_until_goal and task.id not in self.goals_seen
+        cap = q_cfg.gamma * q_cfg.untried_value \
+            if cfg.cap_unsolved and task.id not in self.goals_seen else None
         explore = cfg.novelty_bonus or cfg.table_behaviour or novelty_alone
         if cfg.imprint_way and self.steps // cfg.imprint_every != self.ways_recorded:
             self._record_ways()
@@ -78,7 +80,7 @@ class DQNTrainer(Trainer):
                 action = self._explorer_choice(obs, obs_t, rng, novelty_alone)
             else:
                 taken = episode_taken.get(obs.tobytes()) if cfg.avoid_repeats else None
-                action = agent.act(obs_t, eps, rng, obs, taken)
+                action = agent.act(obs_t, eps, rng, obs, taken, cap)
             if cfg.avoid_repeats:
                 episode_taken.setdefault(obs.tobytes(), np.zeros(NUM_ACTIONS, np.bool_))[
                     action] = True
@@ -289,7 +291,7 @@ class DQNTrainer(Trainer):
         cfg = self.config
         if cfg.novelty_bonus or cfg.table_behaviour or cfg.explore_until_goal:
             state['novelty'] = self.novelty.state_dict()
-        if cfg.explore_until_goal:
+        if cfg.explore_until_goal or cfg.cap_unsolved:
             state['goals_seen'] = sorted(self.goals_seen)
         if cfg.imprint_way:
             state['ways'] = {str(t): way.state_dict() for t, way in self.ways.items()}
@@ -327,7 +329,6 @@ class DQNTrainer(Trainer):
         self.agent.q.load_state_dict(state['q'])
         if 'novelty' in state:
             self.novelty = QTable.from_state_dict(state['novelty'])
-        self.goals_seen = {int(t) for t in state.get('goals_seen', [])}
         if resume and self.config.imprint_way and 'ways' in state:
             self.ways = {}
             for task, way_state in state['ways'].items():
@@ -335,10 +336,23 @@ class DQNTrainer(Trainer):
                 way.load_state_dict(way_state)
             recorded = int(state['ways_recorded'])
             self.ways_recorded = None if recorded < 0 else recorded
+        self._load_buffer(state, path, resume)
+        self.agent.index_buffer()
+        if 'goals_seen' in state:
+            self.goals_seen = {int(t) for t in state['goals_seen']}
+        elif self.config.cap_unsolved:  # an older checkpoint: the goals its buffer reached
+            buffer = self.agent.buffer
+            reached = buffer.terminated[:len(buffer)]
+            self.goals_seen = set(_task_ids(buffer.obs[:len(buffer)][reached]))
+        else:
+            self.goals_seen = set()
+
+    def _load_buffer(self, state, path, resume):
+        """The checkpoint's replay buffer, inline or from its replay files."""
+        where = f'checkpoint {path}'
         buffer = self.agent.buffer
         if 'replay' in state:
             buffer.load_state_dict(state['replay'])
-            self.agent.index_buffer()
             return
         checkpoint.require(state, 'replay_files', where=where)
         refs = state['replay_files']
@@ -350,10 +364,16 @@ class DQNTrainer(Trainer):
         if buffer.added != refs['added']:
             raise ValueError(f'{where}: replay files hold {buffer.added} transitions, the '
                              f'checkpoint expects {refs["added"]}')
-        self.agent.index_buffer()
         if resume and pathlib.Path(path).parent == self.out_dir:
             self._replay_files = {'snapshot': refs['snapshot'], 'chunks': list(refs['chunks']),
                                   'saved_added': refs['added'], 'saves': refs['saves']}
+
+
+def _task_ids(obs_rows: np.ndarray) -> list:
+    """The task id each observation row's task bits give."""
+    weights = 1 << np.arange(TASK_BITS - 1, -1, -1)
+    return (obs_rows[:, OBS_TASK_START:OBS_TASK_START + TASK_BITS].astype(np.int64)
+            @ weights).tolist()
 
 
 class _Episode:
