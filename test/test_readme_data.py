@@ -9,7 +9,8 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_remind_paths)': 'hrl', 'Q-learning (dqn_main_imprint)': 'dqn'}
+          'HRL (hrl_fast_imprint_ways_cap)': 'hrl',
+          'Q-learning (dqn_main_imprint_cap)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
@@ -256,7 +257,7 @@ def test_every_competence_file_holds_the_summary_of_its_records(path):
 
 
 def test_hierarchy_variants_table_matches_its_summaries():
-    files = [('hrl_fast_remind_paths', 'summary.json'),
+    files = [('hrl_fast_remind_paths', 'remind_paths_2026-12-22T01-55_summary.json'),
              ('hrl_fast_remind_best_ways', 'hierarchy_remind_best_ways_summary.json'),
              ('hrl_fast_imprint_ways', 'hierarchy_imprint_ways_summary.json')]
     expected = []
@@ -301,34 +302,74 @@ def test_the_serial_runs_of_the_main_job_train_as_the_committed_fused_one():
         'and {} s in that rerun'.format(*seconds[0], *seconds[1]) in text
 
 
-def test_the_main_job_trains_the_hierarchy_and_tables_as_its_previous_version():
-    """Only the flat set changed (dqn_main -> dqn_main_imprint, 15,000 steps)."""
+def test_the_main_jobs_earlier_flat_sets_trained_the_hierarchy_and_tables_alike():
+    """dqn_main (10,000 steps) -> dqn_main_imprint (15,000): the rest trained as before."""
     folder = REPO / 'results/main_job'
-    current, previous = (json.loads((folder / name).read_text()) for name in
-                         ('summary.json', 'fused_2026-12-21T22-54_summary.json'))
-    assert (current['profile']['hparams']['dqn'], previous['profile']['hparams']['dqn']) == \
+    later, earlier = (json.loads((folder / name).read_text()) for name in
+                      ('remind_paths_2026-12-22T01-55_summary.json',
+                       'fused_2026-12-21T22-54_summary.json'))
+    assert (later['profile']['hparams']['dqn'], earlier['profile']['hparams']['dqn']) == \
         ('dqn_main_imprint', 'dqn_main')
-    assert (current['profile']['max_steps']['dqn'], previous['profile']['max_steps']['dqn']) \
-        == (15000, 10000)
+    assert (later['profile']['max_steps']['dqn'], earlier['profile']['max_steps']['dqn']) == \
+        (15000, 10000)
     for agent in ('hrl', 'hrl_table', 'dqn_table'):
-        assert current['metrics'][agent] == previous['metrics'][agent]
-        for stage, agents in previous['stages'].items():
+        assert later['metrics'][agent] == earlier['metrics'][agent]
+        for stage, agents in earlier['stages'].items():
             for name in ('steps', 'accuracy', 'retention', 'reached'):
-                assert current['stages'][stage][agent][name] == agents[agent][name]
-    flat = current['stages']
+                assert later['stages'][stage][agent][name] == agents[agent][name]
+    flat = later['stages']
     assert [flat[stage]['dqn']['reached'] for stage in flat] == [1, 0, 0, 0, 0, 0]
     text = ' '.join(README.split())
-    assert f"meets the threshold of 4.1.1 alone, at {flat['4.1.1']['dqn']['steps'][0]:,.0f} " \
-        'steps' in text
-    kept = [flat[stage]['dqn']['retention'][0] for stage in ('4.1.5', '4.1.6')]
-    before = [previous['stages'][stage]['dqn']['retention'][0] for stage in ('4.1.5', '4.1.6')]
-    assert f'after 4.1.5 and 4.1.6 ({kept[0][0]}/{kept[0][1]}, {kept[1][0]}/{kept[1][1]})' in text
-    assert f'kept {before[0][0]}/{before[0][1]} and {before[1][0]}/{before[1][1]}' in text
+    kept = [f"{flat[stage]['dqn']['retention'][0][0]}/{flat[stage]['dqn']['retention'][0][1]}"
+            for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    before = ['{}/{}'.format(*earlier['stages'][stage]['dqn']['retention'][0])
+              for stage in ('4.1.5', '4.1.6')]
+    steps = flat['4.1.1']['dqn']['steps'][0]
+    assert f'it met the threshold of 4.1.1 at {steps:,.0f} steps, solved no later stage' \
+        f"'s task greedily and kept {kept[0]}, {kept[1]} and {kept[2]}" in text
+    assert all(flat[stage]['dqn']['accuracy'] == [0.0] for stage in list(flat)[1:])
+    assert f'met no threshold and kept {before[0]} and {before[1]}' in text
     seconds = ', '.join(f"{flat[stage]['hrl']['time_s'][0]:.0f}"
                         for stage in ('4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
-    assert '({} and {} s in this one)'.format(*seconds) in text
+    assert '({} and {} s in the later one)'.format(*seconds) in text
+
+
+def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
+    folder = REPO / 'results/main_job'
+    current, previous = (json.loads((folder / name).read_text()) for name in
+                         ('summary.json', 'remind_paths_2026-12-22T01-55_summary.json'))
+    assert current['profile']['hparams']['hrl'] == 'hrl_fast_imprint_ways_cap'
+    assert current['profile']['hparams']['dqn'] == 'dqn_main_imprint_cap'
+    text = ' '.join(README.split())
+    stages = current['stages']
+    thesis = {'4.1.1': 4.88e6, '4.1.4': 1.10e6, '4.1.5': 1.31e6, '4.1.6': 6.58e6}
+    for stage, wording in (('4.1.1', "in {:,.0f} steps, {:.4f} of the thesis HRL's 4.88e6 and "
+                                     "{:.2f}x the HRL table's {:,.0f}"),
+                           ('4.1.4', "make_soup in {:,.0f} steps ({:.4f} of the thesis's 1.10e6, "
+                                     "{:.2f}x the table's {:,.0f})"),
+                           ('4.1.5', 'clean_stove in {:,.0f} ({:.4f} of 1.31e6, {:.2f}x the '
+                                     "table's {:,.0f})"),
+                           ('4.1.6', 'make_pancakes again in {:,.0f} ({:.5f} of 6.58e6, {:.2f}x '
+                                     "the table's {:,.0f}")):
+        steps, table = stages[stage]['hrl']['steps'][0], stages[stage]['hrl_table']['steps'][0]
+        assert wording.format(steps, steps / thesis[stage], steps / table, table) in text, stage
+    kept = [stages[stage]['hrl']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    assert kept == [[1, 2], [2, 3], [3, 4]]
+    assert 'it retains 1 of 2, 2 of 3 and 3 of 4 old tasks' in text
+    final = current['metrics']['hrl']['evaluation_matrix']['4.1.6']
+    assert [task for task, values in final.items() if values[0] < 100] == ['make_pasta']
+    assert 'ends 4.1.6 with four of its five tasks at 100% greedy, all but make_pasta' in text
+    before = ', '.join(f"{int(previous['stages'][stage]['hrl']['steps'][0]):,}"
+                       for stage in ('4.1.1', '4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
+    assert 'needed {} and {} steps for the same four stages'.format(*before) in text
+    flat = stages['4.1.1']['dqn']['steps'][0]
     ratio = current['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
+    table = stages['4.1.1']['dqn_table']['steps'][0]
+    assert f'meets the threshold of 4.1.1 alone, at {flat:,.0f} steps ' \
+        f"({flat / table:.2f}x the Q table's" in text
     assert f'make_pancakes in {16 * ratio:.0f} steps ({ratio:.2f}x the optimum)' in text
+    kept = [stages[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    assert 'retention {}, {}, {}'.format(*(f'{a}/{b}' for a, b in kept)) in text
 
 
 def test_polish_table_matches_its_run_summaries():
