@@ -504,3 +504,67 @@ def test_the_fused_updates_figures_are_the_benchmarks_and_the_main_jobs():
                      for name in ('rerun_2026-12-21T20-32_summary.json',
                                   'fused_2026-12-21T22-54_summary.json'))
     assert f'the whole job went from {before:.0f} s to {after:.0f} s' in docs
+
+
+CHAIN_SETS = ('hrl_table', 'hrl_fast_remind_paths', 'hrl_fast_remind_paths_cap',
+              'hrl_fast_imprint_ways_cap')
+
+
+def chain_results(name: str, seed: int) -> dict:
+    folder = REPO / 'results/lifelong/main_chain' / name / f'seed{seed}'
+    return {stage: json.loads((folder / f'{stage}.json').read_text())
+            for stage in ('4.1.4', '4.1.5', '4.1.6')}
+
+
+def test_the_main_chain_table_matches_its_result_files():
+    expected = []
+    for name in CHAIN_SETS:
+        for seed in range(3):
+            results = chain_results(name, seed)
+            cells = []
+            for result in results.values():
+                assert result['seed'] == seed
+                steps = result['steps_to_threshold']
+                cell = '-' if steps is None else f'{steps:,}'
+                cells.append(cell + (f" (greedy {result['accuracy']:.0f}%)"
+                                     if result['accuracy'] < 100 else ''))
+            final = results['4.1.6']['evaluation'].values()
+            expected.append([f'`{name}`', str(seed), *cells,
+                             ', '.join('{}/{}'.format(*r['retention']) for r in results.values()),
+                             f'{sum(e["accuracy"] >= 100 for e in final)}/{len(final)}'])
+    assert table_after('<!-- main chain: results/lifelong/main_chain -->') == expected
+
+
+def test_the_main_chain_counts_are_the_result_files():
+    def counts(name):
+        runs = [chain_results(name, seed) for seed in range(3)]
+        table = [chain_results('hrl_table', seed) for seed in range(3)]
+        stages = [(r, t) for run, ref in zip(runs, table) for r, t in
+                  zip(run.values(), ref.values())]
+        reached = [r for r, _ in stages if r['steps_to_threshold'] is not None]
+        return {'reached': len(reached),
+                'reached_solved': sum(r['accuracy'] >= 100 for r in reached),
+                'within_3x': sum(r['steps_to_threshold'] is not None and
+                                 r['steps_to_threshold'] <= 3 * t['steps_to_threshold']
+                                 for r, t in stages),
+                'kept': sum(r['retention'][0] for r, _ in stages),
+                'final': sum(e['accuracy'] >= 100 for run in runs
+                             for e in run['4.1.6']['evaluation'].values())}
+    cap, plain, no_way = (counts(name) for name in (
+        'hrl_fast_imprint_ways_cap', 'hrl_fast_remind_paths', 'hrl_fast_remind_paths_cap'))
+    assert cap == {'reached': 9, 'reached_solved': 8, 'within_3x': 8, 'kept': 11, 'final': 8}
+    assert plain == {'reached': 8, 'reached_solved': 7, 'within_3x': 4, 'kept': 12, 'final': 10}
+    assert no_way['kept'] == 8
+    text = ' '.join(README.split())
+    assert '(9 of 9; greedy-solved 8 of 9) against 8 of 9 (7 of them greedy-solved)' in text
+    assert "within 3x the HRL table's steps on 8 of 9 stage runs against 4 of 9" in text
+    assert 'the old-task checks kept are 11 of 27 against 12, and the tasks at 100% after ' \
+        '4.1.6 8 of 15 against 10' in text
+    assert 'retention is lower (8 of 27)' in text
+    # seed 0 of each main-job set is that job's own run of those stages
+    for name, file in (('hrl_fast_imprint_ways_cap', 'summary.json'),
+                       ('hrl_fast_remind_paths', 'remind_paths_2026-12-22T01-55_summary.json')):
+        job = json.loads((REPO / 'results/main_job' / file).read_text())['stages']
+        assert [chain_results(name, 0)[stage]['steps_to_threshold']
+                for stage in ('4.1.4', '4.1.5', '4.1.6')] == \
+            [job[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
