@@ -273,7 +273,7 @@ def test_hierarchy_variants_table_matches_its_summaries():
                              f"{int(entry['steps'][0]):,}" if entry['steps'] else '-',
                              f"{entry['accuracy'][0]:.0f}%", f'{kept}/{old}',
                              f'{solved}/{len(matrix)}'])
-    assert table_after('<!-- hierarchy variants: results/main_job/summary.json') == expected
+    assert table_after('<!-- hierarchy variants: results/main_job/remind_paths_') == expected
 
 
 def test_the_serial_runs_of_the_main_job_train_as_the_committed_fused_one():
