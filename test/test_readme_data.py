@@ -568,3 +568,42 @@ def test_the_main_chain_counts_are_the_result_files():
         assert [chain_results(name, 0)[stage]['steps_to_threshold']
                 for stage in ('4.1.4', '4.1.5', '4.1.6')] == \
             [job[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+
+
+FLAT_STAGES = ('4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6')
+
+
+def flat_chain(name: str, seed: int) -> dict:
+    folder = REPO / 'results/lifelong/main_chain' / name / f'seed{seed}'
+    return {stage: json.loads((folder / f'{stage}.json').read_text()) for stage in FLAT_STAGES}
+
+
+def test_the_flat_chain_table_and_counts_match_the_result_files():
+    expected, totals = [], {}
+    for name in ('dqn_main_imprint', 'dqn_main_imprint_cap'):
+        met = kept = final = 0
+        for seed in range(3):
+            results = flat_chain(name, seed)
+            assert {r['seed'] for r in results.values()} == {seed}
+            reached = [stage for stage, r in results.items() if r['steps_to_threshold']]
+            retained = [results[stage]['retention'] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+            solved = sum(e['accuracy'] >= 100 for e in results['4.1.6']['evaluation'].values())
+            expected.append([f'`{name}`', str(seed), ', '.join(reached),
+                             ' / '.join(f"{r['accuracy']:.0f}" for r in results.values()),
+                             ', '.join('{}/{}'.format(*r) for r in retained), f'{solved}/5'])
+            met, kept, final = met + len(reached), kept + sum(r[0] for r in retained), \
+                final + solved
+        totals[name] = (met, kept, final)
+    assert table_after('<!-- flat chain: results/lifelong/main_chain -->') == expected
+    assert totals == {'dqn_main_imprint': (3, 10, 7), 'dqn_main_imprint_cap': (6, 13, 7)}
+    text = ' '.join(README.split())
+    assert 'The cap meets 6 stage thresholds of 18 against 3 and keeps 13 old-task checks of ' \
+        '27 against 10; the tasks at 100% after 4.1.6 are 7 of 15 with both' in text
+    steps = flat_chain('dqn_main_imprint_cap', 2)['4.1.2']['steps_to_threshold']
+    assert f'make_tea and make_pasta together, in {steps:,} steps' in text
+    # seed 0 of each is a main job's own flat run
+    for name, file in (('dqn_main_imprint_cap', 'summary.json'),
+                       ('dqn_main_imprint', 'remind_paths_2026-12-22T01-55_summary.json')):
+        job = json.loads((REPO / 'results/main_job' / file).read_text())['stages']
+        assert [r['accuracy'] for r in flat_chain(name, 0).values()] == \
+            [job[stage]['dqn']['accuracy'][0] for stage in FLAT_STAGES]
