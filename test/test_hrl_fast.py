@@ -315,14 +315,20 @@ def test_a_deviation_is_an_untried_allowed_action_and_none_once_all_were_tried()
     assert learner.deviation(obs, None, rng) is None
 
 
-def test_the_floor_keeps_an_untried_actions_network_value_where_it_is_higher():
+def subpolicy_rating_action_3_at_50():
+    """A sub-policy whose network gives action 3 the value 50 and every other 0, at the start."""
     trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
     learner = trainer.agent.subpolicies[0]
     _, obs, obs_t = trainer._observe(trainer.world.initial_state(), trainer.train_tasks[0].id)
     with torch.no_grad():
         learner.online[-1].bias.zero_()
         learner.online[-1].weight.zero_()
-        learner.online[-1].bias[3] = 50.0  # untried action 3: the network says 50
+        learner.online[-1].bias[3] = 50.0
+    return learner, obs, obs_t
+
+
+def test_the_floor_keeps_an_untried_actions_network_value_where_it_is_higher():
+    learner, obs, obs_t = subpolicy_rating_action_3_at_50()  # untried action 3 at 50
     rng = np.random.default_rng(0)
     picks = {learner.optimistic_greedy(obs, obs_t, rng) for _ in range(50)}
     assert len(picks) > 1  # every untried action at untried_value: a tie
@@ -357,13 +363,7 @@ def test_polishing_resumes_bit_identically(tmp_path):
 
 
 def test_a_cap_ranks_every_tried_action_below_the_untried_ones():
-    trainer = build_trainer('hrl', fast(), ['make_tea'], seed=0)
-    learner = trainer.agent.subpolicies[0]
-    _, obs, obs_t = trainer._observe(trainer.world.initial_state(), trainer.train_tasks[0].id)
-    with torch.no_grad():
-        learner.online[-1].bias.zero_()
-        learner.online[-1].weight.zero_()
-        learner.online[-1].bias[3] = 50.0  # a tried action the network rates far above 1
+    learner, obs, obs_t = subpolicy_rating_action_3_at_50()  # tried, far above untried's 1
     for action in range(6):
         learner.mark_tried(obs, action)
     rng = np.random.default_rng(0)
