@@ -415,14 +415,14 @@ class DQNConfig:
     agent's ``HRLConfig.imprint_cycle_way``)."""
     imprint_every: int = 1000
     """Steps between two recordings of the ways (``imprint_way``)."""
+    path_margin: float = 1.0
+    """The lead ``imprint_way``'s margin steps ask of the way's action over the others."""
     cap_unsolved: bool = False
     """Until an episode of a task has reached its goal, the greedy choice on it ranks every
     tried action at no more than ``q.gamma x q.untried_value`` (the hierarchy's
     ``HRLConfig.cap_unsolved``): values the network fitted on other tasks' observations
     cannot outrank the task's untried actions. The tasks whose goal was reached are kept in
     checkpoints; older checkpoints give them from their buffer."""
-    path_margin: float = 1.0
-    """The lead ``imprint_way``'s margin steps ask of the way's action over the others."""
     novelty_value: float = 1.0
     """Novelty of an untried (state, action); with ``table_behaviour`` the table's Q0."""
     novelty_gamma: float = 0.99
