@@ -552,7 +552,7 @@ def parse_args(argv=None):
     parser.add_argument('--profile', default='quick',
                         help='quick, thesis, or a profile YAML path (default quick)')
     parser.add_argument('--seeds', help="comma-separated seeds (default: the profile's)")
-    parser.add_argument('--agents', help='comma-separated agents among hrl,dqn')
+    parser.add_argument('--agents', help=f"comma-separated agents among {','.join(AGENTS)}")
     parser.add_argument('--stages', help='comma-separated stages, e.g. 4.1.2,4.1.4 '
                         '(the stages they start from are added)')
     parser.add_argument('--layout', help='house layout for every stage: a name in '
