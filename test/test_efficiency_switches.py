@@ -9,9 +9,9 @@ import torch
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import load_hparams, QLearnerConfig
 from hrl_agent.learn.dqn import QLearner
+from hrl_agent.learn.policy import task_id_of
 from hrl_agent.learn.replay import Batch
 from hrl_agent.learn.trainers import build_trainer
-from kitchen_sim.vocabulary import OBS_TASK_START
 
 torch.set_num_threads(1)
 BASE = QLearnerConfig(hidden_sizes=(16,), learning_rate=1e-2, gamma=0.5, batch_size=4,
@@ -453,8 +453,7 @@ def test_cap_unsolved_caps_the_flat_agents_tasks_until_their_goal_is_reached(mon
     original = DQNAgent.act
 
     def recording(self, obs, eps, rng, obs_uint8=None, exclude=None, cap=None):
-        bits = ''.join(str(int(bit)) for bit in obs_uint8[OBS_TASK_START:])
-        calls.append((int(bits, 2), cap, set(trainer.goals_seen)))
+        calls.append((task_id_of(obs_uint8), cap, set(trainer.goals_seen)))
         return original(self, obs, eps, rng, obs_uint8, exclude, cap)
     monkeypatch.setattr(DQNAgent, 'act', recording)
     trainer.run(max_steps=300)

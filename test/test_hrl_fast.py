@@ -12,10 +12,10 @@ import torch
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import load_hparams
 from hrl_agent.learn.dqn import QLearner
+from hrl_agent.learn.policy import task_id_of
 from hrl_agent.learn.replay import ReplayBuffer
 from hrl_agent.learn.trainers import build_trainer
 from kitchen_sim import Planner
-from kitchen_sim.vocabulary import OBS_TASK_START
 
 torch.set_num_threads(1)
 
@@ -399,8 +399,7 @@ def test_cap_unsolved_caps_a_task_until_its_goal_is_stored(monkeypatch):
 
     def recording(self, obs, obs_t, rng, exclude=None, floor=False, cap=None):
         if self.num_actions == 29:
-            task_bits = ''.join(str(int(bit)) for bit in obs[OBS_TASK_START:])
-            caps.append((int(task_bits, 2), cap))
+            caps.append((task_id_of(obs), cap))
         return original(self, obs, obs_t, rng, exclude, floor, cap)
     monkeypatch.setattr(QLearner, 'optimistic_greedy', recording)
     stove, soup = trainer.train_tasks

@@ -8,11 +8,12 @@ import torch
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.dqn import DQNAgent
 from hrl_agent.learn.graph import TransitionGraph
+from hrl_agent.learn.policy import task_id_of
 from hrl_agent.learn.replay import path_buffer, ReplayBuffer
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.tabular import QTable
 from hrl_agent.learn.trainer import mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
-from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, OBS_TASK_START, TASK_BITS
+from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, OBS_TASK_START
 
 
 class DQNTrainer(Trainer):
@@ -343,7 +344,7 @@ class DQNTrainer(Trainer):
         elif self.config.cap_unsolved:  # an older checkpoint: the goals its buffer reached
             buffer = self.agent.buffer
             reached = buffer.terminated[:len(buffer)]
-            self.goals_seen = set(_task_ids(buffer.obs[:len(buffer)][reached]))
+            self.goals_seen = {task_id_of(obs) for obs in buffer.obs[:len(buffer)][reached]}
         else:
             self.goals_seen = set()
 
@@ -367,13 +368,6 @@ class DQNTrainer(Trainer):
         if resume and pathlib.Path(path).parent == self.out_dir:
             self._replay_files = {'snapshot': refs['snapshot'], 'chunks': list(refs['chunks']),
                                   'saved_added': refs['added'], 'saves': refs['saves']}
-
-
-def _task_ids(obs_rows: np.ndarray) -> list:
-    """The task id each observation row's task bits give."""
-    weights = 1 << np.arange(TASK_BITS - 1, -1, -1)
-    return (obs_rows[:, OBS_TASK_START:OBS_TASK_START + TASK_BITS].astype(np.int64)
-            @ weights).tolist()
 
 
 class _Episode:
