@@ -431,6 +431,51 @@ def test_an_imprinting_dqn_resumes_bit_identically(tmp_path):
     same_steps_and_weights(whole, resumed, tmp_path)
 
 
+def store_padded_plan(trainer, task_name) -> int:
+    """Store the planner's episode of ``task_name`` with two needless fetches; its length."""
+    from kitchen_sim import Planner
+    from kitchen_sim.vocabulary import Action
+    world = trainer.world
+    task = world.recipes.task(task_name)
+    actions = list(Planner(world).plan(world.initial_state(), task_name).actions)
+    door = actions.index(Action.OPEN_DOOR)
+    actions[door + 1:door + 1] = [Action.GET_TEA, Action.GET_SOUP_JAR]
+    state = world.initial_state()
+    for action in actions:
+        next_state, reward, done = trainer._env_step(state, action, task)
+        trainer.agent.store(trainer._observe(state, task.id)[1], action, reward,
+                            trainer._observe(next_state, task.id)[1], done)
+        state = next_state
+    return len(actions)
+
+
+def test_shorten_ways_imprints_a_shorter_way_and_counts_its_steps(tmp_path):
+    from kitchen_sim import Planner
+    config = imprinting_dqn(shorten_ways=True)
+    trainer = build_trainer('dqn', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run')
+    padded = store_padded_plan(trainer, 'clean_stove')
+    trainer._record_ways()
+    stove = trainer.train_tasks[0]
+    way = trainer.ways[stove.id]
+    optimal = Planner(trainer.world).distance(trainer.world.initial_state(), stove.id)
+    assert optimal <= len(way) < padded
+    assert trainer.steps == trainer.shortening_steps > 0
+    assert trainer.shortened == {stove.id: len(way)}
+    trainer._record_ways()  # the shorter way was stored: it is the buffer's best now
+    assert len(trainer.ways[stove.id]) == len(way)
+    assert trainer.steps == trainer.shortening_steps  # not shortened again
+    trainer.save()
+    resumed = build_trainer('dqn', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run',
+                            resume=True)
+    assert (resumed.shortened, resumed.shortening_steps) == \
+        (trainer.shortened, trainer.shortening_steps)
+
+
+def test_shorten_ways_without_imprint_way_is_refused():
+    with pytest.raises(ValueError, match='shorten_ways'):
+        dataclasses.replace(load_hparams('dqn_main', 'dqn'), shorten_ways=True)
+
+
 def test_imprint_way_is_refused_with_lockstep_environments():
     with pytest.raises(ValueError, match='imprint_way'):
         imprinting_dqn(num_envs=4)

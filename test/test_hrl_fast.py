@@ -16,6 +16,7 @@ from hrl_agent.learn.policy import task_id_of
 from hrl_agent.learn.replay import ReplayBuffer
 from hrl_agent.learn.trainers import build_trainer
 from kitchen_sim import Planner
+from kitchen_sim.vocabulary import Action
 
 torch.set_num_threads(1)
 
@@ -430,3 +431,97 @@ def test_the_goals_known_survive_a_checkpoint_and_come_from_the_buffers_without_
     fresh = build_trainer('hrl', config, ['clean_stove', 'make_soup'], seed=0)
     fresh._restore_agent(state, tmp_path / 'older.pt', resume=False)
     assert fresh.goal_known == trainer.goal_known
+
+
+def store_padded_episode(trainer, task) -> int:
+    """Store the planner's episode for ``task`` with two needless fetches; returns its length.
+
+    (A fetch cannot be undone, so no stored way skips them as it would skip a loop.)
+    """
+    world = trainer.world
+    plan = Planner(world).plan(world.initial_state(), task)
+    actions = list(plan.actions)
+    door = actions.index(Action.OPEN_DOOR)
+    actions[door + 1:door + 1] = [Action.GET_TEA, Action.GET_SOUP_JAR]
+    episode, state = [], world.initial_state()
+    for action in actions:
+        after = world.step(state, action)[0]
+        episode.append((state, 0, action, after, False))
+        state = after
+    trainer._store_episode(task, episode)
+    return len(actions)
+
+
+def test_shorten_ways_stores_a_shorter_way_counts_its_steps_and_keeps_it(tmp_path):
+    config = fast(imprint_new_way=True, shorten_ways=True)
+    trainer = build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run')
+    stove = trainer.train_tasks[0]
+    padded = store_padded_episode(trainer, stove)  # the buffer's only way, and moves
+    start = trainer.world.initial_state()
+    assert len(trainer._best_stored_way(stove, start)) == padded
+    steps = trainer.steps
+    way = trainer._known_way(stove, start)
+    optimal = Planner(trainer.world).distance(start, stove.id)
+    assert optimal <= len(way) < padded
+    assert trainer.steps - steps == trainer.shortening_steps > 0
+    assert trainer.shortened == {stove.id: len(way)}
+    assert len(trainer._best_stored_way(stove, start)) == len(way)  # stored as an episode
+    assert trainer._known_way(stove, start) == way
+    assert trainer.steps - steps == trainer.shortening_steps  # not shortened again
+    trainer.save()
+    resumed = build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run',
+                            resume=True)
+    assert (resumed.shortened, resumed.shortening_steps) == \
+        (trainer.shortened, trainer.shortening_steps)
+    later = build_trainer('hrl', config, ['clean_stove'], new_task='make_soup', seed=0,
+                          init_checkpoint=tmp_path / 'run', out_dir=tmp_path / 'later')
+    assert (later.shortened, later.shortening_steps) == (trainer.shortened, 0)
+
+
+def test_without_shorten_ways_the_stored_way_is_recorded_as_it_is():
+    trainer = build_trainer('hrl', fast(imprint_new_way=True), ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    padded = store_padded_episode(trainer, stove)
+    steps = trainer.steps
+    assert len(trainer._known_way(stove, trainer.world.initial_state())) == padded
+    assert trainer.steps == steps and trainer.shortening_steps == 0
+
+
+@pytest.mark.parametrize('changes', [{'shorten_ways': True}, {'imprint_on_success': True},
+                                     {'imprint_new_way': True, 'shorten_budget': 0}])
+def test_shorten_ways_or_imprint_on_success_without_a_recorded_way_is_refused(changes):
+    key = 'shorten_budget' if 'shorten_budget' in changes else next(iter(changes))
+    with pytest.raises(ValueError, match=key):
+        load_hparams(fast(**changes), 'hrl')
+
+
+def test_a_shortening_cut_by_its_budget_while_it_gained_is_taken_up_again():
+    trainer = build_trainer('hrl', fast(imprint_new_way=True, shorten_ways=True,
+                                        shorten_budget=72), ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    padded = store_padded_episode(trainer, stove)
+    start = trainer.world.initial_state()
+    first = trainer._known_way(stove, start)
+    assert len(first) < padded and trainer.shortening_steps == 72
+    assert stove.id not in trainer.shortened  # cut while it gained
+    second = trainer._known_way(stove, start)
+    assert len(second) < len(first) and 72 < trainer.shortening_steps < 2 * 72
+    assert trainer.shortened == {stove.id: len(second)}
+    spent = trainer.shortening_steps
+    assert trainer._known_way(stove, start) == second and trainer.shortening_steps == spent
+
+
+def test_a_tasks_first_way_is_imprinted_when_its_first_success_is_stored(monkeypatch):
+    trainer = build_trainer('hrl', fast(imprint_cycle_way=True, imprint_on_success=True,
+                                        collect_steps=3000), ['clean_stove'], seed=0)
+    seen = []
+    original = trainer._finish_episode
+
+    def finishing(task, solved):
+        seen.append((trainer.cycle, solved, trainer.imprinted_way is not None))
+        original(task, solved)
+    monkeypatch.setattr(trainer, '_finish_episode', finishing)
+    trainer.run(max_steps=3000)  # one cycle
+    first = next(i for i, (_, solved, _) in enumerate(seen) if solved)
+    assert not any(imprinted for _, _, imprinted in seen[:first])
+    assert all(cycle == 0 and imprinted for cycle, _, imprinted in seen[first:])

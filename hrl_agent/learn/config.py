@@ -236,6 +236,20 @@ class HRLConfig:
     imprint_cycle_way: bool = False
     """``imprint_new_way`` in both algorithms: every cycle's task (algorithm 2's drawn task,
     algorithm 3's new task) gets its best stored way recorded and imprinted."""
+    imprint_on_success: bool = False
+    """With ``imprint_new_way`` or ``imprint_cycle_way``: a cycle that began with no way of
+    its task to imprint records one as soon as an episode reaching the goal is stored, not
+    at the next cycle's start (a stage may end before then)."""
+    shorten_ways: bool = False
+    """Before a best stored way from the fixed start is recorded (``imprint_new_way``,
+    ``imprint_cycle_way``, ``path_source: best_stored``), edits of it are tried in the world
+    (``shortcuts.WayShortener``: its fact steps re-routed along the shortest moves its
+    buffer shows, dropped or moved), every step counted as the run's; the shortest way that
+    reached the goal is stored as an episode and so becomes the best stored way. A task's way
+    is shortened again only once a way shorter than its last result is stored."""
+    shorten_budget: int = 2000
+    """The most environment steps one shortening of a task's way may take; one cut by it
+    while it still found shorter ways is taken up again at the next recording."""
     cap_unsolved: bool = False
     """Until a task's buffers hold a transition reaching its goal, collection on it ranks
     every tried action (sub-policies and master) at no more than ``subpolicy.gamma x
@@ -338,6 +352,14 @@ class HRLConfig:
                  'actions below the untried ones)')
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
+        _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')
+        _require(not self.imprint_on_success or self.imprint_new_way or self.imprint_cycle_way,
+                 'imprint_on_success', self.imprint_on_success,
+                 'false without imprint_new_way or imprint_cycle_way (nothing is imprinted)')
+        _require(not self.shorten_ways or self.imprint_new_way or self.imprint_cycle_way or (
+            self.remind_paths and self.path_source == 'best_stored'), 'shorten_ways',
+            self.shorten_ways, 'false unless a best stored way is recorded (imprint_new_way, '
+            "imprint_cycle_way, or remind_paths with path_source 'best_stored')")
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
                  'reset_old_masters', self.reset_old_masters,
                  "false with master_init 'random' (the old tasks would get random masters)")
@@ -417,6 +439,13 @@ class DQNConfig:
     """Steps between two recordings of the ways (``imprint_way``)."""
     path_margin: float = 1.0
     """The lead ``imprint_way``'s margin steps ask of the way's action over the others."""
+    shorten_ways: bool = False
+    """Each way ``imprint_way`` records is first shortened in the world, the steps counted
+    as the run's, and the shortest found stored as an episode (the hierarchy's
+    ``HRLConfig.shorten_ways``)."""
+    shorten_budget: int = 2000
+    """The most environment steps one shortening of a task's way may take
+    (``HRLConfig.shorten_budget``)."""
     cap_unsolved: bool = False
     """Until an episode of a task has reached its goal, the greedy choice on it ranks every
     tried action at no more than ``q.gamma x q.untried_value`` (the hierarchy's
@@ -451,6 +480,9 @@ class DQNConfig:
                  'stored twice)')
         _require(self.imprint_every >= 1, 'imprint_every', self.imprint_every, '>= 1')
         _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')
+        _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')
+        _require(not self.shorten_ways or self.imprint_way, 'shorten_ways', self.shorten_ways,
+                 'false without imprint_way (it shortens the ways imprint_way records)')
         _require(not self.cap_unsolved or self.q.count_optimism, 'cap_unsolved',
                  self.cap_unsolved, 'false without q.count_optimism (it caps tried actions '
                  'below the untried ones)')

@@ -8,7 +8,7 @@ import torch
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.dqn import DQNAgent
 from hrl_agent.learn.graph import TransitionGraph
-from hrl_agent.learn.policy import task_id_of
+from hrl_agent.learn.policy import task_ids
 from hrl_agent.learn.replay import path_buffer, ReplayBuffer
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.tabular import QTable
@@ -125,22 +125,38 @@ class DQNTrainer(Trainer):
                 'threshold_reached': self.tracker.reached}
 
     def _record_ways(self):
-        """``imprint_way``: each training task's best way from the start the buffer holds."""
+        """``imprint_way``: each training task's best way from the start the buffer holds.
+
+        With ``shorten_ways`` it is first shortened in the world (``_shorter_way``) and the
+        shorter way stored as an episode.
+        """
         graph = TransitionGraph(self.config.q.gamma)
         buffer = self.agent.buffer
-        graph.add_rows(buffer.recent(len(buffer)))
+        rows = buffer.recent(len(buffer))
+        graph.add_rows(rows)
         self.ways = {}
         start = self.world.initial_state()
         for task in self.train_tasks:
             way = graph.best_way(self._observe(start, task.id)[1])
             if way is None:
                 continue
+            shorter = self._shorter_way(task, start, way, lambda: self._rows_of(rows, task)) \
+                if self.config.shorten_ways else None
+            if shorter is not None:
+                states, way = shorter
+                self._store_episode(task, list(zip(states, way, states[1:])))
             steps, state = [], start
             for action in way:
                 steps.append((self._observe(state, task.id)[1], 0, action))
                 state = self.world.step(state, action)[0]
             self.ways[task.id] = path_buffer(steps)
         self.ways_recorded = self.steps // self.config.imprint_every
+
+    @staticmethod
+    def _rows_of(rows: dict, task) -> dict:
+        """The rows of a buffer's ``recent`` whose observations are ``task``'s."""
+        mine = task_ids(rows['obs']) == task.id
+        return {name: column[mine] for name, column in rows.items()}
 
     def _update(self, count: int, losses: list):
         """``count`` minibatch updates; their losses appended to ``losses``."""
@@ -344,7 +360,7 @@ class DQNTrainer(Trainer):
         elif self.config.cap_unsolved:  # an older checkpoint: the goals its buffer reached
             buffer = self.agent.buffer
             reached = buffer.terminated[:len(buffer)]
-            self.goals_seen = {task_id_of(obs) for obs in buffer.obs[:len(buffer)][reached]}
+            self.goals_seen = set(task_ids(buffer.obs[:len(buffer)][reached]).tolist())
         else:
             self.goals_seen = set()
 

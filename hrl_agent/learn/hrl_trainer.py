@@ -78,9 +78,8 @@ class HRLTrainer(Trainer):
         if cfg.reset_master_each_cycle or task.id not in self.agent.masters:
             self.agent.reset_master(task.id, cycle)
             self.master_reset_step[task.id] = self.steps
-        if cfg.imprint_cycle_way or (cfg.imprint_new_way and self.algorithm == 3):
-            way = self._best_stored_way(task, self.world.initial_state())
-            self.imprinted_way = None if way is None else path_buffer(way)
+        if self._imprints(task):
+            self._imprint(task)
         # every index is drawn here, in the order of the serial algorithm; the runner may
         # then run the master and each sub-policy on its own thread
         master_jobs = self.agent.master_jobs(task.id, cfg.master_updates, rng)
@@ -103,6 +102,16 @@ class HRLTrainer(Trainer):
             progress['remind'] = self.remind()
         progress.update(self._progress_common())
         return progress
+
+    def _imprints(self, task) -> bool:
+        """Whether ``task``'s cycles imprint its way (the new task's, or every task's)."""
+        cfg = self.config
+        return cfg.imprint_cycle_way or (cfg.imprint_new_way and task is self.new_task)
+
+    def _imprint(self, task):
+        """Record the task's best stored way (shortened first) as the one to imprint."""
+        way = self._known_way(task, self.world.initial_state())
+        self.imprinted_way = None if way is None else path_buffer(way)
 
     @property
     def _stores_episodes(self) -> bool:
@@ -203,6 +212,9 @@ class HRLTrainer(Trainer):
                 if by_episode:
                     self._store_episode(task, episode)
                     episode = []
+                if terminated and cfg.imprint_on_success and self.imprinted_way is None \
+                        and self._imprints(task):
+                    self._imprint(task)  # its first way: imprinted from now on, not next cycle
                 self._finish_episode(task, terminated)
                 rewards.append(total)
                 lengths.append(length)
@@ -357,7 +369,7 @@ class HRLTrainer(Trainer):
             solved, length, _, _ = greedy_episode(self.world, task, recording, start,
                                                   self.config.env.max_episode_steps)
             if self.config.path_source == 'best_stored':
-                stored = self._best_stored_way(task, start)
+                stored = self._known_way(task, start)
                 if stored is not None and (not solved or len(stored) < length):
                     solved, steps = True, stored
             if solved:
@@ -375,8 +387,10 @@ class HRLTrainer(Trainer):
             graph = TransitionGraph(self.config.subpolicy.gamma)
             graph.add_rows(buffer.recent(len(buffer)))
         way = graph.best_way(self._observe(start, task.id)[1])
-        if way is None:
-            return None
+        return None if way is None else self._with_options(task, start, way)
+
+    def _with_options(self, task, start, way) -> list:
+        """(obs, k, action) of each step of a way from ``start`` (k as ``_best_stored_way``)."""
         observations, state = [], start
         for action in way:
             observations.append(self._observe(state, task.id)[1])
@@ -390,6 +404,26 @@ class HRLTrainer(Trainer):
             gaps.append(values.max(axis=1) - values[np.arange(len(way)), actions])
         options = np.argmin(np.stack(gaps, axis=1), axis=1)
         return [(obs, int(k), int(a)) for obs, k, a in zip(observations, options, way)]
+
+    def _known_way(self, task, start) -> list | None:
+        """``_best_stored_way``, with ``shorten_ways`` first shortened in the world.
+
+        The shorter way found (``_shorter_way``) is stored as an episode of the task
+        (relabelled as any other), so it is the best stored way.
+        """
+        way = self._best_stored_way(task, start)
+        if way is None or not self.config.shorten_ways:
+            return way
+        buffer = self.agent.subpolicy_replay[task.id]
+        shorter = self._shorter_way(task, start, [action for _, _, action in way],
+                                    lambda: buffer.recent(len(buffer)))
+        if shorter is None:
+            return way
+        states, actions = shorter
+        options = [k for _, k, _ in self._with_options(task, start, actions)]
+        self._store_episode(task, [(state, k, action, after, False) for state, k, action, after
+                                   in zip(states, options, actions, states[1:])])
+        return self._best_stored_way(task, start)
 
     def _old_master_jobs(self, task, count: int) -> list:
         """``remind_masters``: ``count`` updates of an old task's master (none without one)."""

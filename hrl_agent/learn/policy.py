@@ -17,10 +17,15 @@ from kitchen_sim.vocabulary import OBS_SIZE, OBS_TASK_START, TASK_BITS
 _BIT_WEIGHTS = 2 ** np.arange(TASK_BITS - 1, -1, -1)
 
 
+def task_ids(rows) -> np.ndarray:
+    """The intended task id of every row of a (rows, obs) array (last 5 numbers, MSB first)."""
+    bits = np.asarray(rows)[:, OBS_TASK_START:OBS_TASK_START + TASK_BITS]
+    return np.rint(bits).astype(np.int64) @ _BIT_WEIGHTS
+
+
 def task_id_of(obs) -> int:
-    """The intended task id carried in an observation's last 5 numbers (MSB first)."""
-    bits = np.asarray(obs)[OBS_TASK_START:OBS_TASK_START + TASK_BITS]
-    return int(np.rint(bits).astype(np.int64) @ _BIT_WEIGHTS)
+    """``task_ids`` of one observation."""
+    return int(task_ids(np.asarray(obs)[None])[0])
 
 
 class MasterCommitment:

@@ -20,6 +20,7 @@ from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import to_dict
 from hrl_agent.learn.float_mode import set_flush_denormal
 from hrl_agent.learn.metrics import evaluate_policy, retention, SuccessTracker
+from hrl_agent.learn.shortcuts import StoredModel, WayShortener
 from kitchen_sim.planner import Planner
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, REWARD_TASK_DONE
 from kitchen_sim.world import World
@@ -72,6 +73,8 @@ class Trainer:
         self.steps = 0
         self.episodes = 0
         self.elapsed_s = 0.0
+        self.shortened = {}  # shorten_ways: task id -> length of its last shortened way
+        self.shortening_steps = 0  # of self.steps, those shorten_ways took
         self.resumed = False
         self._obs_cache = {}
         self._planner = None
@@ -152,6 +155,35 @@ class Trainer:
             return next_state, reward + REWARD_TASK_DONE, True
         return next_state, reward, False
 
+    def _shorter_way(self, task, start, actions, stored_rows) -> tuple | None:
+        """``shorten_ways``: (states, actions) of a shorter way to the task's goal, or None.
+
+        ``actions`` from ``start`` reach the goal; ``WayShortener`` tries edits of them in
+        the world, every step counted as the run's, with the moves the task's stored
+        transitions show (``stored_rows()``, called only when it shortens). None where the
+        way is no longer than the task's last shortened one or no edit was shorter. A search
+        the budget cut while it still gained is not recorded as done, so the next recording
+        takes it up again.
+        """
+        if len(actions) <= self.shortened.get(task.id, 0):
+            return None
+        states = [start]
+        for action in actions:
+            states.append(self.world.step(states[-1], action)[0])
+
+        def step(state, action):
+            next_state, _, done = self._env_step(state, action, task)
+            return next_state, done
+        budget = self.config.shorten_budget
+        shortener = WayShortener(StoredModel(stored_rows()), step,
+                                 lambda state: self._observe(state, task.id)[1], budget)
+        states, shorter = shortener.shorten(states, list(actions))
+        self.steps += shortener.used
+        self.shortening_steps += shortener.used
+        if len(shorter) == len(actions) or shortener.used < budget:
+            self.shortened[task.id] = len(shorter)
+        return None if len(shorter) == len(actions) else (states, shorter)
+
     def _finish_episode(self, task, solved):
         self.episodes += 1
         elapsed = self.elapsed_s + time.perf_counter() - self._unit_started
@@ -210,6 +242,7 @@ class Trainer:
         return {
             'agent': self.kind,
             'steps': self.steps,
+            'shortening_steps': self.shortening_steps,
             'episodes': self.episodes,
             'elapsed_s': self.elapsed_s,
             'tasks': [t.name for t in self.train_tasks],
@@ -282,6 +315,8 @@ class Trainer:
             'episodes': self.episodes,
             'elapsed_s': self.elapsed_s,
             'tracker': self.tracker.state_dict(),
+            'shortened': {str(t): n for t, n in self.shortened.items()},
+            'shortening_steps': self.shortening_steps,
             'numpy_rng': json.dumps(self.rng.bit_generator.state),
             'torch_rng': torch.get_rng_state(),
         }
@@ -323,6 +358,7 @@ class Trainer:
         self.episodes = int(state['episodes'])
         self.elapsed_s = float(state['elapsed_s'])
         self.tracker.load_state_dict(state['tracker'])
+        self.shortening_steps = int(state.get('shortening_steps', 0))  # older: none
         self.rng.bit_generator.state = json.loads(state['numpy_rng'])
         torch.set_rng_state(state['torch_rng'])
 
@@ -330,6 +366,8 @@ class Trainer:
         where = f'checkpoint {path}'
         self._check_compatible(state, where, resume)
         try:
+            # the tasks' ways stay shortened into later stages (older checkpoints: none)
+            self.shortened = {int(t): int(n) for t, n in (state.get('shortened') or {}).items()}
             self._restore_agent(state, path, resume)
             if resume:
                 self._restore_common(state)

@@ -1,0 +1,249 @@
+"""Shorter ways to a task's goal, found by trying edits of a known way in the world.
+
+The world is deterministic and the observation is its whole state, so a known way (actions
+from the fixed start that reach the goal) is a plan: its fact steps (those that changed a
+fact), each at the cell it was taken from, joined by moves. The edits: the fact steps
+joined by the shortest routes of the learnt move graph (every stored transition that changed
+the robot's cell and no fact is an edge, whatever the facts were), each taken from
+whichever of the cells its action was seen to work from makes the routes shortest; one
+fact step dropped; one moved elsewhere in the order. An edit is only a guess: it is tried
+in the world from the start, every step counted, and kept only where it reaches the goal in
+fewer steps than the best way so far. On the way a fact step that leaves the state as it
+was is passed over (the edit made it needless, or impossible), a move that does ends the
+try (the move graph was wrong).
+"""
+
+import collections
+
+import numpy as np
+
+from kitchen_sim.vocabulary import OBS_FACTS_START, OBS_TASK_START, OBS_X, OBS_Y
+
+FACTS = slice(OBS_FACTS_START, OBS_TASK_START)  # the fact flags of an observation
+
+
+class StoredModel:
+    """What a task's stored rows show: its moves, actions' cells, goal states' flags.
+
+    Where each action changed a fact, and the flags every goal state reached agrees on. The
+    moves are taken to hold whatever the facts (the one generalisation).
+
+    :param rows: uint8 (rows, obs) ``obs`` and ``next_obs``, ``action``, ``terminated``
+        (the task's end), as a buffer's ``recent`` gives them
+    """
+
+    def __init__(self, rows: dict):
+        obs, next_obs = np.asarray(rows['obs']), np.asarray(rows['next_obs'])
+        cells = obs[:, [OBS_X, OBS_Y]].astype(np.int64)
+        next_cells = next_obs[:, [OBS_X, OBS_Y]].astype(np.int64)
+        fact_changed = (obs[:, FACTS] != next_obs[:, FACTS]).any(axis=1)
+        moved = (cells != next_cells).any(axis=1) & ~fact_changed
+        self.moves = collections.defaultdict(dict)  # cell -> {action: next cell}
+        for (x, y), a, (nx, ny) in zip(cells[moved], rows['action'][moved], next_cells[moved]):
+            self.moves[(int(x), int(y))][int(a)] = (int(nx), int(ny))
+        self.action_cells = collections.defaultdict(set)  # action -> cells it changed facts at
+        self.worked = collections.defaultdict(set)  # action -> facts it changed facts from
+        for (x, y), a, facts in zip(cells[fact_changed], rows['action'][fact_changed],
+                                    obs[fact_changed][:, FACTS]):
+            self.action_cells[int(a)].add((int(x), int(y)))
+            self.worked[int(a)].add(facts.tobytes())
+        # the flags every goal state the rows reached agrees on, as (index, value)
+        reached = next_obs[np.asarray(rows['terminated'], bool)][:, FACTS]
+        self.goal_flags = tuple((int(i), int(reached[0, i])) for i in range(reached.shape[1])
+                                if len(reached) and (reached[:, i] == reached[0, i]).all())
+        self._trees = {}
+
+    def _tree(self, source) -> dict:
+        """Breadth-first predecessors from ``source``: cell -> (previous cell, action)."""
+        tree = self._trees.get(source)
+        if tree is None:
+            tree, frontier = {source: None}, collections.deque([source])
+            while frontier:
+                cell = frontier.popleft()
+                for action, after in sorted(self.moves.get(cell, {}).items()):
+                    if after not in tree:
+                        tree[after] = (cell, action)
+                        frontier.append(after)
+            self._trees[source] = tree
+        return tree
+
+    def likely_cells(self, action) -> set:
+        """Cells ``action`` was seen to change a fact at, and those it may.
+
+        Those it may: the cells where any action seen working at one of its cells was seen
+        working too (the same appliance's other sides, most likely).
+        """
+        own = self.action_cells.get(action, set())
+        return own.union(*(cells for cells in self.action_cells.values() if cells & own))
+
+    def route(self, source, target) -> list | None:
+        """The move actions of a shortest known route, or None if the graph has none."""
+        tree = self._tree(source)
+        if target not in tree:
+            return None
+        actions = []
+        while target != source:
+            target, action = tree[target]
+            actions.append(action)
+        return actions[::-1]
+
+
+class WayShortener:
+    """Edits of one task's known way, tried in the world; the shortest that worked is kept.
+
+    :param model: what the task's stored rows show of the world
+    :param step: ``state, action -> (next state, reached the goal)``; every call is an
+        environment step
+    :param observe: state -> its uint8 observation
+    :param budget: the most environment steps ``shorten`` may take
+    """
+
+    def __init__(self, model: StoredModel, step, observe, budget: int):
+        self.model, self.step, self.observe = model, step, observe
+        self.budget = budget
+        self.used = 0
+        self.refuted = set()  # (cell, action): a likely cell where the action did nothing
+
+    def cell_of(self, state) -> tuple:
+        obs = self.observe(state)
+        return int(obs[OBS_X]), int(obs[OBS_Y])
+
+    def facts_of(self, state) -> bytes:
+        return self.observe(state)[FACTS].tobytes()
+
+    def fact_steps(self, states: list, actions: list) -> list:
+        """(cell, action, flags set) of every step of a way that changed a fact.
+
+        The flags set are (index, value) of each flag the step changed.
+        """
+        steps = []
+        for before, action, after in zip(states, actions, states[1:]):
+            old, new = self.observe(before)[FACTS], self.observe(after)[FACTS]
+            changed = np.flatnonzero(old != new)
+            if len(changed):
+                steps.append((self.cell_of(before), action,
+                              tuple((int(i), int(new[i])) for i in changed)))
+        return steps
+
+    def looks_failing(self, start, steps) -> bool:
+        """Whether ``steps`` would end unlike every goal state the rows show.
+
+        A guess (the try goes last): each step sets the flags it set in the way it came
+        from.
+        """
+        facts = self.observe(start)[FACTS].copy()
+        for _, _, flags in steps:
+            for i, value in flags:
+                facts[i] = value
+        return any(facts[i] != value for i, value in self.model.goal_flags)
+
+    def plan(self, start_cell, steps: list) -> tuple:
+        """(length, steps at their chosen cells) joining ``steps`` by the shortest routes.
+
+        Each step is taken from whichever cell its action may change a fact from (its own,
+        and ``StoredModel.likely_cells`` not refuted) gives the shortest routes in all;
+        (inf, None) without a route.
+        """
+        model = self.model
+        best = {start_cell: (0, ())}  # layer by layer: chosen cell -> (length, steps so far)
+        for cell, action, flags in steps:
+            layer = {}
+            options = {cell} | {option for option in model.likely_cells(action)
+                                if (option, action) not in self.refuted}
+            for option in sorted(options):
+                for before, (length, chosen) in best.items():
+                    route = model.route(before, option)
+                    if route is None:
+                        continue
+                    total = length + len(route) + 1
+                    if option not in layer or total < layer[option][0]:
+                        layer[option] = (total, chosen + ((option, action, flags),))
+            if not layer:
+                return np.inf, None
+            best = layer
+        return min(best.values())
+
+    def execute(self, start, steps) -> tuple | None:
+        """Take ``steps`` in the world: (states, actions) of the way if it reached the goal.
+
+        A fact step that changes nothing is skipped (the edit made it needless or
+        impossible; the way leaves it out, as it left the state as it was); a move that
+        changes nothing ends the try, as does running out of budget.
+        """
+        states, actions, state = [start], [], start
+        for cell, action, _ in steps:
+            route = self.model.route(self.cell_of(state), cell)
+            for move in route + [action]:
+                if self.used >= self.budget:
+                    return None
+                self.used += 1
+                after, done = self.step(state, move)
+                if after == state:
+                    if move != action:
+                        return None
+                    if cell not in self.model.action_cells.get(action, ()) and \
+                            self.facts_of(state) in self.model.worked.get(action, ()):
+                        self.refuted.add((cell, action))  # it worked from these facts
+                        return None
+                    break
+                if move == action:
+                    self.model.action_cells[action].add(cell)
+                    self.model.worked[action].add(self.facts_of(state))
+                states.append(after)
+                actions.append(move)
+                state = after
+                if done:
+                    return states, actions
+        return None
+
+    def edits(self, steps: list) -> list:
+        """(dropped, fact steps) of every candidate: the way's own, one dropped, one moved.
+
+        ``dropped`` is the dropped step's action and flags, () where none was.
+        """
+        candidates = [((), list(steps))]
+        for i in range(len(steps)):
+            rest = steps[:i] + steps[i + 1:]
+            candidates.append((steps[i][1:], rest))
+            candidates += [((), rest[:j] + [steps[i]] + rest[j:])
+                           for j in range(len(rest) + 1) if j != i]
+        return candidates
+
+    def shorten(self, states: list, actions: list) -> tuple:
+        """(states, actions) of the shortest way found from a known one (it, if none).
+
+        First-improvement search: the edits of the best way so far whose planned length is
+        below its length are tried, the shortest planned first and those ``looks_failing``
+        last, until one reaches the goal in fewer steps; then again from that way, until
+        none does or the budget is spent. A step whose drop failed once is not dropped
+        again (the goal needed it).
+        """
+        start, start_cell = states[0], self.cell_of(states[0])
+        best, tried = (list(states), list(actions)), set()
+        needed = set()  # (action, flags set) of the steps whose drop failed
+        while self.used < self.budget:
+            planned = []
+            for dropped, candidate in self.edits(self.fact_steps(*best)):
+                if dropped in needed:
+                    continue
+                length, chosen = self.plan(start_cell, candidate)
+                if length < len(best[1]) and chosen not in tried:
+                    planned.append((self.looks_failing(start, chosen), length, chosen, dropped))
+            for _, _, chosen, dropped in sorted(set(planned)):
+                if dropped in needed:
+                    continue
+                tried.add(chosen)
+                refuted = len(self.refuted)
+                found = self.execute(start, chosen)
+                if found is not None and len(found[1]) < len(best[1]):
+                    best = found
+                    break
+                if len(self.refuted) > refuted:
+                    break  # plan again without the cell
+                if found is None and dropped:
+                    needed.add(dropped)
+                if self.used >= self.budget:
+                    return best
+            else:
+                return best
+        return best
