@@ -9,8 +9,8 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_imprint_ways_cap)': 'hrl',
-          'Q-learning (dqn_main_imprint_cap)': 'dqn'}
+          'HRL (hrl_fast_short_ways)': 'hrl',
+          'Q-learning (dqn_main_short_ways)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
@@ -98,6 +98,13 @@ def test_detour_table_matches_its_file():
         'are fact changes' in ' '.join(README.split())
     assert f'{total[0]} are moves and {"none" if not total[2] else total[2]} are no-ops' in \
         ' '.join(README.split())
+    ratios = {kind: [int(row[3].split(' / ')[0]) / int(row[3].split(' / ')[1])
+                     for row in expected if (LABELS[row[1]] in ('hrl', 'dqn')) == neural]
+              for kind, neural in (('neural', True), ('tables', False))}
+    assert "the neural agents' greedy episodes are {:.2f}-{:.2f}x the optimum".format(
+        min(ratios['neural']), max(ratios['neural'])) in ' '.join(README.split())
+    assert "where the tables' are {:.2f}-{:.2f}x".format(
+        min(ratios['tables']), max(ratios['tables'])) in ' '.join(README.split())
 
 
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
@@ -336,32 +343,47 @@ def test_the_main_jobs_earlier_flat_sets_trained_the_hierarchy_and_tables_alike(
 
 def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
-    current, previous = (json.loads((folder / name).read_text()) for name in
-                         ('summary.json', 'remind_paths_2026-12-22T01-55_summary.json'))
-    assert current['profile']['hparams']['hrl'] == 'hrl_fast_imprint_ways_cap'
-    assert current['profile']['hparams']['dqn'] == 'dqn_main_imprint_cap'
+    current, previous, older = (json.loads((folder / name).read_text()) for name in (
+        'summary.json', 'imprint_ways_cap_2026-12-22T03-06_summary.json',
+        'remind_paths_2026-12-22T01-55_summary.json'))
+    assert current['profile']['hparams']['hrl'] == 'hrl_fast_short_ways'
+    assert current['profile']['hparams']['dqn'] == 'dqn_main_short_ways'
+    assert previous['profile']['hparams']['hrl'] == 'hrl_fast_imprint_ways_cap'
     text = ' '.join(README.split())
     stages = current['stages']
-    thesis = {'4.1.1': 4.88e6, '4.1.4': 1.10e6, '4.1.5': 1.31e6, '4.1.6': 6.58e6}
+    thesis = {'4.1.1': 4.88e6, '4.1.4': 1.10e6, '4.1.5': 1.31e6}
     for stage, wording in (('4.1.1', "in {:,.0f} steps, {:.4f} of the thesis HRL's 4.88e6 and "
                                      "{:.2f}x the HRL table's {:,.0f}"),
                            ('4.1.4', "make_soup in {:,.0f} steps ({:.4f} of the thesis's 1.10e6, "
                                      "{:.2f}x the table's {:,.0f})"),
                            ('4.1.5', 'clean_stove in {:,.0f} ({:.4f} of 1.31e6, {:.2f}x the '
-                                     "table's {:,.0f})"),
-                           ('4.1.6', 'make_pancakes again in {:,.0f} ({:.5f} of 6.58e6, {:.2f}x '
-                                     "the table's {:,.0f}")):
+                                     "table's {:,.0f})")):
         steps, table = stages[stage]['hrl']['steps'][0], stages[stage]['hrl_table']['steps'][0]
         assert wording.format(steps, steps / thesis[stage], steps / table, table) in text, stage
+    assert not stages['4.1.6']['hrl']['steps'] and stages['4.1.6']['hrl']['accuracy'] == [0.0]
+    assert 'Its 4.1.6 finds no make_pancakes success in 10,000 steps' in text
     kept = [stages[stage]['hrl']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
-    assert kept == [[1, 2], [2, 3], [3, 4]]
-    assert 'it retains 1 of 2, 2 of 3 and 3 of 4 old tasks' in text
+    assert kept == [[1, 2], [1, 3], [3, 4]]
+    assert 'it retains 1 of 2, 1 of 3 and 3 of 4 old tasks' in text
     final = current['metrics']['hrl']['evaluation_matrix']['4.1.6']
-    assert [task for task, values in final.items() if values[0] < 100] == ['make_pasta']
-    assert 'ends 4.1.6 with four of its five tasks at 100% greedy, all but make_pasta' in text
-    before = ', '.join(f"{int(previous['stages'][stage]['hrl']['steps'][0]):,}"
-                       for stage in ('4.1.1', '4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
-    assert 'needed {} and {} steps for the same four stages'.format(*before) in text
+    assert sorted(task for task, values in final.items() if values[0] < 100) == \
+        ['make_pancakes', 'make_pasta']
+    assert 'ends 4.1.6 with three of its five tasks at 100% greedy (clean_stove, make_tea, ' \
+        'make_soup)' in text
+    detours = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
+    for agent, bound in (('hrl', 1.06), ('dqn', 1.11)):
+        records = detours[f'runs/experiments/main/{agent}/seed0/4.1.6/train']
+        solved = [r['length'] / r['optimal'] for r in records if r['solved']]
+        assert len(solved) == 3 and bound - 0.01 < max(solved) <= bound + 0.005
+    assert 'each within 1.06x the optimum' in text and 'each within 1.11x the optimum' in text
+    for file, wording in ((previous, 'needed {} and {} steps for 4.1.1, 4.1.4, 4.1.5 and 4.1.6'),
+                          (older, 'needed {} and {} steps for the same four stages')):
+        before = ', '.join(f"{int(file['stages'][stage]['hrl']['steps'][0]):,}"
+                           for stage in ('4.1.1', '4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
+        assert wording.format(*before) in text
+    assert 'retained {}, {} and {}, ended with four of five tasks'.format(*(
+        '{} of {}'.format(*previous['stages'][stage]['hrl']['retention'][0])
+        for stage in ('4.1.4', '4.1.5', '4.1.6'))) in text
     flat = stages['4.1.1']['dqn']['steps'][0]
     ratio = current['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
     table = stages['4.1.1']['dqn_table']['steps'][0]
@@ -370,6 +392,12 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     assert f'make_pancakes in {16 * ratio:.0f} steps ({ratio:.2f}x the optimum)' in text
     kept = [stages[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
     assert 'retention {}, {}, {}'.format(*(f'{a}/{b}' for a, b in kept)) in text
+    earlier = previous['stages']
+    kept = [earlier[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    ratio = previous['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
+    assert f"it met the threshold of 4.1.1 at {earlier['4.1.1']['dqn']['steps'][0]:,.0f} " \
+        f'steps, walked make_pancakes in {16 * ratio:.0f} steps and kept ' \
+        '{}, {} and {}'.format(*(f'{a}/{b}' for a, b in kept)) in text
 
 
 def test_polish_table_matches_its_run_summaries():
@@ -393,7 +421,8 @@ def polish_steps_rows() -> list:
     """The rows the README's polishing-steps table must show, from the competence records."""
     data = json.loads((REPO / 'results/competence/polish_near_optimal.json').read_text())
     rows = []
-    for name in ('hrl_fast', 'hrl_fast_polish', 'hrl_fast_polish_20', 'hrl_fast_polish_imprint'):
+    for name in ('hrl_fast', 'hrl_fast_polish', 'hrl_fast_polish_20', 'hrl_fast_polish_imprint',
+                 'hrl_fast_short_ways'):
         for task in ('make_pancakes', 'make_soup', 'clean_stove'):
             runs = sorted((r for r in data['records'] if r['hparams'] == name and
                            r['task'] == task), key=lambda r: r['seed'])
@@ -427,6 +456,21 @@ def test_polishing_steps_table_matches_the_competence_records():
     assert '({} of {} evaluations with `hrl_fast_polish`, {} of {} without polishing)'.format(
         *failed['hrl_fast_polish'], *failed['hrl_fast']) in text
     assert 'more of the time ({} of {})'.format(*failed['hrl_fast_polish_imprint']) in text
+    records = json.loads((REPO / 'results/competence/polish_near_optimal.json').read_text())
+    runs = [r for r in records['records'] if r['hparams'] == 'hrl_fast_short_ways']
+    near = [r for r in runs if r['near_optimal_steps'] is not None]
+    assert len(runs) == 6 and len(near) == 5
+    assert all(r['near_optimal_length_ratio'] == 1.0 for r in near)
+    assert all(r['near_optimal_steps'] == r['greedy_steps'] for r in near)  # the first solving
+    steps = [r['near_optimal_steps'] for r in near]
+    before = sum(r['near_optimal_steps'] < r['threshold_steps'] for r in near)
+    assert f'gets five of the six runs to the optimum itself at their first solving greedy ' \
+        f'episode, {min(steps):,}-{max(steps):,} steps in, four of them before the threshold' \
+        in text and before == 4
+    (left,) = [r for r in runs if r['near_optimal_steps'] is None]
+    assert (left['task'], left['seed'], left['steps'] >= 30000) == ('make_pancakes', 0, True)
+    assert f"stays at {16 * left['greedy_length_ratio']:.0f} steps for 16 " \
+        f"({left['greedy_length_ratio']:.2f}x)" in text
 
 
 def dqn_imprint_rows() -> list:
@@ -507,7 +551,7 @@ def test_the_fused_updates_figures_are_the_benchmarks_and_the_main_jobs():
 
 
 CHAIN_SETS = ('hrl_table', 'hrl_fast_remind_paths', 'hrl_fast_remind_paths_cap',
-              'hrl_fast_imprint_ways_cap')
+              'hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways')
 
 
 def chain_results(name: str, seed: int) -> dict:
@@ -550,9 +594,11 @@ def test_the_main_chain_counts_are_the_result_files():
                 'kept': sum(r['retention'][0] for r, _ in stages),
                 'final': sum(e['accuracy'] >= 100 for run in runs
                              for e in run['4.1.6']['evaluation'].values())}
-    cap, plain, no_way = (counts(name) for name in (
-        'hrl_fast_imprint_ways_cap', 'hrl_fast_remind_paths', 'hrl_fast_remind_paths_cap'))
+    cap, plain, no_way, short = (counts(name) for name in (
+        'hrl_fast_imprint_ways_cap', 'hrl_fast_remind_paths', 'hrl_fast_remind_paths_cap',
+        'hrl_fast_short_ways'))
     assert cap == {'reached': 9, 'reached_solved': 8, 'within_3x': 8, 'kept': 11, 'final': 8}
+    assert short == {'reached': 8, 'reached_solved': 8, 'within_3x': 8, 'kept': 11, 'final': 9}
     assert plain == {'reached': 8, 'reached_solved': 7, 'within_3x': 4, 'kept': 12, 'final': 10}
     assert no_way['kept'] == 8
     text = ' '.join(README.split())
@@ -561,13 +607,18 @@ def test_the_main_chain_counts_are_the_result_files():
     assert 'the old-task checks kept are 11 of 27 against 12, and the tasks at 100% after ' \
         '4.1.6 8 of 15 against 10' in text
     assert 'retention is lower (8 of 27)' in text
+    assert 'the lifelong stages meet 8 of 9 thresholds (all greedy-solved) against 9 of 9, ' \
+        'keep the same 11 of 27 old-task checks and end 4.1.6 with 9 of 15 tasks at 100% ' \
+        'against 8' in text
     # seed 0 of each main-job set is that job's own run of those stages
-    for name, file in (('hrl_fast_imprint_ways_cap', 'summary.json'),
+    for name, file in (('hrl_fast_short_ways', 'summary.json'),
+                       ('hrl_fast_imprint_ways_cap',
+                        'imprint_ways_cap_2026-12-22T03-06_summary.json'),
                        ('hrl_fast_remind_paths', 'remind_paths_2026-12-22T01-55_summary.json')):
         job = json.loads((REPO / 'results/main_job' / file).read_text())['stages']
         assert [chain_results(name, 0)[stage]['steps_to_threshold']
                 for stage in ('4.1.4', '4.1.5', '4.1.6')] == \
-            [job[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+            [(job[stage]['hrl']['steps'] or [None])[0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
 
 
 FLAT_STAGES = ('4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6')
@@ -580,7 +631,7 @@ def flat_chain(name: str, seed: int) -> dict:
 
 def test_the_flat_chain_table_and_counts_match_the_result_files():
     expected, totals = [], {}
-    for name in ('dqn_main_imprint', 'dqn_main_imprint_cap'):
+    for name in ('dqn_main_imprint', 'dqn_main_imprint_cap', 'dqn_main_short_ways'):
         met = kept = final = 0
         for seed in range(3):
             results = flat_chain(name, seed)
@@ -595,15 +646,110 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
                 final + solved
         totals[name] = (met, kept, final)
     assert table_after('<!-- flat chain: results/lifelong/main_chain -->') == expected
-    assert totals == {'dqn_main_imprint': (3, 10, 7), 'dqn_main_imprint_cap': (6, 13, 7)}
+    assert totals == {'dqn_main_imprint': (3, 10, 7), 'dqn_main_imprint_cap': (6, 13, 7),
+                      'dqn_main_short_ways': (6, 20, 10)}
     text = ' '.join(README.split())
     assert 'The cap meets 6 stage thresholds of 18 against 3 and keeps 13 old-task checks of ' \
         '27 against 10; the tasks at 100% after 4.1.6 are 7 of 15 with both' in text
     steps = flat_chain('dqn_main_imprint_cap', 2)['4.1.2']['steps_to_threshold']
     assert f'make_tea and make_pasta together, in {steps:,} steps' in text
+    assert 'it meets as many thresholds, 6 of 18, and keeps 20 of 27 old-task checks, with ' \
+        '10 of 15 tasks at 100% after 4.1.6' in text
+    short = flat_chain('dqn_main_short_ways', 2)
+    pasta = short['4.1.6']['evaluation']['make_pasta']
+    assert pasta['accuracy'] == 100 and pasta['mean_length'] == pasta['optimal_length'] == 27
+    assert f"its seed 2 meets 4.1.2 in {short['4.1.2']['steps_to_threshold']:,} steps and " \
+        'walks make_pasta in 27 steps, the optimum' in text
     # seed 0 of each is a main job's own flat run
-    for name, file in (('dqn_main_imprint_cap', 'summary.json'),
+    for name, file in (('dqn_main_short_ways', 'summary.json'),
+                       ('dqn_main_imprint_cap', 'imprint_ways_cap_2026-12-22T03-06_summary.json'),
                        ('dqn_main_imprint', 'remind_paths_2026-12-22T01-55_summary.json')):
         job = json.loads((REPO / 'results/main_job' / file).read_text())['stages']
         assert [r['accuracy'] for r in flat_chain(name, 0).values()] == \
             [job[stage]['dqn']['accuracy'][0] for stage in FLAT_STAGES]
+
+
+SHORT_TASKS = ('clean_stove', 'make_tea', 'make_soup', 'make_pasta', 'make_pancakes')
+
+
+def test_the_short_ways_table_and_ratios_match_the_result_files():
+    expected, ratios = [], {}
+    for name in ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways'):
+        for seed in range(3):
+            final = chain_results(name, seed)['4.1.6']['evaluation']
+            cells = []
+            for task in SHORT_TASKS:
+                record = final[task]
+                solved = record['accuracy'] >= 100
+                cells.append(f"{record['mean_length']:.0f} / {record['optimal_length']:.0f}"
+                             if solved else '-')
+                if solved:
+                    ratios.setdefault(name, []).append(record['mean_length'] /
+                                                       record['optimal_length'])
+            expected.append([f'`{name}`', str(seed), *cells])
+    assert table_after('<!-- short ways: results/lifelong/main_chain -->') == expected
+    text = ' '.join(README.split())
+    short, before = ratios['hrl_fast_short_ways'], ratios['hrl_fast_imprint_ways_cap']
+    near = sum(ratio <= 1.1 for ratio in short)
+    assert f'the greedy episodes after 4.1.6 are {min(short):.2f}-{max(short):.2f}x the ' \
+        f'optimum (within 1.1x on {near} of the {len(short)} solved) against ' \
+        f'{min(before):.2f}-{max(before):.2f}x' in text
+    folder = REPO / 'results/lifelong/main_chain/hrl_fast_short_ways'
+    spent = [json.loads((folder / f'seed{seed}' / f'{stage}.json').read_text())[
+        'shortening_steps'] for seed in range(3) for stage in ('4.1.2', '4.1.4', '4.1.5', '4.1.6')]
+    spent = [steps for steps in spent if steps]
+    assert f'The shortening took {min(spent):,}-{max(spent):,} steps in a stage' in text
+
+
+MORE_SEEDS = (3, 4, 5)
+
+
+def more_seeds_rows() -> list:
+    """The README's seeds 3-5 table: per set, the chain's counts against the HRL table's."""
+    rows = []
+    for name in ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways'):
+        runs = [chain_results(name, seed) for seed in MORE_SEEDS]
+        table = [chain_results('hrl_table', seed) for seed in MORE_SEEDS]
+        assert [run['4.1.6']['seed'] for run in runs] == list(MORE_SEEDS)
+        stages = [(r, t) for run, ref in zip(runs, table)
+                  for r, t in zip(run.values(), ref.values())]
+        reached = [r for r, _ in stages if r['steps_to_threshold'] is not None]
+        within = sum(r['steps_to_threshold'] is not None and
+                     r['steps_to_threshold'] <= 3 * t['steps_to_threshold'] for r, t in stages)
+        final = [e for run in runs for e in run['4.1.6']['evaluation'].values()]
+        solved = [e['mean_length'] / e['optimal_length'] for e in final if e['accuracy'] >= 100]
+        greedy = sum(r['accuracy'] >= 100 for r in reached)
+        rows.append([f'`{name}`', f'{len(reached)}/9 ({greedy})',
+                     f'{within}/9', f"{sum(r['retention'][0] for r, _ in stages)}/27",
+                     f'{len(solved)}/15', f'{min(solved):.2f}-{max(solved):.2f}x'])
+    return rows
+
+
+def test_the_more_seeds_table_matches_the_result_files():
+    assert table_after('<!-- more seeds: results/lifelong/main_chain -->') == more_seeds_rows()
+    totals = {}
+    for name in ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways'):
+        runs = [chain_results(name, seed) for seed in range(6)]
+        table = [chain_results('hrl_table', seed) for seed in range(6)]
+        stages = [(r, t) for run, ref in zip(runs, table)
+                  for r, t in zip(run.values(), ref.values())]
+        totals[name] = (
+            sum(r['steps_to_threshold'] is not None for r, _ in stages),
+            sum(r['steps_to_threshold'] is not None and
+                r['steps_to_threshold'] <= 3 * t['steps_to_threshold'] for r, t in stages),
+            sum(r['retention'][0] for r, _ in stages),
+            sum(e['accuracy'] >= 100 for run in runs for e in run['4.1.6']['evaluation'].values()),
+            [seed for seed, run in enumerate(runs) if run['4.1.6']['steps_to_threshold'] is None])
+    short, cap = totals['hrl_fast_short_ways'], totals['hrl_fast_imprint_ways_cap']
+    text = ' '.join(README.split())
+    assert f'Over the six seeds the shortened set meets {short[0]} of 18 lifelong thresholds ' \
+        f'against {cap[0]}, is within 3x the table on {short[1]} of 18 with both, keeps ' \
+        f'{short[2]} of 54 old-task checks against {cap[2]} and ends 4.1.6 with {short[3]} of ' \
+        f'30 tasks at 100% against {cap[3]}' in text and short[1] == cap[1]
+    assert (short[4], cap[4]) == ([0, 3], [5])
+    assert "Its 4.1.6 fails on seeds 0 and 3, the other set's on seed 5" in text
+    folder = REPO / 'results/lifelong/main_chain/hrl_fast_short_ways/seed3'
+    pasta = json.loads((folder / '4.1.2.json').read_text())['evaluation']['make_pasta']
+    assert (pasta['accuracy'], pasta['mean_length'], pasta['optimal_length']) == (100, 30, 27)
+    assert [r['retention'] for r in chain_results('hrl_fast_short_ways', 3).values()] == \
+        [[2, 2], [3, 3], [4, 4]]
