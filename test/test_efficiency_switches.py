@@ -476,6 +476,12 @@ def test_shorten_ways_without_imprint_way_is_refused():
         dataclasses.replace(load_hparams('dqn_main', 'dqn'), shorten_ways=True)
 
 
+def test_shorten_pairs_without_shorten_ways_is_refused():
+    with pytest.raises(ValueError, match='shorten_pairs'):
+        dataclasses.replace(load_hparams('dqn_main_short_ways', 'dqn'), shorten_ways=False,
+                            shorten_pairs=True)
+
+
 def test_imprint_way_is_refused_with_lockstep_environments():
     with pytest.raises(ValueError, match='imprint_way'):
         imprinting_dqn(num_envs=4)

@@ -478,6 +478,29 @@ def test_shorten_ways_stores_a_shorter_way_counts_its_steps_and_keeps_it(tmp_pat
     assert (later.shortened, later.shortening_steps) == (trainer.shortened, 0)
 
 
+@pytest.mark.parametrize('pairs', [False, True])
+def test_shorten_pairs_lets_the_shortener_move_pairs_of_steps(monkeypatch, pairs):
+    from hrl_agent.learn import trainer as trainer_module
+    made = []
+
+    class Recorded(trainer_module.WayShortener):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            made.append(self.move_pairs)
+    monkeypatch.setattr(trainer_module, 'WayShortener', Recorded)
+    config = fast(imprint_new_way=True, shorten_ways=True, shorten_pairs=pairs)
+    trainer = build_trainer('hrl', config, ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    padded = store_padded_episode(trainer, stove)
+    assert len(trainer._known_way(stove, trainer.world.initial_state())) < padded
+    assert made == [pairs]
+
+
+def test_shorten_pairs_without_shorten_ways_is_refused():
+    with pytest.raises(ValueError, match='shorten_pairs'):
+        load_hparams(fast(shorten_pairs=True), 'hrl')
+
+
 def test_without_shorten_ways_the_stored_way_is_recorded_as_it_is():
     trainer = build_trainer('hrl', fast(imprint_new_way=True), ['clean_stove'], seed=0)
     stove = trainer.train_tasks[0]

@@ -151,6 +151,38 @@ def test_a_padded_way_is_shortened_to_the_optimum_and_every_step_is_counted(worl
     assert all(a != b for a, b in zip(short_states, short_states[1:]))  # no no-op kept
 
 
+def test_a_pair_of_steps_out_of_place_is_moved_back_as_one(world):
+    task = world.recipes.task('make_tea')
+    plan = Planner(world).plan(world.initial_state(), task)
+    step, _ = counted_step(world, task)
+    lengths = {}
+    for move_pairs in (False, True):
+        shortener = WayShortener(every_transition(world), step, observer(world, task), 100_000,
+                                 move_pairs=move_pairs)
+        steps = shortener.fact_steps(list(plan.states), list(plan.actions))
+        assert [a for _, a, _ in steps[3:5]] == [Action.FILL, Action.CLOSE_TAP]
+        rest = steps[:3] + steps[5:]
+        late = shortener.execute(world.initial_state(), rest[:5] + steps[3:5] + rest[5:])
+        assert late is not None and len(late[1]) > len(plan)
+        short_states, short_actions = shortener.shorten(*late)
+        assert replayed(world, task, short_states, short_actions)
+        lengths[move_pairs] = len(short_actions)
+    assert lengths == {False: len(plan) + 1, True: len(plan)}
+
+
+def test_the_edits_move_one_step_or_two_consecutive_steps_and_drop_one(world):
+    steps = [('cell', action, ()) for action in 'abcd']
+    candidates = WayShortener(None, None, None, 0, move_pairs=True).edits(steps)
+    orders = [''.join(a for _, a, _ in candidate) for _, candidate in candidates]
+    singles = {''.join(a for _, a, _ in candidate)
+               for _, candidate in WayShortener(None, None, None, 0).edits(steps)}
+    assert singles < set(orders) and 'cdab' not in singles
+    assert orders[0] == 'abcd'
+    assert {'cdab', 'acdb', 'bcad'} <= set(orders)  # pairs moved as one
+    assert {order for order in orders if len(order) == 3} == {'bcd', 'acd', 'abd', 'abc'}
+    assert [dropped for dropped, _ in candidates if dropped] == [(a, ()) for a in 'abcd']
+
+
 def test_an_optimal_way_is_kept_and_the_budget_bounds_the_tries(world):
     task = world.recipes.task('clean_stove')
     plan = Planner(world).plan(world.initial_state(), task)

@@ -247,6 +247,9 @@ class HRLConfig:
     buffer shows, dropped or moved), every step counted as the run's; the shortest way that
     reached the goal is stored as an episode and so becomes the best stored way. A task's way
     is shortened again only once a way shorter than its last result is stored."""
+    shorten_pairs: bool = False
+    """With ``shorten_ways``: the edits also move two consecutive fact steps as one (open a
+    door and take what is behind it), which one step moved at a time cannot reach."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take; one cut by it
     while it still found shorter ways is taken up again at the next recording."""
@@ -360,6 +363,8 @@ class HRLConfig:
             self.remind_paths and self.path_source == 'best_stored'), 'shorten_ways',
             self.shorten_ways, 'false unless a best stored way is recorded (imprint_new_way, '
             "imprint_cycle_way, or remind_paths with path_source 'best_stored')")
+        _require(not self.shorten_pairs or self.shorten_ways, 'shorten_pairs',
+                 self.shorten_pairs, 'false without shorten_ways (it widens its edits)')
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
                  'reset_old_masters', self.reset_old_masters,
                  "false with master_init 'random' (the old tasks would get random masters)")
@@ -443,6 +448,9 @@ class DQNConfig:
     """Each way ``imprint_way`` records is first shortened in the world, the steps counted
     as the run's, and the shortest found stored as an episode (the hierarchy's
     ``HRLConfig.shorten_ways``)."""
+    shorten_pairs: bool = False
+    """With ``shorten_ways``: pairs of consecutive fact steps moved as one too
+    (``HRLConfig.shorten_pairs``)."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take
     (``HRLConfig.shorten_budget``)."""
@@ -483,6 +491,8 @@ class DQNConfig:
         _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')
         _require(not self.shorten_ways or self.imprint_way, 'shorten_ways', self.shorten_ways,
                  'false without imprint_way (it shortens the ways imprint_way records)')
+        _require(not self.shorten_pairs or self.shorten_ways, 'shorten_pairs',
+                 self.shorten_pairs, 'false without shorten_ways (it widens its edits)')
         _require(not self.cap_unsolved or self.q.count_optimism, 'cap_unsolved',
                  self.cap_unsolved, 'false without q.count_optimism (it caps tried actions '
                  'below the untried ones)')

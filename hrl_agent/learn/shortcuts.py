@@ -96,11 +96,12 @@ class WayShortener:
         environment step
     :param observe: state -> its uint8 observation
     :param budget: the most environment steps ``shorten`` may take
+    :param move_pairs: whether the edits also move two consecutive fact steps as one
     """
 
-    def __init__(self, model: StoredModel, step, observe, budget: int):
+    def __init__(self, model: StoredModel, step, observe, budget: int, move_pairs=False):
         self.model, self.step, self.observe = model, step, observe
-        self.budget = budget
+        self.budget, self.move_pairs = budget, move_pairs
         self.used = 0
         self.refuted = set()  # (cell, action): a likely cell where the action did nothing
 
@@ -197,16 +198,21 @@ class WayShortener:
         return None
 
     def edits(self, steps: list) -> list:
-        """(dropped, fact steps) of every candidate: the way's own, one dropped, one moved.
+        """(dropped, fact steps) of every candidate: the way's own, one step dropped or moved.
 
-        ``dropped`` is the dropped step's action and flags, () where none was.
+        With ``move_pairs`` also two consecutive steps moved together: a pair moves as one
+        where its second step needs its first (open a door, take what is behind it) and
+        either moved alone would fail or cost more. ``dropped`` is the dropped step's action
+        and flags, () where none was.
         """
         candidates = [((), list(steps))]
-        for i in range(len(steps)):
-            rest = steps[:i] + steps[i + 1:]
-            candidates.append((steps[i][1:], rest))
-            candidates += [((), rest[:j] + [steps[i]] + rest[j:])
-                           for j in range(len(rest) + 1) if j != i]
+        for size in (1, 2) if self.move_pairs else (1,):
+            for i in range(len(steps) - size + 1):
+                block, rest = steps[i:i + size], steps[:i] + steps[i + size:]
+                if size == 1:
+                    candidates.append((block[0][1:], rest))
+                candidates += [((), rest[:j] + block + rest[j:])
+                               for j in range(len(rest) + 1) if j != i]
         return candidates
 
     def shorten(self, states: list, actions: list) -> tuple:

@@ -176,7 +176,8 @@ class Trainer:
             return next_state, done
         budget = self.config.shorten_budget
         shortener = WayShortener(StoredModel(stored_rows()), step,
-                                 lambda state: self._observe(state, task.id)[1], budget)
+                                 lambda state: self._observe(state, task.id)[1], budget,
+                                 move_pairs=self.config.shorten_pairs)
         states, shorter = shortener.shorten(states, list(actions))
         self.steps += shortener.used
         self.shortening_steps += shortener.used
