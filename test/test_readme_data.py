@@ -9,8 +9,8 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_short_ways)': 'hrl',
-          'Q-learning (dqn_main_short_ways)': 'dqn'}
+          'HRL (hrl_fast_pair_ways)': 'hrl',
+          'Q-learning (dqn_main_pair_ways)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
@@ -343,46 +343,59 @@ def test_the_main_jobs_earlier_flat_sets_trained_the_hierarchy_and_tables_alike(
 
 def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
-    current, previous, older = (json.loads((folder / name).read_text()) for name in (
-        'summary.json', 'imprint_ways_cap_2026-12-22T03-06_summary.json',
+    current, previous, before, older = (json.loads((folder / name).read_text()) for name in (
+        'summary.json', 'short_ways_2026-12-22T05-44_summary.json',
+        'imprint_ways_cap_2026-12-22T03-06_summary.json',
         'remind_paths_2026-12-22T01-55_summary.json'))
-    assert current['profile']['hparams']['hrl'] == 'hrl_fast_short_ways'
-    assert current['profile']['hparams']['dqn'] == 'dqn_main_short_ways'
-    assert previous['profile']['hparams']['hrl'] == 'hrl_fast_imprint_ways_cap'
+    assert current['profile']['hparams']['hrl'] == 'hrl_fast_pair_ways'
+    assert current['profile']['hparams']['dqn'] == 'dqn_main_pair_ways'
+    assert previous['profile']['hparams']['hrl'] == 'hrl_fast_short_ways'
+    assert before['profile']['hparams']['hrl'] == 'hrl_fast_imprint_ways_cap'
     text = ' '.join(README.split())
     stages = current['stages']
-    thesis = {'4.1.1': 4.88e6, '4.1.4': 1.10e6, '4.1.5': 1.31e6}
+    thesis = {'4.1.1': 4.88e6, '4.1.4': 1.10e6, '4.1.5': 1.31e6, '4.1.6': 6.58e6}
     for stage, wording in (('4.1.1', "in {:,.0f} steps, {:.4f} of the thesis HRL's 4.88e6 and "
                                      "{:.2f}x the HRL table's {:,.0f}"),
                            ('4.1.4', "make_soup in {:,.0f} steps ({:.4f} of the thesis's 1.10e6, "
                                      "{:.2f}x the table's {:,.0f})"),
                            ('4.1.5', 'clean_stove in {:,.0f} ({:.4f} of 1.31e6, {:.2f}x the '
-                                     "table's {:,.0f})")):
+                                     "table's {:,.0f})"),
+                           ('4.1.6', 'make_pancakes in {:,.0f} ({:.4f} of 6.58e6, {:.2f}x the '
+                                     "table's {:,.0f};")):
         steps, table = stages[stage]['hrl']['steps'][0], stages[stage]['hrl_table']['steps'][0]
         assert wording.format(steps, steps / thesis[stage], steps / table, table) in text, stage
-    assert not stages['4.1.6']['hrl']['steps'] and stages['4.1.6']['hrl']['accuracy'] == [0.0]
-    assert 'Its 4.1.6 finds no make_pancakes success in 10,000 steps' in text
+    transfer = stages['4.1.6']['hrl']['steps'][0] / stages['4.1.1']['hrl']['steps'][0]
+    assert f"over 4.1.1's steps {transfer:.2f}, the earlier tasks helped" in text
+    assert not stages['4.1.2']['hrl']['steps'] and not stages['4.1.3']['hrl']['steps']
     kept = [stages[stage]['hrl']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
-    assert kept == [[1, 2], [1, 3], [3, 4]]
-    assert 'it retains 1 of 2, 1 of 3 and 3 of 4 old tasks' in text
+    assert kept == [[1, 2], [2, 3], [3, 4]]
+    assert 'it retains 1 of 2, 2 of 3 and 3 of 4 old tasks' in text
     final = current['metrics']['hrl']['evaluation_matrix']['4.1.6']
-    assert sorted(task for task, values in final.items() if values[0] < 100) == \
-        ['make_pancakes', 'make_pasta']
-    assert 'ends 4.1.6 with three of its five tasks at 100% greedy (clean_stove, make_tea, ' \
-        'make_soup)' in text
+    assert [task for task, values in final.items() if values[0] < 100] == ['make_pasta']
+    assert 'ends 4.1.6 with four of its five tasks at 100% greedy (clean_stove, make_tea, ' \
+        'make_soup, make_pancakes)' in text
     detours = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
-    for agent, bound in (('hrl', 1.06), ('dqn', 1.11)):
+    for agent, bound, count in (('hrl', 1.06, 4), ('dqn', 1.11, 3)):
         records = detours[f'runs/experiments/main/{agent}/seed0/4.1.6/train']
         solved = [r['length'] / r['optimal'] for r in records if r['solved']]
-        assert len(solved) == 3 and bound - 0.01 < max(solved) <= bound + 0.005
+        assert len(solved) == count and bound - 0.01 < max(solved) <= bound + 0.005
     assert 'each within 1.06x the optimum' in text and 'each within 1.11x the optimum' in text
-    for file, wording in ((previous, 'needed {} and {} steps for 4.1.1, 4.1.4, 4.1.5 and 4.1.6'),
+    earlier = previous['stages']
+    steps = ', '.join(f"{int(earlier[stage]['hrl']['steps'][0]):,}"
+                      for stage in ('4.1.1', '4.1.4', '4.1.5')).rsplit(', ', 1)
+    assert 'needed {} and {} steps for 4.1.1, 4.1.4 and 4.1.5, found no make_pancakes ' \
+        "success in 4.1.6's 10,000 steps".format(*steps) in text
+    assert not earlier['4.1.6']['hrl']['steps']
+    assert 'retained {}, {} and {}, ended with three of five tasks'.format(*(
+        '{} of {}'.format(*earlier[stage]['hrl']['retention'][0])
+        for stage in ('4.1.4', '4.1.5', '4.1.6'))) in text
+    for file, wording in ((before, 'needed {} and {} steps for 4.1.1, 4.1.4, 4.1.5 and 4.1.6'),
                           (older, 'needed {} and {} steps for the same four stages')):
-        before = ', '.join(f"{int(file['stages'][stage]['hrl']['steps'][0]):,}"
-                           for stage in ('4.1.1', '4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
-        assert wording.format(*before) in text
+        steps = ', '.join(f"{int(file['stages'][stage]['hrl']['steps'][0]):,}"
+                          for stage in ('4.1.1', '4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
+        assert wording.format(*steps) in text
     assert 'retained {}, {} and {}, ended with four of five tasks'.format(*(
-        '{} of {}'.format(*previous['stages'][stage]['hrl']['retention'][0])
+        '{} of {}'.format(*before['stages'][stage]['hrl']['retention'][0])
         for stage in ('4.1.4', '4.1.5', '4.1.6'))) in text
     flat = stages['4.1.1']['dqn']['steps'][0]
     ratio = current['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
@@ -392,9 +405,12 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     assert f'make_pancakes in {16 * ratio:.0f} steps ({ratio:.2f}x the optimum)' in text
     kept = [stages[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
     assert 'retention {}, {}, {}'.format(*(f'{a}/{b}' for a, b in kept)) in text
-    earlier = previous['stages']
+    assert kept == [earlier[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    assert f"it met the threshold of 4.1.1 at {earlier['4.1.1']['dqn']['steps'][0]:,.0f} " \
+        'steps and kept the same tasks' in text
+    earlier = before['stages']
     kept = [earlier[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
-    ratio = previous['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
+    ratio = before['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
     assert f"it met the threshold of 4.1.1 at {earlier['4.1.1']['dqn']['steps'][0]:,.0f} " \
         f'steps, walked make_pancakes in {16 * ratio:.0f} steps and kept ' \
         '{}, {} and {}'.format(*(f'{a}/{b}' for a, b in kept)) in text
@@ -611,7 +627,7 @@ def test_the_main_chain_counts_are_the_result_files():
         'keep the same 11 of 27 old-task checks and end 4.1.6 with 9 of 15 tasks at 100% ' \
         'against 8' in text
     # seed 0 of each main-job set is that job's own run of those stages
-    for name, file in (('hrl_fast_short_ways', 'summary.json'),
+    for name, file in (('hrl_fast_short_ways', 'short_ways_2026-12-22T05-44_summary.json'),
                        ('hrl_fast_imprint_ways_cap',
                         'imprint_ways_cap_2026-12-22T03-06_summary.json'),
                        ('hrl_fast_remind_paths', 'remind_paths_2026-12-22T01-55_summary.json')):
