@@ -471,15 +471,37 @@ def test_shorten_ways_imprints_a_shorter_way_and_counts_its_steps(tmp_path):
         (trainer.shortened, trainer.shortening_steps)
 
 
+@pytest.mark.parametrize('all_tasks', [False, True])
+def test_shorten_all_tasks_reads_the_model_from_the_whole_buffer(monkeypatch, all_tasks):
+    from hrl_agent.learn import trainer as trainer_module
+    seen = []
+
+    class Recorded(trainer_module.StoredModel):
+        def __init__(self, rows, world_rows=None):
+            super().__init__(rows, world_rows)
+            seen.append((len(rows['action']),
+                         None if world_rows is None else len(world_rows['action'])))
+    monkeypatch.setattr(trainer_module, 'StoredModel', Recorded)
+    config = imprinting_dqn(shorten_ways=True, shorten_all_tasks=all_tasks)
+    trainer = build_trainer('dqn', config, ['clean_stove', 'make_soup'], seed=0)
+    lengths = [store_padded_plan(trainer, name) for name in ('clean_stove', 'make_soup')]
+    trainer._record_ways()
+    assert all(len(trainer.ways[task.id]) < length
+               for task, length in zip(trainer.train_tasks, lengths))
+    whole = sum(lengths) if all_tasks else None
+    assert seen == [(lengths[0], whole), (lengths[1], whole)]
+
+
 def test_shorten_ways_without_imprint_way_is_refused():
     with pytest.raises(ValueError, match='shorten_ways'):
         dataclasses.replace(load_hparams('dqn_main', 'dqn'), shorten_ways=True)
 
 
-def test_shorten_pairs_without_shorten_ways_is_refused():
-    with pytest.raises(ValueError, match='shorten_pairs'):
+@pytest.mark.parametrize('key', ['shorten_pairs', 'shorten_all_tasks'])
+def test_a_shortening_switch_without_shorten_ways_is_refused(key):
+    with pytest.raises(ValueError, match=key):
         dataclasses.replace(load_hparams('dqn_main_short_ways', 'dqn'), shorten_ways=False,
-                            shorten_pairs=True)
+                            **{key: True})
 
 
 def test_imprint_way_is_refused_with_lockstep_environments():

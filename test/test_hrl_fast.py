@@ -496,9 +496,31 @@ def test_shorten_pairs_lets_the_shortener_move_pairs_of_steps(monkeypatch, pairs
     assert made == [pairs]
 
 
-def test_shorten_pairs_without_shorten_ways_is_refused():
-    with pytest.raises(ValueError, match='shorten_pairs'):
-        load_hparams(fast(shorten_pairs=True), 'hrl')
+@pytest.mark.parametrize('all_tasks', [False, True])
+def test_shorten_all_tasks_reads_the_model_from_every_tasks_buffer(monkeypatch, all_tasks):
+    from hrl_agent.learn import trainer as trainer_module
+    seen = []
+
+    class Recorded(trainer_module.StoredModel):
+        def __init__(self, rows, world_rows=None):
+            super().__init__(rows, world_rows)
+            seen.append((len(rows['action']),
+                         None if world_rows is None else len(world_rows['action'])))
+    monkeypatch.setattr(trainer_module, 'StoredModel', Recorded)
+    config = fast(imprint_new_way=True, shorten_ways=True, shorten_all_tasks=all_tasks)
+    trainer = build_trainer('hrl', config, ['clean_stove', 'make_soup'], seed=0)
+    stove, soup = trainer.train_tasks
+    padded = store_padded_episode(trainer, stove)
+    store_padded_episode(trainer, soup)
+    sizes = {task.id: len(trainer.agent.subpolicy_replay[task.id]) for task in (stove, soup)}
+    assert len(trainer._known_way(stove, trainer.world.initial_state())) < padded
+    assert seen == [(sizes[stove.id], sum(sizes.values()) if all_tasks else None)]
+
+
+@pytest.mark.parametrize('key', ['shorten_pairs', 'shorten_all_tasks'])
+def test_a_shortening_switch_without_shorten_ways_is_refused(key):
+    with pytest.raises(ValueError, match=key):
+        load_hparams(fast(**{key: True}), 'hrl')
 
 
 def test_without_shorten_ways_the_stored_way_is_recorded_as_it_is():

@@ -7,7 +7,7 @@ import pytest
 
 from hrl_agent.learn.shortcuts import StoredModel, WayShortener
 from kitchen_sim import Planner
-from kitchen_sim.vocabulary import Action, NUM_ACTIONS
+from kitchen_sim.vocabulary import Action, ACTION_NAMES, NUM_ACTIONS
 from kitchen_sim.world import World
 
 
@@ -168,6 +168,36 @@ def test_a_pair_of_steps_out_of_place_is_moved_back_as_one(world):
         assert replayed(world, task, short_states, short_actions)
         lengths[move_pairs] = len(short_actions)
     assert lengths == {False: len(plan) + 1, True: len(plan)}
+
+
+def test_every_tasks_rows_show_the_routes_and_cells_a_tasks_own_rows_miss(world):
+    task = world.recipes.task('clean_stove')
+    names = {name: action for action, name in enumerate(ACTION_NAMES)}
+    # a 12-step way (9 is the optimum): scrubbed from the stove's far side, reached round
+    actions = [names[name] for name in (
+        'move_up', 'move_left', 'open_door', 'get_cleaning_cloth', 'get_cleaning_product',
+        'close_door', 'move_right', 'move_down', 'move_right', 'move_down', 'scrub',
+        'rinse_and_dry')]
+    states = [world.initial_state()]
+    for action in actions:
+        states.append(world.step(states[-1], action)[0])
+    assert task.holds(world.facts(states[-1]))
+    own = rows_of(world, [(s, a, n, i == len(actions) - 1) for i, (s, a, n) in
+                          enumerate(zip(states, actions, states[1:]))], task.id)
+    others = rows_of(world, [(world.encode(cell), a, world.step(world.encode(cell), a)[0],
+                              False) for cell in sorted(world.layout.reachable)
+                             for a in range(NUM_ACTIONS)], task.id)
+    every = {name: np.concatenate([own[name], others[name]]) for name in own}
+    optimal = Planner(world).distance(world.initial_state(), task.id)
+    lengths = []
+    for model in (StoredModel(own), StoredModel(own, every)):
+        step, _ = counted_step(world, task)
+        shortener = WayShortener(model, step, observer(world, task), 10_000, move_pairs=True)
+        found = shortener.shorten(states, actions)
+        assert replayed(world, task, *found)
+        lengths.append(len(found[1]))
+    assert lengths == [len(actions), optimal] and optimal < len(actions)
+    assert StoredModel(own, every).goal_flags == StoredModel(own).goal_flags
 
 
 def test_the_edits_move_one_step_or_two_consecutive_steps_and_drop_one(world):

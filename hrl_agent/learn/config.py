@@ -250,6 +250,11 @@ class HRLConfig:
     shorten_pairs: bool = False
     """With ``shorten_ways``: the edits also move two consecutive fact steps as one (open a
     door and take what is behind it), which one step moved at a time cannot reach."""
+    shorten_all_tasks: bool = False
+    """With ``shorten_ways``: the shortener's moves and the cells its actions work from are
+    read from every task's stored transitions, not the task's own only (the world is the
+    same for all tasks; a new task's few episodes may not show the shortest route); the
+    goal's flags still come from the task's own."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take; one cut by it
     while it still found shorter ways is taken up again at the next recording."""
@@ -365,6 +370,8 @@ class HRLConfig:
             "imprint_cycle_way, or remind_paths with path_source 'best_stored')")
         _require(not self.shorten_pairs or self.shorten_ways, 'shorten_pairs',
                  self.shorten_pairs, 'false without shorten_ways (it widens its edits)')
+        _require(not self.shorten_all_tasks or self.shorten_ways, 'shorten_all_tasks',
+                 self.shorten_all_tasks, 'false without shorten_ways (it widens its model)')
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
                  'reset_old_masters', self.reset_old_masters,
                  "false with master_init 'random' (the old tasks would get random masters)")
@@ -451,6 +458,9 @@ class DQNConfig:
     shorten_pairs: bool = False
     """With ``shorten_ways``: pairs of consecutive fact steps moved as one too
     (``HRLConfig.shorten_pairs``)."""
+    shorten_all_tasks: bool = False
+    """With ``shorten_ways``: moves and action cells read from every task's rows of the
+    buffer (``HRLConfig.shorten_all_tasks``)."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take
     (``HRLConfig.shorten_budget``)."""
@@ -493,6 +503,8 @@ class DQNConfig:
                  'false without imprint_way (it shortens the ways imprint_way records)')
         _require(not self.shorten_pairs or self.shorten_ways, 'shorten_pairs',
                  self.shorten_pairs, 'false without shorten_ways (it widens its edits)')
+        _require(not self.shorten_all_tasks or self.shorten_ways, 'shorten_all_tasks',
+                 self.shorten_all_tasks, 'false without shorten_ways (it widens its model)')
         _require(not self.cap_unsolved or self.q.count_optimism, 'cap_unsolved',
                  self.cap_unsolved, 'false without q.count_optimism (it caps tried actions '
                  'below the untried ones)')

@@ -140,8 +140,8 @@ class DQNTrainer(Trainer):
             way = graph.best_way(self._observe(start, task.id)[1])
             if way is None:
                 continue
-            shorter = self._shorter_way(task, start, way, lambda: self._rows_of(rows, task)) \
-                if self.config.shorten_ways else None
+            shorter = self._shorter_way(task, start, way, lambda: self._rows_of(rows, task),
+                                        lambda: rows) if self.config.shorten_ways else None
             if shorter is not None:
                 states, way = shorter
                 self._store_episode(task, list(zip(states, way, states[1:])))

@@ -416,7 +416,7 @@ class HRLTrainer(Trainer):
             return way
         buffer = self.agent.subpolicy_replay[task.id]
         shorter = self._shorter_way(task, start, [action for _, _, action in way],
-                                    lambda: buffer.recent(len(buffer)))
+                                    lambda: buffer.recent(len(buffer)), self._every_tasks_rows)
         if shorter is None:
             return way
         states, actions = shorter
@@ -424,6 +424,12 @@ class HRLTrainer(Trainer):
         self._store_episode(task, [(state, k, action, after, False) for state, k, action, after
                                    in zip(states, options, actions, states[1:])])
         return self._best_stored_way(task, start)
+
+    def _every_tasks_rows(self) -> dict:
+        """Every task's sub-policy buffer, concatenated as ``recent`` gives one."""
+        replay = self.agent.subpolicy_replay
+        parts = [replay[task_id].recent(len(replay[task_id])) for task_id in replay.task_ids()]
+        return {name: np.concatenate([part[name] for part in parts]) for name in parts[0]}
 
     def _old_master_jobs(self, task, count: int) -> list:
         """``remind_masters``: ``count`` updates of an old task's master (none without one)."""

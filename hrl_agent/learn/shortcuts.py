@@ -30,25 +30,32 @@ class StoredModel:
 
     :param rows: uint8 (rows, obs) ``obs`` and ``next_obs``, ``action``, ``terminated``
         (the task's end), as a buffer's ``recent`` gives them
+    :param world_rows: rows of the same form that the moves and the actions' cells are
+        read from instead (every task's, since the world is one); the goal's flags still
+        come from ``rows``
     """
 
-    def __init__(self, rows: dict):
-        obs, next_obs = np.asarray(rows['obs']), np.asarray(rows['next_obs'])
+    def __init__(self, rows: dict, world_rows: dict | None = None):
+        world = rows if world_rows is None else world_rows
+        obs, next_obs = np.asarray(world['obs']), np.asarray(world['next_obs'])
+        actions = np.asarray(world['action'], np.int64)
         cells = obs[:, [OBS_X, OBS_Y]].astype(np.int64)
         next_cells = next_obs[:, [OBS_X, OBS_Y]].astype(np.int64)
         fact_changed = (obs[:, FACTS] != next_obs[:, FACTS]).any(axis=1)
         moved = (cells != next_cells).any(axis=1) & ~fact_changed
         self.moves = collections.defaultdict(dict)  # cell -> {action: next cell}
-        for (x, y), a, (nx, ny) in zip(cells[moved], rows['action'][moved], next_cells[moved]):
-            self.moves[(int(x), int(y))][int(a)] = (int(nx), int(ny))
+        seen_moves = np.unique(np.column_stack([cells, actions, next_cells])[moved], axis=0)
+        for x, y, a, nx, ny in seen_moves.tolist():
+            self.moves[(x, y)][a] = (nx, ny)
         self.action_cells = collections.defaultdict(set)  # action -> cells it changed facts at
+        for x, y, a in np.unique(np.column_stack([cells, actions])[fact_changed], axis=0).tolist():
+            self.action_cells[a].add((x, y))
         self.worked = collections.defaultdict(set)  # action -> facts it changed facts from
-        for (x, y), a, facts in zip(cells[fact_changed], rows['action'][fact_changed],
-                                    obs[fact_changed][:, FACTS]):
-            self.action_cells[int(a)].add((int(x), int(y)))
-            self.worked[int(a)].add(facts.tobytes())
+        for row in np.unique(np.column_stack([actions[fact_changed], obs[fact_changed][:, FACTS]]),
+                             axis=0):
+            self.worked[int(row[0])].add(row[1:].astype(np.uint8).tobytes())
         # the flags every goal state the rows reached agrees on, as (index, value)
-        reached = next_obs[np.asarray(rows['terminated'], bool)][:, FACTS]
+        reached = np.asarray(rows['next_obs'])[np.asarray(rows['terminated'], bool)][:, FACTS]
         self.goal_flags = tuple((int(i), int(reached[0, i])) for i in range(reached.shape[1])
                                 if len(reached) and (reached[:, i] == reached[0, i]).all())
         self._trees = {}

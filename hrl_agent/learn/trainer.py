@@ -155,15 +155,16 @@ class Trainer:
             return next_state, reward + REWARD_TASK_DONE, True
         return next_state, reward, False
 
-    def _shorter_way(self, task, start, actions, stored_rows) -> tuple | None:
+    def _shorter_way(self, task, start, actions, stored_rows, all_rows) -> tuple | None:
         """``shorten_ways``: (states, actions) of a shorter way to the task's goal, or None.
 
         ``actions`` from ``start`` reach the goal; ``WayShortener`` tries edits of them in
         the world, every step counted as the run's, with the moves the task's stored
-        transitions show (``stored_rows()``, called only when it shortens). None where the
-        way is no longer than the task's last shortened one or no edit was shorter. A search
-        the budget cut while it still gained is not recorded as done, so the next recording
-        takes it up again.
+        transitions show (``stored_rows()``; with ``shorten_all_tasks`` the moves and
+        action cells of every task's, ``all_rows()``; each called only when it shortens).
+        None where the way is no longer than the task's last shortened one or no edit was
+        shorter. A search the budget cut while it still gained is not recorded as done, so
+        the next recording takes it up again.
         """
         if len(actions) <= self.shortened.get(task.id, 0):
             return None
@@ -175,7 +176,8 @@ class Trainer:
             next_state, _, done = self._env_step(state, action, task)
             return next_state, done
         budget = self.config.shorten_budget
-        shortener = WayShortener(StoredModel(stored_rows()), step,
+        world_rows = all_rows() if self.config.shorten_all_tasks else None
+        shortener = WayShortener(StoredModel(stored_rows(), world_rows), step,
                                  lambda state: self._observe(state, task.id)[1], budget,
                                  move_pairs=self.config.shorten_pairs)
         states, shorter = shortener.shorten(states, list(actions))
