@@ -9,8 +9,8 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_pair_ways)': 'hrl',
-          'Q-learning (dqn_main_pair_ways)': 'dqn'}
+          'HRL (hrl_fast_world_ways)': 'hrl',
+          'Q-learning (dqn_main_world_ways)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
@@ -343,12 +343,25 @@ def test_the_main_jobs_earlier_flat_sets_trained_the_hierarchy_and_tables_alike(
 
 def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
-    current, previous, before, older = (json.loads((folder / name).read_text()) for name in (
-        'summary.json', 'short_ways_2026-12-22T05-44_summary.json',
-        'imprint_ways_cap_2026-12-22T03-06_summary.json',
-        'remind_paths_2026-12-22T01-55_summary.json'))
-    assert current['profile']['hparams']['hrl'] == 'hrl_fast_pair_ways'
-    assert current['profile']['hparams']['dqn'] == 'dqn_main_pair_ways'
+    current, pairs, previous, before, older = (
+        json.loads((folder / name).read_text()) for name in (
+            'summary.json', 'pair_ways_2026-12-22T07-33_summary.json',
+            'short_ways_2026-12-22T05-44_summary.json',
+            'imprint_ways_cap_2026-12-22T03-06_summary.json',
+            'remind_paths_2026-12-22T01-55_summary.json'))
+    assert current['profile']['hparams']['hrl'] == 'hrl_fast_world_ways'
+    assert current['profile']['hparams']['dqn'] == 'dqn_main_world_ways'
+    assert pairs['profile']['hparams'] == dict(current['profile']['hparams'],
+                                               hrl='hrl_fast_pair_ways', dqn='dqn_main_pair_ways')
+    # the pair-ways job trained alike: the same steps, accuracies and retention
+    assert pairs['metrics'] == current['metrics']
+    for stage, agents in current['stages'].items():
+        for agent, result in agents.items():
+            for name in ('steps', 'accuracy', 'retention', 'reached'):
+                assert pairs['stages'][stage][agent][name] == result[name]
+    seconds = pairs['run_time']['since_launch_s']
+    assert f'{seconds:.0f} s ({seconds / 600:.2f}x; [its summary](results/main_job/' \
+        'pair_ways_2026-12-22T07-33_summary.json))' in ' '.join(README.split())
     assert previous['profile']['hparams']['hrl'] == 'hrl_fast_short_ways'
     assert before['profile']['hparams']['hrl'] == 'hrl_fast_imprint_ways_cap'
     text = ' '.join(README.split())
@@ -778,3 +791,62 @@ def test_the_more_seeds_table_matches_the_result_files():
     assert (pasta['accuracy'], pasta['mean_length'], pasta['optimal_length']) == (100, 30, 27)
     assert [r['retention'] for r in chain_results('hrl_fast_short_ways', 3).values()] == \
         [[2, 2], [3, 3], [4, 4]]
+
+
+SIX_SEED_SETS = ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways', 'hrl_fast_pair_ways',
+                 'hrl_fast_world_ways')
+
+
+def six_seed_rows() -> list:
+    """The README's six-seed table of the shortening sets, from their chain result files."""
+    rows = []
+    for name in SIX_SEED_SETS:
+        runs = [chain_results(name, seed) for seed in range(6)]
+        table = [chain_results('hrl_table', seed) for seed in range(6)]
+        assert [run['4.1.6']['seed'] for run in runs] == list(range(6))
+        stages = [(r, t) for run, ref in zip(runs, table)
+                  for r, t in zip(run.values(), ref.values())]
+        reached = [r for r, _ in stages if r['steps_to_threshold'] is not None]
+        within = sum(r['steps_to_threshold'] is not None and
+                     r['steps_to_threshold'] <= 3 * t['steps_to_threshold'] for r, t in stages)
+        final = [e for run in runs for e in run['4.1.6']['evaluation'].values()]
+        solved = [e['mean_length'] / e['optimal_length'] for e in final if e['accuracy'] >= 100]
+        greedy = sum(r['accuracy'] >= 100 for r in reached)
+        rows.append([f'`{name}`', f'{len(reached)}/18 ({greedy})', f'{within}/18',
+                     f"{sum(r['retention'][0] for r, _ in stages)}/54", f'{len(solved)}/30',
+                     f'{min(solved):.2f}-{max(solved):.2f}x',
+                     f'{sum(ratio <= 1.1 for ratio in solved)}/{len(solved)}'])
+    return rows
+
+
+def test_the_six_seed_table_matches_the_result_files():
+    rows = six_seed_rows()
+    assert table_after('<!-- six seeds: results/lifelong/main_chain -->') == rows
+    # seed 0 of the pair and world sets is the main job's run of those stages (the same
+    # steps, accuracies and retention with both sets)
+    job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    for name in ('hrl_fast_pair_ways', 'hrl_fast_world_ways'):
+        assert [chain_results(name, 0)[stage]['steps_to_threshold']
+                for stage in ('4.1.4', '4.1.5', '4.1.6')] == \
+            [job[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    for name in ('hrl_fast_pair_ways', 'hrl_fast_world_ways'):
+        folder = REPO / 'results/lifelong/main_chain' / name
+        tea = [json.loads((folder / f'seed{seed}' / '4.1.2.json').read_text())[
+            'evaluation']['make_tea']['accuracy'] for seed in range(6)]
+        final = [chain_results(name, seed)['4.1.6']['evaluation'] for seed in range(6)]
+        assert [seed for seed in range(6) if tea[seed] < 100] == [0, 1, 2, 3, 5]
+        assert [seed for seed in (0, 1, 2, 3, 5) if final[seed]['make_tea']['accuracy'] >= 100] \
+            == [0, 3]
+        assert [seed for seed in range(6) if final[seed]['make_pasta']['accuracy'] >= 100] == [3]
+        assert chain_results(name, 3)['4.1.4']['steps_to_threshold'] is None
+    world = [chain_results('hrl_fast_world_ways', seed) for seed in range(6)]
+    assert [seed for seed in range(6) if world[seed]['4.1.6']['steps_to_threshold'] is None] \
+        == [1]
+    assert world[1]['4.1.6']['evaluation']['make_pancakes']['accuracy'] == 100
+    assert world[4]['4.1.5']['steps_to_threshold'] and world[4]['4.1.5']['accuracy'] == 0
+    assert all(chain_results('hrl_fast_pair_ways', seed)['4.1.6']['steps_to_threshold']
+               for seed in range(6))
+    text = ' '.join(README.split())
+    assert rows[-1][-1] == '21/21' and rows[-2][-1] == '15/21' and rows[1][-1] == '13/20'
+    assert 'every task solved after 4.1.6 on every seed is walked within 1.06x the optimum ' \
+        '(21 of 21' in text
