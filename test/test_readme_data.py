@@ -661,7 +661,7 @@ def flat_chain(name: str, seed: int) -> dict:
 def test_the_flat_chain_table_and_counts_match_the_result_files():
     expected, totals = [], {}
     for name in ('dqn_main_imprint', 'dqn_main_imprint_cap', 'dqn_main_short_ways',
-                 'dqn_main_pair_ways'):
+                 'dqn_main_pair_ways', 'dqn_main_world_ways'):
         met = kept = final = 0
         for seed in range(3):
             results = flat_chain(name, seed)
@@ -677,7 +677,8 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
         totals[name] = (met, kept, final)
     assert table_after('<!-- flat chain: results/lifelong/main_chain -->') == expected
     assert totals == {'dqn_main_imprint': (3, 10, 7), 'dqn_main_imprint_cap': (6, 13, 7),
-                      'dqn_main_short_ways': (6, 20, 10), 'dqn_main_pair_ways': (7, 21, 11)}
+                      'dqn_main_short_ways': (6, 20, 10), 'dqn_main_pair_ways': (7, 21, 11),
+                      'dqn_main_world_ways': (8, 23, 13)}
     text = ' '.join(README.split())
     assert 'The cap meets 6 stage thresholds of 18 against 3 and keeps 13 old-task checks of ' \
         '27 against 10; the tasks at 100% after 4.1.6 are 7 of 15 with both' in text
@@ -697,8 +698,20 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
     assert [pairs[stage]['retention'] for stage in ('4.1.4', '4.1.5', '4.1.6')] == \
         [[2, 2], [3, 3], [4, 4]]
     assert pairs['4.1.6']['evaluation']['make_pasta']['mean_length'] == 27
+    assert 'it meets 8 of 18 thresholds, keeps 23 of 27 old-task checks and ends 4.1.6 with ' \
+        '13 of 15 tasks at 100%' in text
+    for seed in (1, 2):
+        final = flat_chain('dqn_main_world_ways', seed)['4.1.6']
+        assert final['steps_to_threshold'] and all(
+            e['accuracy'] == 100 and e['mean_length'] == e['optimal_length']
+            for e in final['evaluation'].values())
+    pasta = [r['evaluation']['make_pasta']['accuracy']
+             for r in flat_chain('dqn_main_world_ways', 1).values()
+             if 'make_pasta' in r['evaluation']]
+    assert pasta == [0, 0, 0, 100, 100]  # 4.1.2, 4.1.3, 4.1.4, 4.1.5, 4.1.6
     # seed 0 of each is a main job's own flat run
-    for name, file in (('dqn_main_pair_ways', 'summary.json'),
+    for name, file in (('dqn_main_world_ways', 'summary.json'),
+                       ('dqn_main_pair_ways', 'pair_ways_2026-12-22T07-33_summary.json'),
                        ('dqn_main_short_ways', 'short_ways_2026-12-22T05-44_summary.json'),
                        ('dqn_main_imprint_cap', 'imprint_ways_cap_2026-12-22T03-06_summary.json'),
                        ('dqn_main_imprint', 'remind_paths_2026-12-22T01-55_summary.json')):
