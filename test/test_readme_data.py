@@ -109,7 +109,8 @@ def test_detour_table_matches_its_file():
 
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
                                   'fast_sets_alone', 'fast_omelette_seed1_long',
-                                  'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound'])
+                                  'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound',
+                                  'pasta_alone_pair_ways'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -863,3 +864,13 @@ def test_the_six_seed_table_matches_the_result_files():
     assert rows[-1][-1] == '21/21' and rows[-2][-1] == '15/21' and rows[1][-1] == '13/20'
     assert 'every task solved after 4.1.6 on every seed is walked within 1.06x the optimum ' \
         '(21 of 21' in text
+
+
+def test_make_pasta_alone_with_the_shortening_sets_is_quoted_from_its_record():
+    data = json.loads((REPO / 'results/competence/pasta_alone_pair_ways.json').read_text())
+    (record,) = data['records']
+    assert (record['hparams'], record['seed'], record['steps']) == \
+        ('hrl_fast_pair_ways', 1, 250000)
+    assert max(rate for _, rate in record['success_curve']) == 0
+    assert f"greedy success in 250,000 steps ({record['train_s']:,.0f} s of training)" in \
+        ' '.join(README.split())
