@@ -874,3 +874,13 @@ def test_make_pasta_alone_with_the_shortening_sets_is_quoted_from_its_record():
     assert max(rate for _, rate in record['success_curve']) == 0
     assert f"greedy success in 250,000 steps ({record['train_s']:,.0f} s of training)" in \
         ' '.join(README.split())
+
+
+def test_the_long_pasta_stage_is_quoted_from_its_result_files():
+    folder = REPO / 'results/lifelong/long_4.1.2/hrl_fast_world_ways'
+    runs = [json.loads((folder / f'seed{seed}' / '4.1.2.json').read_text()) for seed in (0, 1)]
+    assert all(run['total_steps'] >= 60000 and run['steps_to_threshold'] is None and
+               run['evaluation']['make_pasta']['accuracy'] == 0 for run in runs)
+    assert [run['evaluation']['make_tea']['accuracy'] for run in runs] == [100, 0]
+    assert 'nor in six times as many: 4.1.2 alone at 60,000 steps a stage' in \
+        ' '.join(README.split())
