@@ -884,3 +884,13 @@ def test_the_long_pasta_stage_is_quoted_from_its_result_files():
     assert [run['evaluation']['make_tea']['accuracy'] for run in runs] == [100, 0]
     assert 'nor in six times as many: 4.1.2 alone at 60,000 steps a stage' in \
         ' '.join(README.split())
+
+
+def test_the_polishing_cost_in_the_main_job_is_quoted_from_its_summary():
+    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    rates = [1000 * summary['stages'][stage]['hrl']['time_s'][0] /
+             summary['stages'][stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    left = 600 - summary['run_time']['since_launch_s']
+    assert f'it has {left:.0f} s of its ten minutes left, while a lifelong stage of the ' \
+        f'hierarchy trains at {min(rates):.1f}-{max(rates):.1f} ms a step' in \
+        ' '.join(README.split())
