@@ -452,7 +452,7 @@ def polish_steps_rows() -> list:
     data = json.loads((REPO / 'results/competence/polish_near_optimal.json').read_text())
     rows = []
     for name in ('hrl_fast', 'hrl_fast_polish', 'hrl_fast_polish_20', 'hrl_fast_polish_imprint',
-                 'hrl_fast_short_ways'):
+                 'hrl_fast_short_ways', 'hrl_fast_world_ways'):
         for task in ('make_pancakes', 'make_soup', 'clean_stove'):
             runs = sorted((r for r in data['records'] if r['hparams'] == name and
                            r['task'] == task), key=lambda r: r['seed'])
@@ -501,6 +501,13 @@ def test_polishing_steps_table_matches_the_competence_records():
     assert (left['task'], left['seed'], left['steps'] >= 30000) == ('make_pancakes', 0, True)
     assert f"stays at {16 * left['greedy_length_ratio']:.0f} steps for 16 " \
         f"({left['greedy_length_ratio']:.2f}x)" in text
+    world = [r for r in records['records'] if r['hparams'] == 'hrl_fast_world_ways']
+    assert len(world) == 6 and all(r['near_optimal_length_ratio'] == 1.0 and
+                                   r['near_optimal_steps'] == r['greedy_steps'] for r in world)
+    steps = [r['near_optimal_steps'] for r in world]
+    before = sum(r['near_optimal_steps'] < r['threshold_steps'] for r in world)
+    assert f'gets all six there at their first solving greedy episode, {min(steps):,}-' \
+        f'{max(steps):,} steps in, {before} of them before the threshold' in text
 
 
 def dqn_imprint_rows() -> list:
