@@ -65,6 +65,12 @@ def test_profiles_as_files():
         tiny_profile(seeds=['one'])
     with pytest.raises(ValueError, match='stop_at_threshold must be true or false'):
         tiny_profile(stop_at_threshold='no')
+    with pytest.raises(ValueError, match='stop_at_greedy must be true or false'):
+        tiny_profile(stop_at_greedy=1)
+    with pytest.raises(ValueError, match='stop_at_greedy needs stop_at_threshold'):
+        tiny_profile(stop_at_greedy=True, stop_at_threshold=False)
+    assert tiny_profile(stop_at_greedy=True).stop_at_greedy
+    assert not tiny_profile().stop_at_greedy
     with pytest.raises(ValueError, match='threshold 80 disagrees'):
         tiny_profile(threshold=80)
     with pytest.raises(ValueError, match='no hparams for agent'):

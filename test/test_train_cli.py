@@ -134,6 +134,7 @@ BAD_INPUTS = {
     'resume empty folder': (['--resume', '--out', '{tmp}'], 'no run to continue'),
     'missing task file': (['--task-file', '{tmp}/none.yaml'], 'bad task file'),
     'broken task file': (['--tasks', '{malformed}'], 'bad task file'),
+    'greedy stop alone': (['--stop-at-greedy'], 'needs --stop-at-threshold'),
 }
 
 
@@ -217,6 +218,7 @@ def test_a_new_chore_as_a_file_trains_and_resumes(tmp_path):
     run_dir = str(tmp_path / 'run')
     assert train.main(['--agent', 'dqn_table', '--tasks', chore, 'make_boiled_water',
                        '--task-file', 'make_boiled_water', '--stop-at-threshold',
+                       '--stop-at-greedy',
                        '--max-steps', '2e5', '--progress', 'off', '--eval-episodes', '2',
                        '--out', run_dir]) == 0
     with open(os.path.join(run_dir, 'summary.json')) as handle:

@@ -16,6 +16,7 @@ import torch
 
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import load_hparams
+from hrl_agent.learn.trainer import GREEDY_CHECK_STEPS
 from hrl_agent.learn.trainers import build_trainer
 
 
@@ -218,6 +219,30 @@ def test_stop_at_threshold(world):
     trainer.tracker.record(1, True, 5, 0.1)
     assert trainer.run(stop_at_threshold=True)['episodes'] == 0
     assert trainer.status()['threshold_steps'] == 5
+
+
+def test_stop_at_greedy_waits_for_greedy_episodes_to_solve(world, monkeypatch):
+    trainer = build_trainer('dqn', smoke('dqn', success_threshold=0.01, episodes=100),
+                            ['clean_stove'], world=world)
+    trainer.tracker.record(1, True, 5, 0.1)
+    checks = []
+
+    def evaluate(tasks, episodes):
+        checks.append((trainer.steps, tasks, episodes))
+        return {'accuracy': {'clean_stove': 1.0 if len(checks) == 3 else 0.0}}
+    monkeypatch.setattr(trainer, 'evaluate', evaluate)
+    status = trainer.run(max_steps=10000, stop_at_threshold=True, stop_at_greedy=True)
+    # the threshold's stop waits: greedy checked at once, then every 1,000 steps or more
+    assert [tasks for _, tasks, _ in checks] == [['clean_stove']] * 3
+    assert {episodes for _, _, episodes in checks} == {1}
+    steps = [steps for steps, _, _ in checks]
+    assert steps[0] == 0 and all(b - a >= GREEDY_CHECK_STEPS for a, b in zip(steps, steps[1:]))
+    assert status['greedy_solved_steps'] == steps[2] == status['steps']
+    assert status['threshold_steps'] == 5
+    # once solved it stays solved: no further check
+    assert trainer.run(max_steps=20000, stop_at_threshold=True, stop_at_greedy=True)[
+        'steps'] == steps[2]
+    assert len(checks) == 3
 
 
 @pytest.mark.parametrize('kwargs, match', [

@@ -27,7 +27,9 @@ class FakeTrainer:
         self.num_subpolicies = 2
         self.release = threading.Event()
 
-    def run(self, max_steps=None, stop_event=None, on_progress=None, stop_at_threshold=False):
+    def run(self, max_steps=None, stop_event=None, on_progress=None, stop_at_threshold=False,
+            stop_at_greedy=False):
+        self.stops = (stop_at_threshold, stop_at_greedy)
         while not (stop_event.is_set() or (max_steps and self.steps >= max_steps)):
             self.steps += 10
             on_progress({'steps': self.steps})
@@ -136,6 +138,7 @@ def test_max_steps_remind_and_add_subpolicy(ros, tmp_path):
     assert call('train').success
     assert ros.spin_until(lambda: events(progress, 'done'))
     assert built[0].steps == 30 and built[0].kwargs['new_task'] == 'make_pasta'
+    assert built[0].stops == (False, False)
     assert call('remind').success
     assert ros.spin_until(lambda: len(events(progress, 'done')) == 2)
     assert events(progress, 'done')[1]['result'] == {'remind_steps': 5}
@@ -146,6 +149,14 @@ def test_max_steps_remind_and_add_subpolicy(ros, tmp_path):
     assert len(built) == 1                                 # one trainer across the verbs
     assert trainer.set_parameters([Parameter('seed', value=9)])[0].successful
     assert call('save').success and len(built) == 2        # rebuilt from new parameters
+
+
+def test_stop_parameters_reach_the_trainer(ros, tmp_path):
+    _, _, progress, _, call, built = start(ros, tmp_path, max_steps=20,
+                                           stop_at_threshold=True, stop_at_greedy=True)
+    assert call('train').success
+    assert ros.spin_until(lambda: events(progress, 'done'))
+    assert built[0].stops == (True, True)
 
 
 def test_bad_parameters_and_agent_specific_verbs(ros, tmp_path):

@@ -10,3 +10,4 @@
     checkpoint: ''              # checkpoint to start from ('' = from scratch)
     max_steps: 0                # steps per ~/train call; 0 = the set's budget
     stop_at_threshold: false
+    stop_at_greedy: false       # with stop_at_threshold: wait for greedy episodes to solve

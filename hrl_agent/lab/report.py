@@ -408,10 +408,12 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
     if note:
         lines += [note, '']
     if profile:
+        stop = f'{profile["stop_at_threshold"]}' + (
+            ', once greedy episodes solve its tasks too' if profile.get('stop_at_greedy') else '')
         lines += [f'Profile `{profile["name"]}`: agents {", ".join(profile["agents"])}; seeds '
                   f'{", ".join(map(str, profile["seeds"]))}; stages '
                   f'{", ".join(profile["stages"])}; threshold {profile["threshold"]} of the '
-                  f'last 100 episodes; stop at threshold: {profile["stop_at_threshold"]}; '
+                  f'last 100 episodes; stop at threshold: {stop}; '
                   f'evaluation {profile["eval_episodes"]} greedy episodes per task; layout '
                   f'{profile.get("layout") or "of each hyperparameter set"}.', '']
     if (run_dir / RUN_TIME_FILE).is_file():

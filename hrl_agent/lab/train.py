@@ -93,6 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
                              'agent, tasks, hyperparameters and seed saved in its config.yaml')
     parser.add_argument('--stop-at-threshold', action='store_true',
                         help='stop once every task succeeds in rho of the last 100 episodes')
+    parser.add_argument('--stop-at-greedy', action='store_true',
+                        help='with --stop-at-threshold: stop only once greedy episodes solve '
+                             'every task too (checked every 1,000 steps)')
     parser.add_argument('--eval-episodes', type=_non_negative, default=100, metavar='N',
                         help='greedy evaluation episodes per task at the end (0: none)')
     parser.add_argument('--layout', metavar='NAME_OR_PATH',
@@ -168,6 +171,9 @@ def _check_inputs(args):
     """Refuse bad tasks, files and flag combinations before any training starts."""
     from hrl_agent.learn import config
     from kitchen_sim.world import World
+    if args.stop_at_greedy and not args.stop_at_threshold:
+        raise UsageError('--stop-at-greedy needs --stop-at-threshold (it only holds back the '
+                         'threshold stop)')
     if args.resume:
         _fill_from_run(args)
     for name, value in DEFAULTS.items():
@@ -288,7 +294,8 @@ def run(args) -> int:
     previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         trainer.run(max_steps=args.max_steps, stop_event=stop, on_progress=on_progress,
-                    stop_at_threshold=args.stop_at_threshold)
+                    stop_at_threshold=args.stop_at_threshold,
+                    stop_at_greedy=args.stop_at_greedy)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -27,6 +27,8 @@ from kitchen_sim.world import World
 
 CHECKPOINT_NAME = 'checkpoint.pt'
 REPLAY_DIR = 'replay'
+GREEDY_CHECK_STEPS = 1000  # stop_at_greedy: training steps between two greedy checks
+GREEDY_CHECK_EPISODES = 10  # stop_at_greedy with random starts: greedy episodes per task
 # config fields a resumed run may change: budgets, bookkeeping and numerics switches that
 # leave the learning rule as it is (flush_denormal only rounds values below 1.2e-38 to 0;
 # a run resumed with it changed is a valid continuation, not a bit-identical one)
@@ -75,6 +77,8 @@ class Trainer:
         self.elapsed_s = 0.0
         self.shortened = {}  # shorten_ways: task id -> length of its last shortened way
         self.shortening_steps = 0  # of self.steps, those shorten_ways took
+        self.greedy_solved_steps = None  # stop_at_greedy: steps when greedy first solved all
+        self._greedy_checked_at = None
         self.resumed = False
         self._obs_cache = {}
         self._planner = None
@@ -194,11 +198,14 @@ class Trainer:
 
     # --- running ----------------------------------------------------------------------
     def run(self, max_steps: int | None = None, stop_event=None, on_progress=None,
-            stop_at_threshold: bool = False) -> dict:
+            stop_at_threshold: bool = False, stop_at_greedy: bool = False) -> dict:
         """Train until the budget (C), ``max_steps``, the stop event or the threshold.
 
         Stops are checked between cycles (HRL) or episodes (DQN), so ``max_steps`` (total
         environment steps of the run, resumes included) may be overshot by one of them.
+        With ``stop_at_greedy`` as well, the threshold stops the run only once greedy
+        episodes also solve every task it counts (``greedy_solves``): the training episodes'
+        successes may come from the exploring policy alone.
         ``on_progress`` gets a metrics dict after every cycle or episode. Saves a
         checkpoint every ``checkpoint.save_every`` units and at the end (with ``out_dir``).
         Returns ``status()``.
@@ -209,7 +216,8 @@ class Trainer:
                 break
             if stop_event is not None and stop_event.is_set():
                 break
-            if stop_at_threshold and self.tracker.reached:
+            if stop_at_threshold and self.tracker.reached and (
+                    not stop_at_greedy or self.greedy_solves()):
                 break
             with self.lock:
                 self._set_float_mode()
@@ -229,6 +237,25 @@ class Trainer:
         if unsaved and self.out_dir is not None:
             self.save()
         return self.status()
+
+    def greedy_solves(self) -> bool:
+        """Whether greedy episodes solve every task the threshold counts (``stop_at_greedy``).
+
+        One episode per task from the fixed start (ten from random starts). Checked at most
+        once every ``GREEDY_CHECK_STEPS`` training steps; true from the first pass on, whose
+        step count is ``greedy_solved_steps``.
+        """
+        if self.greedy_solved_steps is not None:
+            return True
+        if self._greedy_checked_at is not None and \
+                self.steps - self._greedy_checked_at < GREEDY_CHECK_STEPS:
+            return False
+        self._greedy_checked_at = self.steps
+        episodes = GREEDY_CHECK_EPISODES if self.config.env.random_start else 1
+        accuracy = self.evaluate([t.name for t in self.target_tasks], episodes)['accuracy']
+        if all(accuracy[t.name] >= 1.0 for t in self.target_tasks):
+            self.greedy_solved_steps = self.steps
+        return self.greedy_solved_steps is not None
 
     def step_budget(self) -> int | None:
         """The environment steps the set's own budget allows in all, or None.
@@ -254,6 +281,7 @@ class Trainer:
             'threshold_reached': tracker.reached,
             'threshold_steps': tracker.threshold_steps,
             'threshold_time_s': tracker.threshold_time_s,
+            'greedy_solved_steps': self.greedy_solved_steps,
             'task_threshold_steps': {self.world.recipes.task(t).name: s
                                      for t, s in tracker.task_threshold_steps.items()},
             'resumed': self.resumed,

@@ -59,6 +59,8 @@ class TrainerNode(Node):
             integer_range=(0, 2**31 - 1)))
         self.declare_parameter('stop_at_threshold', False, ri.descriptor(
             'End training once every task reaches the success threshold.'))
+        self.declare_parameter('stop_at_greedy', False, ri.descriptor(
+            'With stop_at_threshold: end only once greedy episodes solve the tasks too.'))
         self.add_on_set_parameters_callback(self._validate_callback)
         self.add_post_set_parameters_callback(self._apply_callback)
 
@@ -184,12 +186,13 @@ class TrainerNode(Node):
         """Train on the ``tasks`` (then ``new_task`` with remind, if set), then save."""
         max_steps = self.get_parameter('max_steps').value or None
         at_threshold = self.get_parameter('stop_at_threshold').value
+        at_greedy = self.get_parameter('stop_at_greedy').value
 
         def work(trainer):
             return trainer.run(max_steps=max_steps, stop_event=self._stop,
                                on_progress=lambda p: self._publish_progress(
                                    dict(p, event='progress', job='train')),
-                               stop_at_threshold=at_threshold)
+                               stop_at_threshold=at_threshold, stop_at_greedy=at_greedy)
         response = self._start('train', work, response)
         budget = self.trainer.step_budget() if response.success else None
         if max_steps and budget is not None and max_steps > budget:
