@@ -20,6 +20,7 @@ hparams:
   dqn: dqn_main_world_ways
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 1e4, dqn: 1.5e4}
 stop_at_threshold: true
+stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
 threshold: 75
 eval_episodes: 20
 usage_episodes: 5
