@@ -344,9 +344,10 @@ def test_the_main_jobs_earlier_flat_sets_trained_the_hierarchy_and_tables_alike(
 
 def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
-    current, pairs, previous, before, older = (
+    current, ungated, pairs, previous, before, older = (
         json.loads((folder / name).read_text()) for name in (
-            'summary.json', 'pair_ways_2026-12-22T07-33_summary.json',
+            'summary.json', 'world_ways_2026-12-22T08-01_summary.json',
+            'pair_ways_2026-12-22T07-33_summary.json',
             'short_ways_2026-12-22T05-44_summary.json',
             'imprint_ways_cap_2026-12-22T03-06_summary.json',
             'remind_paths_2026-12-22T01-55_summary.json'))
@@ -354,12 +355,19 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     assert current['profile']['hparams']['dqn'] == 'dqn_main_world_ways'
     assert pairs['profile']['hparams'] == dict(current['profile']['hparams'],
                                                hrl='hrl_fast_pair_ways', dqn='dqn_main_pair_ways')
-    # the pair-ways job trained alike: the same steps, accuracies and retention
-    assert pairs['metrics'] == current['metrics']
-    for stage, agents in current['stages'].items():
-        for agent, result in agents.items():
-            for name in ('steps', 'accuracy', 'retention', 'reached'):
-                assert pairs['stages'][stage][agent][name] == result[name]
+    assert current['profile']['stop_at_greedy'] and 'stop_at_greedy' not in ungated['profile']
+    assert ungated['profile']['hparams'] == current['profile']['hparams']
+    # the job before stop_at_greedy and the pair-ways job trained alike: the same steps,
+    # accuracies and retention
+    for earlier in (ungated, pairs):
+        assert earlier['metrics'] == current['metrics']
+        for stage, agents in current['stages'].items():
+            for agent, result in agents.items():
+                for name in ('steps', 'accuracy', 'retention', 'reached'):
+                    assert earlier['stages'][stage][agent][name] == result[name]
+    seconds = ungated['run_time']['since_launch_s']
+    assert f'{seconds:.0f} s ({seconds / 600:.2f}x; [its summary](results/main_job/' \
+        'world_ways_2026-12-22T08-01_summary.json))' in ' '.join(README.split())
     seconds = pairs['run_time']['since_launch_s']
     assert f'{seconds:.0f} s ({seconds / 600:.2f}x; [its summary](results/main_job/' \
         'pair_ways_2026-12-22T07-33_summary.json))' in ' '.join(README.split())
