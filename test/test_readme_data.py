@@ -823,7 +823,9 @@ def test_the_more_seeds_table_matches_the_result_files():
 
 
 SIX_SEED_SETS = ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways', 'hrl_fast_pair_ways',
-                 'hrl_fast_world_ways')
+                 'hrl_fast_world_ways', 'hrl_fast_world_ways_greedy_stop')
+# a chain folder that is not a set's name: the set and the profile switch it ran with
+CHAIN_LABELS = {'hrl_fast_world_ways_greedy_stop': '`hrl_fast_world_ways`, `stop_at_greedy`'}
 
 
 def six_seed_rows() -> list:
@@ -841,7 +843,8 @@ def six_seed_rows() -> list:
         final = [e for run in runs for e in run['4.1.6']['evaluation'].values()]
         solved = [e['mean_length'] / e['optimal_length'] for e in final if e['accuracy'] >= 100]
         greedy = sum(r['accuracy'] >= 100 for r in reached)
-        rows.append([f'`{name}`', f'{len(reached)}/18 ({greedy})', f'{within}/18',
+        rows.append([CHAIN_LABELS.get(name, f'`{name}`'), f'{len(reached)}/18 ({greedy})',
+                     f'{within}/18',
                      f"{sum(r['retention'][0] for r, _ in stages)}/54", f'{len(solved)}/30',
                      f'{min(solved):.2f}-{max(solved):.2f}x',
                      f'{sum(ratio <= 1.1 for ratio in solved)}/{len(solved)}'])
@@ -854,7 +857,7 @@ def test_the_six_seed_table_matches_the_result_files():
     # seed 0 of the pair and world sets is the main job's run of those stages (the same
     # steps, accuracies and retention with both sets)
     job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
-    for name in ('hrl_fast_pair_ways', 'hrl_fast_world_ways'):
+    for name in ('hrl_fast_pair_ways', 'hrl_fast_world_ways', 'hrl_fast_world_ways_greedy_stop'):
         assert [chain_results(name, 0)[stage]['steps_to_threshold']
                 for stage in ('4.1.4', '4.1.5', '4.1.6')] == \
             [job[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
@@ -868,6 +871,18 @@ def test_the_six_seed_table_matches_the_result_files():
             == [0, 3]
         assert [seed for seed in range(6) if final[seed]['make_pasta']['accuracy'] >= 100] == [3]
         assert chain_results(name, 3)['4.1.4']['steps_to_threshold'] is None
+    # stop_at_greedy changes seed 4 alone: its 4.1.5 trains on until clean_stove is solved
+    gated = [chain_results('hrl_fast_world_ways_greedy_stop', seed) for seed in range(6)]
+    for seed in range(6):
+        plain = chain_results('hrl_fast_world_ways', seed)
+        assert gated[seed]['4.1.5']['profile'] == 'greedy_chain' or seed == 0
+        changed = [stage for stage in plain if plain[stage]['total_steps'] !=
+                   gated[seed][stage]['total_steps']]
+        assert changed == (['4.1.5', '4.1.6'] if seed == 4 else [])
+    stage = gated[4]['4.1.5']
+    assert (stage['steps_to_threshold'], stage['greedy_solved_steps'], stage['accuracy']) == \
+        (1155, 2157, 100)
+    assert "seed 4's 4.1.5 trains on from 1,155 steps to 2,157" in ' '.join(README.split())
     world = [chain_results('hrl_fast_world_ways', seed) for seed in range(6)]
     assert [seed for seed in range(6) if world[seed]['4.1.6']['steps_to_threshold'] is None] \
         == [1]
@@ -876,7 +891,8 @@ def test_the_six_seed_table_matches_the_result_files():
     assert all(chain_results('hrl_fast_pair_ways', seed)['4.1.6']['steps_to_threshold']
                for seed in range(6))
     text = ' '.join(README.split())
-    assert rows[-1][-1] == '21/21' and rows[-2][-1] == '15/21' and rows[1][-1] == '13/20'
+    assert rows[-1][-1] == rows[-2][-1] == '21/21' and rows[-3][-1] == '15/21' and \
+        rows[1][-1] == '13/20'
     assert 'every task solved after 4.1.6 on every seed is walked within 1.06x the optimum ' \
         '(21 of 21' in text
 
