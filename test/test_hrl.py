@@ -427,6 +427,32 @@ def test_imprint_cycle_way_imprints_algorithm_2s_cycle_task_too(world, monkeypat
     assert len(imprinted) == trainer.steps
 
 
+@pytest.mark.parametrize('guard', [False, True])
+def test_guard_stage_ways_steps_on_the_other_tasks_way_in_every_cycle(world, monkeypatch,
+                                                                      guard):
+    config = smoke(cycles=6, collect_steps=50, master_init='subpolicies',
+                   parallel_updates=False, subpolicy_updates_per_step=1,
+                   imprint_cycle_way=True, guard_stage_ways=guard)
+    trainer = build_trainer('hrl', config, ['make_soup', 'make_tea'], world=world)
+    plan, imprinted = store_soup_plan_and_count_imprints(trainer, world, monkeypatch)
+    cycles = []
+
+    def on_progress(progress):
+        cycles.append((progress['task'], [name for name, _ in imprinted]))
+        imprinted.clear()
+    trainer.run(on_progress=on_progress)
+    # make_tea's cycles once make_soup has a master (its first cycle made it)
+    first_soup = [task for task, _ in cycles].index('make_soup')
+    tea = [names for task, names in cycles[first_soup:] if task == 'make_tea']
+    assert tea, cycles
+    if guard:  # one margin step on make_soup's way after each of the cycle's 50 steps
+        assert all(names.count('make_soup') == 50 for names in tea)
+        assert set(trainer.guarded_ways) <= {world.recipes.task('make_soup').id,
+                                             world.recipes.task('make_tea').id}
+    else:
+        assert not any('make_soup' in names for names in tea) and not trainer.guarded_ways
+
+
 def test_an_unknown_path_source_is_refused():
     with pytest.raises(ValueError, match='path_source'):
         load_hparams(smoke(path_source='shortest'), 'hrl')

@@ -533,7 +533,8 @@ def test_without_shorten_ways_the_stored_way_is_recorded_as_it_is():
 
 
 @pytest.mark.parametrize('changes', [{'shorten_ways': True}, {'imprint_on_success': True},
-                                     {'imprint_new_way': True, 'shorten_budget': 0}])
+                                     {'imprint_new_way': True, 'shorten_budget': 0},
+                                     {'guard_stage_ways': True}])
 def test_shorten_ways_or_imprint_on_success_without_a_recorded_way_is_refused(changes):
     key = 'shorten_budget' if 'shorten_budget' in changes else next(iter(changes))
     with pytest.raises(ValueError, match=key):

@@ -236,6 +236,11 @@ class HRLConfig:
     imprint_cycle_way: bool = False
     """``imprint_new_way`` in both algorithms: every cycle's task (algorithm 2's drawn task,
     algorithm 3's new task) gets its best stored way recorded and imprinted."""
+    guard_stage_ways: bool = False
+    """Algorithm 2 with ``imprint_cycle_way``: every cycle also records the best stored way
+    of each other task of the stage that has a master (shortened alike) and follows every
+    collected step's updates with a large-margin step on each, so that a task keeps its
+    greedy way while the other tasks' cycles train the shared sub-policies."""
     imprint_on_success: bool = False
     """With ``imprint_new_way`` or ``imprint_cycle_way``: a cycle that began with no way of
     its task to imprint records one as soon as an episode reaching the goal is stored, not
@@ -361,6 +366,9 @@ class HRLConfig:
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
         _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')
+        _require(not self.guard_stage_ways or self.imprint_cycle_way, 'guard_stage_ways',
+                 self.guard_stage_ways, 'false without imprint_cycle_way (it guards the ways '
+                 'that one imprints)')
         _require(not self.imprint_on_success or self.imprint_new_way or self.imprint_cycle_way,
                  'imprint_on_success', self.imprint_on_success,
                  'false without imprint_new_way or imprint_cycle_way (nothing is imprinted)')

@@ -47,6 +47,7 @@ class HRLTrainer(Trainer):
         # imprint_new_way, imprint_cycle_way: the cycle's task's best stored way, recorded at
         # every cycle's start (so a resume, which starts at a cycle, records it again)
         self.imprinted_way = None
+        self.guarded_ways = {}  # guard_stage_ways: other task id -> (task, its best stored way)
         self.goal_known = set()  # task ids whose buffers got a transition reaching the goal
 
     @property
@@ -80,6 +81,8 @@ class HRLTrainer(Trainer):
             self.master_reset_step[task.id] = self.steps
         if self._imprints(task):
             self._imprint(task)
+        if cfg.guard_stage_ways and self.algorithm == 2:
+            self._record_guarded_ways(task)
         # every index is drawn here, in the order of the serial algorithm; the runner may
         # then run the master and each sub-policy on its own thread
         master_jobs = self.agent.master_jobs(task.id, cfg.master_updates, rng)
@@ -112,6 +115,16 @@ class HRLTrainer(Trainer):
         """Record the task's best stored way (shortened first) as the one to imprint."""
         way = self._known_way(task, self.world.initial_state())
         self.imprinted_way = None if way is None else path_buffer(way)
+
+    def _record_guarded_ways(self, task):
+        """``guard_stage_ways``: the best stored way of every other task with a master."""
+        start = self.world.initial_state()
+        self.guarded_ways = {}
+        for other in self.old_tasks:
+            if other is not task and other.id in self.agent.masters:
+                way = self._known_way(other, start)
+                if way is not None:
+                    self.guarded_ways[other.id] = (other, path_buffer(way))
 
     @property
     def _stores_episodes(self) -> bool:
@@ -246,6 +259,8 @@ class HRLTrainer(Trainer):
                     jobs += self._path_jobs(old)
             if self.imprinted_way is not None:
                 jobs += self._path_jobs(task, self.imprinted_way)
+            for other, way in self.guarded_ways.values():
+                jobs += self._path_jobs(other, way)
         self._updates.run(jobs)
 
     def _store_episode(self, task, episode):
