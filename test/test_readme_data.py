@@ -823,9 +823,11 @@ def test_the_more_seeds_table_matches_the_result_files():
 
 
 SIX_SEED_SETS = ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways', 'hrl_fast_pair_ways',
-                 'hrl_fast_world_ways', 'hrl_fast_world_ways_greedy_stop')
-# a chain folder that is not a set's name: the set and the profile switch it ran with
-CHAIN_LABELS = {'hrl_fast_world_ways_greedy_stop': '`hrl_fast_world_ways`, `stop_at_greedy`'}
+                 'hrl_fast_world_ways', 'hrl_fast_world_ways_greedy_stop',
+                 'hrl_fast_guarded_ways')
+# the chains run with stop_at_greedy (the main profile's since it joined): the set and switch
+CHAIN_LABELS = {'hrl_fast_world_ways_greedy_stop': '`hrl_fast_world_ways`, `stop_at_greedy`',
+                'hrl_fast_guarded_ways': '`hrl_fast_guarded_ways`, `stop_at_greedy`'}
 
 
 def six_seed_rows() -> list:
@@ -891,8 +893,18 @@ def test_the_six_seed_table_matches_the_result_files():
     assert all(chain_results('hrl_fast_pair_ways', seed)['4.1.6']['steps_to_threshold']
                for seed in range(6))
     text = ' '.join(README.split())
-    assert rows[-1][-1] == rows[-2][-1] == '21/21' and rows[-3][-1] == '15/21' and \
+    assert rows[-2][-1] == rows[-3][-1] == '21/21' and rows[-4][-1] == '15/21' and \
         rows[1][-1] == '13/20'
+    # guard_stage_ways: 4.1.2 solves make_tea greedily on more seeds, make_pasta on none
+    solved = {name: {task: [seed for seed in range(6) if json.loads(
+        (REPO / 'results/lifelong/main_chain' / name / f'seed{seed}' / '4.1.2.json')
+        .read_text())['evaluation'][task]['accuracy'] >= 100]
+        for task in ('make_tea', 'make_pasta')}
+        for name in ('hrl_fast_world_ways', 'hrl_fast_guarded_ways')}
+    assert solved == {'hrl_fast_world_ways': {'make_tea': [4], 'make_pasta': [3]},
+                      'hrl_fast_guarded_ways': {'make_tea': [0, 3, 4], 'make_pasta': []}}
+    assert all(chain_results('hrl_fast_guarded_ways', seed)['4.1.4']['profile'] ==
+               'guarded_chain' for seed in range(6))
     assert 'every task solved after 4.1.6 on every seed is walked within 1.06x the optimum ' \
         '(21 of 21' in text
 

@@ -1,7 +1,7 @@
 # hrl_fast_world_ways whose joint stages (algorithm 2) also keep the other tasks' ways: each
 # cycle records the best stored way of every other task of the stage and takes a large-margin
 # step on each after every collected step (guard_stage_ways), so a task solved in its own
-# cycles stays solved through the others' (README, "Guarded ways").
+# cycles stays solved through the others' (README, "Guarded ways": it did not pay in the chains).
 agent: hrl
 cycles: 1e5
 collect_steps: 1000
