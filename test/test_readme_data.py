@@ -110,7 +110,7 @@ def test_detour_table_matches_its_file():
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
                                   'fast_sets_alone', 'fast_omelette_seed1_long',
                                   'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound',
-                                  'pasta_alone_pair_ways'])
+                                  'pasta_alone_pair_ways', 'world_open_house'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -127,6 +127,23 @@ def test_competence_table_matches_its_records(name):
         assert int(greedy[1]) == entry['greedy_reached']
         if entry['median_greedy_steps'] is not None:
             assert number(greedy[3]) == pytest.approx(entry['median_greedy_steps'], abs=1)
+
+
+def test_the_main_sets_open_house_run_is_quoted_from_its_records():
+    records = json.loads((REPO / 'results/competence/world_open_house.json').read_text())[
+        'records']
+    assert {(r['hparams'], r['layout'], r['task']) for r in records} == {
+        ('hrl_fast_world_ways', 'open_house', 'make_pancakes')}
+    thresholds = sorted(r['threshold_steps'] for r in records)
+    greedy = sorted(r['greedy_steps'] for r in records)
+    ratios = [r['greedy_length_ratio'] for r in records]
+    assert max(r['greedy_steps'] for r in records) <= 200000
+    text = ' '.join(README.split())
+    assert 'threshold on all three seeds ({:,}, {:,} and {:,} steps)'.format(*thresholds) in text
+    high, low = sorted({f'{ratio:.2f}' for ratio in ratios}, reverse=True)
+    assert sorted(f'{ratio:.2f}' for ratio in ratios) == [low, high, high]
+    assert f'{high}x the optimum on two seeds and {low}x on the third, from {greedy[0]:,}-' \
+        f'{greedy[-1]:,} steps' in text
 
 
 def test_specialisation_table_matches_its_summary():
