@@ -786,27 +786,42 @@ def test_the_short_ways_table_and_ratios_match_the_result_files():
 
 
 MORE_SEEDS = (3, 4, 5)
+# the chains run with stop_at_greedy (the main profile's since it joined): the set and switch
+CHAIN_LABELS = {'hrl_fast_world_ways_greedy_stop': '`hrl_fast_world_ways`, `stop_at_greedy`',
+                'hrl_fast_guarded_ways': '`hrl_fast_guarded_ways`, `stop_at_greedy`'}
+
+
+def chain_row(name: str, seeds, within_column: bool = True) -> list:
+    """A chain table's row over the lifelong stages of ``seeds``.
+
+    Thresholds met (greedy-solved) and within 3x the HRL table's steps, old-task checks
+    kept, tasks at 100% after 4.1.6, their greedy / optimal range and how many are within
+    1.1x (``within_column``).
+    """
+    runs = [chain_results(name, seed) for seed in seeds]
+    table = [chain_results('hrl_table', seed) for seed in seeds]
+    assert [run['4.1.6']['seed'] for run in runs] == list(seeds)
+    stages = [(r, t) for run, ref in zip(runs, table)
+              for r, t in zip(run.values(), ref.values())]
+    reached = [r for r, _ in stages if r['steps_to_threshold'] is not None]
+    within = sum(r['steps_to_threshold'] is not None and
+                 r['steps_to_threshold'] <= 3 * t['steps_to_threshold'] for r, t in stages)
+    final = [e for run in runs for e in run['4.1.6']['evaluation'].values()]
+    solved = [e['mean_length'] / e['optimal_length'] for e in final if e['accuracy'] >= 100]
+    greedy = sum(r['accuracy'] >= 100 for r in reached)
+    checks = len(stages)  # 4.1.4-4.1.6 of each seed, with 2 + 3 + 4 old tasks
+    row = [CHAIN_LABELS.get(name, f'`{name}`'), f'{len(reached)}/{checks} ({greedy})',
+           f'{within}/{checks}', f"{sum(r['retention'][0] for r, _ in stages)}/{3 * checks}",
+           f'{len(solved)}/{len(final)}', f'{min(solved):.2f}-{max(solved):.2f}x']
+    if within_column:
+        row.append(f'{sum(ratio <= 1.1 for ratio in solved)}/{len(solved)}')
+    return row
 
 
 def more_seeds_rows() -> list:
     """The README's seeds 3-5 table: per set, the chain's counts against the HRL table's."""
-    rows = []
-    for name in ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways'):
-        runs = [chain_results(name, seed) for seed in MORE_SEEDS]
-        table = [chain_results('hrl_table', seed) for seed in MORE_SEEDS]
-        assert [run['4.1.6']['seed'] for run in runs] == list(MORE_SEEDS)
-        stages = [(r, t) for run, ref in zip(runs, table)
-                  for r, t in zip(run.values(), ref.values())]
-        reached = [r for r, _ in stages if r['steps_to_threshold'] is not None]
-        within = sum(r['steps_to_threshold'] is not None and
-                     r['steps_to_threshold'] <= 3 * t['steps_to_threshold'] for r, t in stages)
-        final = [e for run in runs for e in run['4.1.6']['evaluation'].values()]
-        solved = [e['mean_length'] / e['optimal_length'] for e in final if e['accuracy'] >= 100]
-        greedy = sum(r['accuracy'] >= 100 for r in reached)
-        rows.append([f'`{name}`', f'{len(reached)}/9 ({greedy})',
-                     f'{within}/9', f"{sum(r['retention'][0] for r, _ in stages)}/27",
-                     f'{len(solved)}/15', f'{min(solved):.2f}-{max(solved):.2f}x'])
-    return rows
+    return [chain_row(name, MORE_SEEDS, within_column=False)
+            for name in ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways')]
 
 
 def test_the_more_seeds_table_matches_the_result_files():
@@ -842,32 +857,11 @@ def test_the_more_seeds_table_matches_the_result_files():
 SIX_SEED_SETS = ('hrl_fast_imprint_ways_cap', 'hrl_fast_short_ways', 'hrl_fast_pair_ways',
                  'hrl_fast_world_ways', 'hrl_fast_world_ways_greedy_stop',
                  'hrl_fast_guarded_ways')
-# the chains run with stop_at_greedy (the main profile's since it joined): the set and switch
-CHAIN_LABELS = {'hrl_fast_world_ways_greedy_stop': '`hrl_fast_world_ways`, `stop_at_greedy`',
-                'hrl_fast_guarded_ways': '`hrl_fast_guarded_ways`, `stop_at_greedy`'}
 
 
 def six_seed_rows() -> list:
     """The README's six-seed table of the shortening sets, from their chain result files."""
-    rows = []
-    for name in SIX_SEED_SETS:
-        runs = [chain_results(name, seed) for seed in range(6)]
-        table = [chain_results('hrl_table', seed) for seed in range(6)]
-        assert [run['4.1.6']['seed'] for run in runs] == list(range(6))
-        stages = [(r, t) for run, ref in zip(runs, table)
-                  for r, t in zip(run.values(), ref.values())]
-        reached = [r for r, _ in stages if r['steps_to_threshold'] is not None]
-        within = sum(r['steps_to_threshold'] is not None and
-                     r['steps_to_threshold'] <= 3 * t['steps_to_threshold'] for r, t in stages)
-        final = [e for run in runs for e in run['4.1.6']['evaluation'].values()]
-        solved = [e['mean_length'] / e['optimal_length'] for e in final if e['accuracy'] >= 100]
-        greedy = sum(r['accuracy'] >= 100 for r in reached)
-        rows.append([CHAIN_LABELS.get(name, f'`{name}`'), f'{len(reached)}/18 ({greedy})',
-                     f'{within}/18',
-                     f"{sum(r['retention'][0] for r, _ in stages)}/54", f'{len(solved)}/30',
-                     f'{min(solved):.2f}-{max(solved):.2f}x',
-                     f'{sum(ratio <= 1.1 for ratio in solved)}/{len(solved)}'])
-    return rows
+    return [chain_row(name, range(6)) for name in SIX_SEED_SETS]
 
 
 def test_the_six_seed_table_matches_the_result_files():
