@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from shortening_helpers import record_stored_models
 import torch
 
 from hrl_agent.learn import checkpoint
@@ -473,15 +474,7 @@ def test_shorten_ways_imprints_a_shorter_way_and_counts_its_steps(tmp_path):
 
 @pytest.mark.parametrize('all_tasks', [False, True])
 def test_shorten_all_tasks_reads_the_model_from_the_whole_buffer(monkeypatch, all_tasks):
-    from hrl_agent.learn import trainer as trainer_module
-    seen = []
-
-    class Recorded(trainer_module.StoredModel):
-        def __init__(self, rows, world_rows=None):
-            super().__init__(rows, world_rows)
-            seen.append((len(rows['action']),
-                         None if world_rows is None else len(world_rows['action'])))
-    monkeypatch.setattr(trainer_module, 'StoredModel', Recorded)
+    seen = record_stored_models(monkeypatch)
     config = imprinting_dqn(shorten_ways=True, shorten_all_tasks=all_tasks)
     trainer = build_trainer('dqn', config, ['clean_stove', 'make_soup'], seed=0)
     lengths = [store_padded_plan(trainer, name) for name in ('clean_stove', 'make_soup')]

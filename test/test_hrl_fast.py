@@ -7,6 +7,7 @@ updates, and a bit-identical resume.
 from config_helpers import changed_set
 import numpy as np
 import pytest
+from shortening_helpers import record_stored_models
 import torch
 
 from hrl_agent.learn import checkpoint
@@ -498,15 +499,7 @@ def test_shorten_pairs_lets_the_shortener_move_pairs_of_steps(monkeypatch, pairs
 
 @pytest.mark.parametrize('all_tasks', [False, True])
 def test_shorten_all_tasks_reads_the_model_from_every_tasks_buffer(monkeypatch, all_tasks):
-    from hrl_agent.learn import trainer as trainer_module
-    seen = []
-
-    class Recorded(trainer_module.StoredModel):
-        def __init__(self, rows, world_rows=None):
-            super().__init__(rows, world_rows)
-            seen.append((len(rows['action']),
-                         None if world_rows is None else len(world_rows['action'])))
-    monkeypatch.setattr(trainer_module, 'StoredModel', Recorded)
+    seen = record_stored_models(monkeypatch)
     config = fast(imprint_new_way=True, shorten_ways=True, shorten_all_tasks=all_tasks)
     trainer = build_trainer('hrl', config, ['clean_stove', 'make_soup'], seed=0)
     stove, soup = trainer.train_tasks
