@@ -162,7 +162,7 @@ def test_stop_parameters_reach_the_trainer(ros, tmp_path):
 def test_bad_parameters_and_agent_specific_verbs(ros, tmp_path):
     trainer, _, progress, _, call, _ = start(ros, tmp_path, agent='dqn')
     for name, value in [('agent', 'ppo'), ('tasks', []), ('hparams', ''), ('seed', -1),
-                        ('max_steps', 'many'), ('out_dir', '')]:
+                        ('max_steps', 'many'), ('out_dir', ''), ('stop_at_greedy', 'yes')]:
         result = trainer.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful and result.reason, name
     assert 'needs agent' in call('remind').message
