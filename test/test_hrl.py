@@ -475,3 +475,12 @@ def test_imprint_new_way_records_the_new_tasks_stored_way_each_cycle_and_steps_o
     assert trainer.imprinted_way is not None and len(trainer.imprinted_way) == len(plan)
     assert imprinted and set(imprinted) == {('make_soup', len(plan))}
     assert len(imprinted) == trainer.steps  # one margin step on it after every step
+
+
+def test_count_optimism_counts_the_tried_actions_without_stored_episodes(world):
+    # neither relabel nor a return bound: steps go to the buffers as they are collected
+    config = smoke(cycles=1, subpolicy={'count_optimism': True}, shared_counts=True)
+    assert not load_hparams(config, 'hrl').relabel
+    trainer = build_trainer('hrl', config, ['make_tea'], world=world)
+    trainer.run()
+    assert trainer.agent.subpolicies[0].counts.tried.sum() > 0

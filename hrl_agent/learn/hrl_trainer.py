@@ -203,11 +203,11 @@ class HRLTrainer(Trainer):
                 episode_taken[key][action] = True
             next_state, reward, terminated = self._env_step(state, action, task)
             next_key, next_obs, next_obs_t = self._observe(next_state, task.id)
+            if not self._retraining:
+                subpolicies[k].mark(obs, action, reward, next_obs)
+            master.mark(obs, k, reward, next_obs)
             if by_episode:
                 episode.append((state, k, action, next_state, explored))
-                if not self._retraining:
-                    subpolicies[k].mark(obs, action, reward, next_obs)
-                master.mark(obs, k, reward, next_obs)
             else:
                 master_buffer.add(obs, k, reward, next_obs, terminated, option=k)
                 if terminated:
