@@ -259,6 +259,39 @@ def test_mask_self_loops_drops_costly_no_ops_from_acting_and_the_target():
     assert restored.q.loops(obs[None]).tolist() == [[False, False, True]]
 
 
+def test_mask_foreign_cells_carries_a_no_op_over_the_observations_of_its_cell(tmp_path):
+    from hrl_agent.learn.dqn import DQNAgent
+    from hrl_agent.learn.policy import MaskedQFunction
+    with pytest.raises(ValueError, match='mask_foreign_cells'):
+        dataclasses.replace(BASE, mask_foreign_cells=True)
+    config = dataclasses.replace(BASE, mask_self_loops=True, mask_foreign_cells=True,
+                                 count_optimism=True, mask_untried=True)
+    agent = DQNAgent(config, 4, 3, torch.Generator().manual_seed(0))
+    # observation rows: x, y, one fact, one task bit
+    here, there = np.array([1, 2, 0, 1], np.uint8), np.array([3, 2, 0, 1], np.uint8)
+    agent.store(there, 0, 0.0, np.array([3, 2, 1, 1], np.uint8), False)  # action 0 works
+    agent.store(here, 0, -3.0, here.copy(), False)  # and fails at (1, 2)
+    agent.store(here, 1, -3.0, here.copy(), False)  # action 1 never worked anywhere
+    other_facts = np.array([[1, 2, 1, 0]], np.uint8)  # the same cell, never seen
+    expected = [[True, False, False]]
+    assert agent.q.loops(other_facts).tolist() == expected
+    assert agent.q.loops(np.array([[3, 2, 1, 0]], np.uint8)).tolist() == [[False] * 3]
+    assert np.isneginf(agent.q.acting_values(other_facts)[0, 0])
+    assert agent.q.allowed(other_facts).tolist() == [[False, True, True]]
+    assert agent.q.deviation(other_facts[0], None, np.random.default_rng(0)) in (1, 2)
+    restored = DQNAgent(config, 4, 3, torch.Generator().manual_seed(1))
+    restored.q.load_state_dict(agent.q.state_dict())
+    assert restored.q.loops(other_facts).tolist() == expected
+    path = tmp_path / 'q.ckpt'
+    checkpoint.save(path, 'dqn', agent.q.state_dict())
+    greedy = MaskedQFunction(checkpoint.load(path), dataclasses.asdict(config))
+    assert np.isneginf(greedy(other_facts[0])[0]) and np.isfinite(greedy(other_facts[0])[1:]).all()
+    plain = DQNAgent(dataclasses.replace(config, mask_foreign_cells=False), 4, 3,
+                     torch.Generator().manual_seed(0))
+    plain.q.load_state_dict(agent.q.state_dict())
+    assert plain.q.loops(other_facts).tolist() == [[False] * 3]
+
+
 def test_unique_replay_stores_each_observation_action_once():
     from hrl_agent.learn.dqn import DQNAgent
     config = dataclasses.replace(BASE, unique_replay=True, batch_size=1, buffer_size=3,

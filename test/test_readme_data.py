@@ -150,19 +150,25 @@ def test_the_exploration_probe_is_quoted_from_its_records():
     data = json.loads((REPO / 'results/exploration/oracle_probe.json').read_text())
     text = ' '.join(README.split())
     assert f"`{data['command']}`" in text
-    runs = {(r['task'], r['seed'], r['oracle']): r for r in data['records']}
-    exact = [r for r in data['records'] if not r['oracle']]
+    runs = {(r['task'], r['seed'], r['mode']): r for r in data['records']}
+    exact = [r for r in data['records'] if r['mode'] == 'exact']
     shares = [100 * r['no_op_share'] for r in exact]
     assert f'{min(shares):.0f}-{max(shares):.0f}% of its steps try actions' in text
-    assert [runs['make_pasta', seed, False]['first_success_steps'] for seed in (0, 1, 2)] == \
+    assert [runs['make_pasta', seed, 'exact']['first_success_steps'] for seed in (0, 1, 2)] == \
         [None, 69933, None]
     assert 'at 69,933 steps on seed 1 and not in 400,000 on seeds 0 and 2' in text
     assert all(r['steps'] == 400000 for r in exact if r['first_success_steps'] is None)
-    oracle = [runs['make_pasta', seed, True]['first_success_steps'] for seed in (0, 1, 2)]
+    oracle = [runs['make_pasta', seed, 'oracle']['first_success_steps'] for seed in (0, 1, 2)]
     assert 'with the oracle it comes at {:,}, {:,} and {:,}'.format(*oracle) in text
-    tea = sorted(runs['make_tea', seed, False]['first_success_steps'] for seed in (0, 1, 2))
-    fast = sorted(runs['make_tea', seed, True]['first_success_steps'] for seed in (0, 1, 2))
+    tea = sorted(runs['make_tea', seed, 'exact']['first_success_steps'] for seed in (0, 1, 2))
+    fast = sorted(runs['make_tea', seed, 'oracle']['first_success_steps'] for seed in (0, 1, 2))
     assert f'make_tea: {tea[0]:,}-{tea[-1]:,} against {fast[0]:,}-{fast[-1]:,}' in text
+    cells = [runs['make_pasta', seed, 'cells']['first_success_steps'] for seed in (0, 1, 2)]
+    assert 'finds make_pasta at {:,}, {:,} and {:,} steps'.format(*cells) in text
+    tea = sorted(runs['make_tea', seed, 'cells']['first_success_steps'] for seed in (0, 1, 2))
+    assert f'make_tea at {tea[0]:,}-{tea[-1]:,}, its no-op share' in text
+    shares = [100 * r['no_op_share'] for r in data['records'] if r['mode'] == 'cells']
+    assert f'no-op share {min(shares):.0f}-{max(shares):.0f}%' in text
 
 
 def test_specialisation_table_matches_its_summary():

@@ -3,13 +3,17 @@
 A small optimistic Q-table explores one task from the fixed start: every (state, action)
 never tried is worth ``UNTRIED_VALUE`` (exact counts: the world is discrete), an action
 seen to leave the state as it was is never taken again there, ties break at random, and a
-backward sweep follows every episode. With ``oracle`` it also never takes an action the
-world's rules make inadequate in a state (``World.adequate_mask``): privileged knowledge no
-learner here has, so the pair of runs measures what a perfect model of "this does nothing
-here" would save, the steps exact counts spend trying inadequate actions in every new fact
-combination. The record per run: steps to the first success, steps to the threshold (75 of
-the last 100 episodes), the share of steps that were bumps or inadequate actions, and the
-states seen.
+backward sweep follows every episode. Three modes of knowing what does nothing:
+
+- ``exact``: only the exact (state, action) pairs seen to change nothing;
+- ``cells``: also, as the learners' ``mask_foreign_cells`` does, an action that worked at
+  some cell and at this cell only failed, in every state (learnt from the run's own steps);
+- ``oracle``: never an action the world's rules make inadequate in a state
+  (``World.adequate_mask``): privileged knowledge no learner here has, the measure of what a
+  perfect model of "this does nothing here" would save.
+
+The record per run: steps to the first success, steps to the threshold (75 of the last 100
+episodes), the share of steps that were bumps or inadequate actions, and the states seen.
 
 Example::
 
@@ -31,28 +35,45 @@ GAMMA = 0.95
 UNTRIED_VALUE = 1.0
 EPISODE_STEPS = 1000
 WINDOW, THRESHOLD = 100, 75
+MODES = ('exact', 'cells', 'oracle')
 
 
 class OptimisticTable:
     """Q-values, tried flags and known no-ops per state; untried actions are optimistic."""
 
-    def __init__(self, world: World, oracle: bool):
+    def __init__(self, world: World, mode: str):
+        if mode not in MODES:
+            raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
         self.world = world
-        self.oracle = oracle
+        self.mode = mode
         self.q, self.tried, self.blocked = {}, {}, {}
+        # mode 'cells': per cell, the actions that worked there and those that failed there
+        self.cell_worked, self.cell_failed = {}, {}
+        self.worked_somewhere = np.zeros(NUM_ACTIONS, np.bool_)
 
     def _row(self, state: int):
         if state not in self.q:
             self.q[state] = np.zeros(NUM_ACTIONS)
             self.tried[state] = np.zeros(NUM_ACTIONS, np.bool_)
-            self.blocked[state] = ~self.world.adequate_mask(state) if self.oracle else \
-                np.zeros(NUM_ACTIONS, np.bool_)
+            self.blocked[state] = ~self.world.adequate_mask(state) if self.mode == 'oracle' \
+                else np.zeros(NUM_ACTIONS, np.bool_)
+
+    def _cell(self, state: int):
+        cell = self.world.cell(state)
+        if cell not in self.cell_worked:
+            self.cell_worked[cell] = np.zeros(NUM_ACTIONS, np.bool_)
+            self.cell_failed[cell] = np.zeros(NUM_ACTIONS, np.bool_)
+        return cell
 
     def values(self, state: int) -> np.ndarray:
         """Acting values: Q where tried, ``UNTRIED_VALUE`` elsewhere, -inf for no-ops."""
         self._row(state)
         values = np.where(self.tried[state], self.q[state], UNTRIED_VALUE)
         values[self.blocked[state]] = -np.inf
+        if self.mode == 'cells':
+            cell = self._cell(state)
+            values[self.cell_failed[cell] & ~self.cell_worked[cell]
+                   & self.worked_somewhere] = -np.inf
         return values
 
     def update(self, state, action, reward, next_state, done):
@@ -61,16 +82,21 @@ class OptimisticTable:
         self.q[state][action] = target
         self.tried[state][action] = True
 
-    def block(self, state, action):
-        """``action`` left ``state`` as it was: never taken there again."""
+    def observe(self, state, action, adequate: bool):
+        """Record the outcome of ``action``: a no-op is never taken in ``state`` again."""
         self._row(state)
-        self.blocked[state][action] = True
+        if not adequate:
+            self.blocked[state][action] = True
+        if self.mode == 'cells':
+            cell = self._cell(state)
+            (self.cell_worked if adequate else self.cell_failed)[cell][action] = True
+            self.worked_somewhere[action] |= adequate
 
 
-def probe(world: World, task_name: str, seed: int, max_steps: int, oracle: bool) -> dict:
+def probe(world: World, task_name: str, seed: int, max_steps: int, mode: str) -> dict:
     """Explore ``task_name`` until the threshold or ``max_steps``; the run's record."""
     task = world.recipes.task(task_name)
-    table = OptimisticTable(world, oracle)
+    table = OptimisticTable(world, mode)
     rng = np.random.default_rng(seed)
     start = world.initial_state()
     steps = no_ops = 0
@@ -85,9 +111,8 @@ def probe(world: World, task_name: str, seed: int, max_steps: int, oracle: bool)
             action = int(best[rng.integers(len(best))])
             next_state, reward, adequate = world.step(state, action)
             steps += 1
-            if not adequate:
-                no_ops += 1
-                table.block(state, action)
+            no_ops += not adequate
+            table.observe(state, action, adequate)
             done = task.holds(world.facts(next_state))
             if done:
                 reward += REWARD_TASK_DONE
@@ -101,7 +126,7 @@ def probe(world: World, task_name: str, seed: int, max_steps: int, oracle: bool)
             first_success = steps
         if len(outcomes) >= WINDOW and sum(outcomes[-WINDOW:]) >= THRESHOLD:
             threshold_steps = steps
-    return {'task': task_name, 'seed': seed, 'oracle': oracle, 'steps': steps,
+    return {'task': task_name, 'seed': seed, 'mode': mode, 'steps': steps,
             'first_success_steps': first_success, 'threshold_steps': threshold_steps,
             'episodes': len(outcomes), 'no_op_share': no_ops / steps if steps else 0.0,
             'states_seen': len(table.q), 'wall_s': time.perf_counter() - began}
@@ -122,13 +147,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--seeds', nargs='+', type=int, default=[0], metavar='SEED')
     parser.add_argument('--max-steps', type=_positive_int, default=400000, metavar='N',
                         help='environment steps per run (accepts 4e5)')
+    parser.add_argument('--modes', nargs='+', choices=MODES, default=list(MODES),
+                        help='ways of knowing what does nothing (default: all three)')
     parser.add_argument('--layout', default='compact_kitchen', metavar='NAME_OR_PATH')
     parser.add_argument('--out', required=True, metavar='FILE', help='JSON records')
     return parser
 
 
 def main(argv=None) -> int:
-    """Entry point of ``hrl_exploration_probe``: both modes per task and seed."""
+    """Entry point of ``hrl_exploration_probe``: every mode per task and seed."""
     args = build_parser().parse_args(argv)
     try:
         world = World.load(args.layout)
@@ -140,10 +167,10 @@ def main(argv=None) -> int:
     records = []
     for name in args.tasks:
         for seed in args.seeds:
-            for oracle in (False, True):
-                record = probe(world, name, seed, args.max_steps, oracle)
+            for mode in args.modes:
+                record = probe(world, name, seed, args.max_steps, mode)
                 records.append(record)
-                print(f'[{name} seed{seed} {"oracle" if oracle else "exact"}] first success '
+                print(f'[{name} seed{seed} {mode}] first success '
                       f'{record["first_success_steps"]}, threshold {record["threshold_steps"]},'
                       f' no-ops {100 * record["no_op_share"]:.0f}% of {record["steps"]} steps',
                       flush=True)

@@ -91,6 +91,15 @@ class QLearnerConfig:
     deterministic world such an action is never optimal, as r + gamma V(s) < V(s) whenever
     V(s) > r / (1 - gamma). An exact table over the discrete observation, kept with the
     learner."""
+    mask_foreign_cells: bool = False
+    """With ``mask_self_loops``, a costly no-op also generalises over the robot's cell: an
+    action that has changed something at some cell, and at this cell has been a costly no-op
+    and never changed anything, counts as a known no-op at this cell in every observation
+    (appliances stand next to some cells only, and walls do not move). Learned from the
+    learner's own steps (per cell and action: worked here, failed here), not from the rules;
+    an action never seen to work anywhere stays untried everywhere, so a rare first success
+    is still found. Where the rule is wrong it only hides a second cell an action works
+    from; the cell it was seen to work at keeps it."""
     unique_replay: bool = False
     """(DQN) the buffer keeps each distinct (observation, action) once: the world is
     deterministic, so a repeat is the same transition; every tried pair is then sampled
@@ -118,6 +127,8 @@ class QLearnerConfig:
                  self.output_bias, 'finite or unset')
         _require(self.return_bound or not self.graph_bound, 'graph_bound', self.graph_bound,
                  'false without return_bound (the graph raises the return bound)')
+        _require(self.mask_self_loops or not self.mask_foreign_cells, 'mask_foreign_cells',
+                 self.mask_foreign_cells, 'false without mask_self_loops (it widens that mask)')
 
     @property
     def replay_graph_gamma(self) -> float | None:

@@ -27,6 +27,7 @@ from hrl_agent.learn.float_mode import set_flush_denormal
 from hrl_agent.learn.networks import encode, encode_cells, encoded_size, init_network, \
     MLPBackprop, q_network, run_network
 from hrl_agent.learn.replay import Batch, ReplayBuffer
+from kitchen_sim.vocabulary import OBS_X, OBS_Y
 
 
 class TargetMaxCache:
@@ -180,24 +181,60 @@ class FusedAdamStep:
                                    [st['step'] for st in states]))
 
 
+CELL_RANGE = 256  # x and y of a uint8 observation row
+
+
 class CountTables:
     """Exact tables over the discrete observation: actions tried, costly no-ops seen.
 
     ``tried`` (``count_optimism``, ``mask_untried``) and ``loops`` (``mask_self_loops``) are
     (observations + 1, actions) flags; ``rows`` maps an observation's bytes to its row, and
     row 0, never marked, stands for every observation not seen. Learners may share one
-    (``HRLConfig.shared_counts``).
+    (``HRLConfig.shared_counts``). With ``cells`` (``mask_foreign_cells``) they also keep,
+    per cell (x, y) and action, whether it ever worked there and whether it was a costly
+    no-op there; ``no_ops`` adds the cells' verdict to the exact ``loops``.
     """
 
-    def __init__(self, num_actions: int):
+    def __init__(self, num_actions: int, cells: bool = False):
         self.rows = {}
         self.tried = np.zeros((64, num_actions), np.bool_)
         self.loops = np.zeros((64, num_actions), np.bool_)
+        # (x, y, action) flags over every cell a uint8 observation can name; None when off
+        self.cell_worked = self.cell_failed = self.worked_somewhere = None
+        if cells:
+            self.cell_worked = np.zeros((CELL_RANGE, CELL_RANGE, num_actions), np.bool_)
+            self.cell_failed = np.zeros_like(self.cell_worked)
+            self.worked_somewhere = np.zeros(num_actions, np.bool_)
 
     def resize(self, num_actions: int):
         """Cut the tables to ``num_actions`` columns or pad them with False."""
         self.tried, self.loops = (_resized(table, num_actions)
                                   for table in (self.tried, self.loops))
+        if self.cell_worked is not None:
+            self.cell_worked, self.cell_failed = (
+                _resized(table.reshape(-1, table.shape[2]), num_actions).reshape(
+                    CELL_RANGE, CELL_RANGE, num_actions)
+                for table in (self.cell_worked, self.cell_failed))
+            self.worked_somewhere = self.cell_worked.any(axis=(0, 1))
+
+    def mark_cell(self, obs: np.ndarray, action: int, worked: bool):
+        """Record at the cell of ``obs`` that ``action`` worked or was a costly no-op."""
+        table = self.cell_worked if worked else self.cell_failed
+        table[int(obs[OBS_X]), int(obs[OBS_Y]), action] = True
+        if worked:
+            self.worked_somewhere[action] = True
+
+    def no_ops(self, obs_rows: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """(rows, actions): the known costly no-ops of uint8 ``obs_rows`` (table ``rows``).
+
+        The exact ``loops``, and with ``cells`` every action that worked at some cell and at
+        this row's cell only failed.
+        """
+        loops = self.loops[rows]
+        if self.cell_worked is not None:
+            x, y = obs_rows[:, OBS_X], obs_rows[:, OBS_Y]
+            loops |= self.cell_failed[x, y] & ~self.cell_worked[x, y] & self.worked_somewhere
+        return loops
 
     def row(self, key: bytes) -> int:
         """The tables' row of an observation's bytes (a row of False made when new)."""
@@ -254,7 +291,7 @@ class QLearner:
 
     def _clear_tables(self):
         """Forget every tried action and costly no-op (a fresh ``CountTables``)."""
-        self.counts = CountTables(self.num_actions)
+        self.counts = CountTables(self.num_actions, self.config.mask_foreign_cells)
 
     def reinitialise(self, generator: torch.Generator):
         """Fresh random weights from ``generator``, target = online, a fresh optimiser.
@@ -321,7 +358,7 @@ class QLearner:
         untried = ~self.counts.tried[rows] if cfg.count_optimism else None
         loops = None
         if cfg.mask_self_loops:
-            loops = self.counts.loops[rows]
+            loops = self.counts.no_ops(obs_rows, rows)
             loops &= ~loops.all(axis=1, keepdims=True)
         return untried, loops
 
@@ -376,13 +413,13 @@ class QLearner:
             tried = self.counts.tried[rows]
             mask = tried | ~tried.any(axis=1, keepdims=True)
         if cfg.mask_self_loops:
-            mask &= ~self.counts.loops[rows]
+            mask &= ~self.counts.no_ops(obs_rows, rows)
         mask[~mask.any(axis=1)] = True
         return mask
 
     def loops(self, obs_rows: np.ndarray) -> np.ndarray:
         """(rows, actions) mask of the actions known to change nothing at a negative cost."""
-        return self.counts.loops[self.counts.row_indices(obs_rows)]
+        return self.counts.no_ops(obs_rows, self.counts.row_indices(obs_rows))
 
     def mark(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray):
         """Count a taken step in the tables its switches keep (tried, costly no-op)."""
@@ -391,6 +428,8 @@ class QLearner:
             self.mark_tried(obs, action)
         if cfg.mask_self_loops and reward < 0 and np.array_equal(obs, next_obs):
             self.mark_self_loop(obs, action)
+        if cfg.mask_foreign_cells:
+            self.counts.mark_cell(obs, action, not np.array_equal(obs, next_obs))
 
     def mark_self_loop(self, obs: np.ndarray, action: int):
         """Record that ``action`` at ``obs`` changed nothing and cost (``mask_self_loops``)."""
@@ -425,7 +464,7 @@ class QLearner:
             values[untried] = np.maximum(values[untried], self.config.untried_value) if floor \
                 else self.config.untried_value
         if self.config.mask_self_loops:
-            values[self.counts.loops[row]] = -np.inf
+            values[self.counts.no_ops(obs[None], np.array([row]))[0]] = -np.inf
         if exclude is not None:
             left = ~exclude & (values > -np.inf)
             if left.any():
@@ -438,7 +477,10 @@ class QLearner:
         None of ``exclude`` while another untried action is left (a costly no-op is known
         only once tried, so none is untried).
         """
-        untried = ~self.counts.tried[self.counts.row_indices(obs[None])[0]]
+        row = self.counts.row_indices(obs[None])
+        untried = ~self.counts.tried[row[0]]
+        if self.config.mask_foreign_cells:
+            untried &= ~self.counts.no_ops(obs[None], row)[0]
         if not untried.any():
             return None
         if exclude is not None and (untried & ~exclude).any():
@@ -471,7 +513,7 @@ class QLearner:
         if self.config.count_optimism:
             values[~self.counts.tried[rows]] = self.config.untried_value
         if self.config.mask_self_loops:
-            values[self.counts.loops[rows]] = -np.inf
+            values[self.counts.no_ops(obs_rows, rows)] = -np.inf
         if exclude is not None:
             left = ~exclude & (values > -np.inf)
             values[left.any(axis=1, keepdims=True) & ~left] = -np.inf
@@ -518,7 +560,7 @@ class QLearner:
                 choice = np.where(untried, np.float32(cfg.untried_value), choice) \
                     if cfg.double_q else values
             if cfg.mask_self_loops:  # a known self-loop is never the arg-max of the true Q
-                loops = self.counts.loops[rows]
+                loops = self.counts.no_ops(batch.next_obs, rows)
                 loops &= ~loops.all(axis=1, keepdims=True)
                 choice = np.where(loops, -np.inf, choice)
             next_q = values[np.arange(len(values)), choice.argmax(axis=1)]
@@ -639,7 +681,17 @@ class QLearner:
             state['self_loops'] = self._table_state(self.counts.loops)
         if self.config.count_optimism or self.config.mask_untried:
             state['tried'] = self._table_state(self.counts.tried)
+        if self.config.mask_foreign_cells:
+            state['cells'] = self._cells_state()
         return state
+
+    def _cells_state(self) -> dict:
+        """``mask_foreign_cells``'s flags: the cells (x, y) with any, and their flags."""
+        counts = self.counts
+        cells = np.argwhere((counts.cell_worked | counts.cell_failed).any(axis=2))
+        x, y = cells[:, 0], cells[:, 1]
+        return {'cells': cells.astype(np.uint8), 'worked': counts.cell_worked[x, y],
+                'failed': counts.cell_failed[x, y]}
 
     def load_state_dict(self, state: dict):
         """Restore from ``state_dict`` output; ValueError on a shape mismatch.
@@ -661,6 +713,13 @@ class QLearner:
                 # looked up after the rows were made: making rows may grow the tables
                 table = self.counts.loops if name == 'self_loops' else self.counts.tried
                 table[rows, :actions.shape[1]] = actions
+        if 'cells' in state and self.counts.cell_worked is not None:
+            cells = np.asarray(state['cells']['cells'], np.intp).reshape(-1, 2)
+            for name, table in (('worked', self.counts.cell_worked),
+                                ('failed', self.counts.cell_failed)):
+                flags = np.asarray(state['cells'][name], np.bool_)
+                table[cells[:, 0], cells[:, 1], :flags.shape[1]] = flags
+            self.counts.worked_somewhere = self.counts.cell_worked.any(axis=(0, 1))
         if 'target' not in state:  # weights only: target copied, optimiser fresh
             self.sync_target()
             self.optimizer = _adam(self.online, self.config.learning_rate)

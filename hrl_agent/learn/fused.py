@@ -191,7 +191,7 @@ def _next_values(learners, batches, values: np.ndarray) -> np.ndarray:
         values = np.where(untried, np.float32(cfg.untried_value), values)
         choice = values
     if cfg.mask_self_loops:
-        loops = learners[0].counts.loops[rows] if shared else np.concatenate(
+        loops = learners[0].counts.no_ops(next_obs, rows) if shared else np.concatenate(
             [learner.loops(batch.next_obs) for learner, batch in zip(learners, batches)])
         loops &= ~loops.all(axis=1, keepdims=True)
         choice = np.where(loops, -np.inf, choice)

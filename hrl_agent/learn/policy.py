@@ -12,7 +12,7 @@ import numpy as np
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.networks import encode, NumpyQNetwork
 from hrl_agent.learn.tabular import subpolicy_prior, TableFunction
-from kitchen_sim.vocabulary import OBS_SIZE, OBS_TASK_START, TASK_BITS
+from kitchen_sim.vocabulary import OBS_SIZE, OBS_TASK_START, OBS_X, OBS_Y, TASK_BITS
 
 _BIT_WEIGHTS = 2 ** np.arange(TASK_BITS - 1, -1, -1)
 
@@ -121,9 +121,10 @@ class MaskedQFunction:
 
     The network runs on the encoded observation (``input_encoding``); with ``mask_untried``
     the untried actions of an observation where some were tried, and with
-    ``mask_self_loops`` the costly no-ops seen, are worth -inf (a row where nothing is left
-    keeps every value), from the tables the checkpoint holds. ``prior`` (a master's
-    sub-policy values) is added to the network's outputs.
+    ``mask_self_loops`` the costly no-ops seen (with ``mask_foreign_cells`` also those its
+    cells' flags imply), are worth -inf (a row where nothing is left keeps every value), from
+    the tables the checkpoint holds. ``prior`` (a master's sub-policy values) is added to the
+    network's outputs.
     """
 
     def __init__(self, q_state: dict, q_config: dict, prior=None):
@@ -135,6 +136,14 @@ class MaskedQFunction:
                               zip(np.asarray(q_state[name]['keys']),
                                   np.asarray(q_state[name]['actions']))}
                        for name in ('tried', 'self_loops') if name in q_state}
+        self.cell_no_ops = {}  # (x, y) -> actions mask_foreign_cells counts as no-ops there
+        if q_config.get('mask_self_loops') and q_config.get('mask_foreign_cells') \
+                and 'cells' in q_state:
+            cells = q_state['cells']
+            worked, failed = np.asarray(cells['worked']), np.asarray(cells['failed'])
+            somewhere = worked.any(axis=0)
+            self.cell_no_ops = {(int(x), int(y)): failed[i] & ~worked[i] & somewhere
+                                for i, (x, y) in enumerate(np.asarray(cells['cells']))}
 
     @property
     def out_size(self) -> int:
@@ -152,6 +161,14 @@ class MaskedQFunction:
     def _flags(self, name, key):
         return self.tables.get(name, {}).get(key)
 
+    def _no_ops(self, obs, key):
+        """The costly no-ops known at ``obs`` (``mask_self_loops``), or None."""
+        loops = self._flags('self_loops', key)
+        at_cell = self.cell_no_ops.get((int(obs[OBS_X]), int(obs[OBS_Y])))
+        if at_cell is None:
+            return loops
+        return at_cell if loops is None else loops | at_cell
+
     def acting_values(self, obs) -> np.ndarray:
         """The values the trainer's optimistic greedy ranks (``QLearner.acting_values``)."""
         values, key = self._values(obs)
@@ -159,7 +176,7 @@ class MaskedQFunction:
             tried = self._flags('tried', key)
             untried = np.ones(len(values), np.bool_) if tried is None else ~tried
             values[untried] = float(self.config.get('untried_value', 1.0))
-        loops = self._flags('self_loops', key) if self.config.get('mask_self_loops') else None
+        loops = self._no_ops(obs, key) if self.config.get('mask_self_loops') else None
         if loops is not None and not loops.all():
             values[loops] = -np.inf
         return values
@@ -168,10 +185,12 @@ class MaskedQFunction:
         """Q-values of one observation (1-D), masked."""
         values, key = self._values(obs)
         allowed = np.ones(len(values), np.bool_)
-        for name, switch in (('tried', 'mask_untried'), ('self_loops', 'mask_self_loops')):
-            actions = self._flags(name, key) if self.config.get(switch) else None
-            if actions is not None:
-                allowed &= actions if name == 'tried' else ~actions
+        tried = self._flags('tried', key) if self.config.get('mask_untried') else None
+        if tried is not None:
+            allowed &= tried
+        loops = self._no_ops(obs, key) if self.config.get('mask_self_loops') else None
+        if loops is not None:
+            allowed &= ~loops
         if allowed.any():
             values[~allowed] = -np.inf
         return values
