@@ -304,6 +304,14 @@ class HRLConfig:
     that observation has an action not yet taken in it: in a deterministic world a repeat
     is a loop, which a fitted value cannot tell from progress (greedy evaluation is not
     affected)."""
+    frontier_walk: bool = False
+    """While no stored transition has reached the collected task's goal, where its
+    observation has no action left that is untried and not a known no-op, the acting
+    sub-policy takes the first step of a shortest way, along the transitions the run has
+    taken (exact: the world is deterministic), to the nearest observation that has one
+    (ties at random). Until a goal is known every tried action's value is an estimate of the
+    way to the nearest untried one, which an optimistic table's sweep makes exact and a
+    fitted network blurs: this walks that way instead of the blur."""
     shared_counts: bool = False
     """The sub-policies share one table of tried actions and of costly no-ops: an action is
     untried at an observation until some sub-policy has tried it (with ``count_optimism``,
@@ -374,6 +382,10 @@ class HRLConfig:
         _require(not self.cap_unsolved or self.subpolicy.count_optimism, 'cap_unsolved',
                  self.cap_unsolved, 'false without subpolicy.count_optimism (it caps tried '
                  'actions below the untried ones)')
+        _require(not self.frontier_walk or (self.subpolicy.count_optimism
+                                            and self.shared_counts), 'frontier_walk',
+                 self.frontier_walk, 'false without subpolicy.count_optimism and '
+                 "shared_counts (it walks to the shared table's untried actions)")
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
         _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')

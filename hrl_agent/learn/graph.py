@@ -144,3 +144,67 @@ class TransitionGraph:
             raise ValueError('transition graph: columns of different lengths')
         graph.add_rows(columns)
         return graph
+
+
+class KnownMoves:
+    """Every world-state transition a run has taken that changed the state, task-free.
+
+    The world is deterministic, so each is an edge of the one true graph; ``first_step``
+    finds, by breadth-first search over them, the nearest states that pass a test (for
+    ``frontier_walk``: an action left to try there) and the first action of a shortest way.
+    """
+
+    def __init__(self):
+        self._out = {}  # state -> {action: next state}
+
+    def __len__(self):
+        return sum(len(moves) for moves in self._out.values())
+
+    def add(self, state: int, action: int, next_state: int):
+        """Record a step; one that left the state as it was is not an edge."""
+        if next_state != state:
+            self._out.setdefault(state, {})[action] = next_state
+
+    def first_step(self, start: int, wanted, rng: np.random.Generator) -> int | None:
+        """The first action of a shortest known way from ``start`` to a wanted state.
+
+        ``wanted(states)`` is a boolean array over a list of states; among the nearest
+        wanted states one is drawn from ``rng``. None when no known way leads to one.
+        """
+        first = {}  # state -> the first action of the way it was reached by
+        layer = []
+        for action, state in self._out.get(start, {}).items():
+            if state not in first:
+                first[state] = action
+                layer.append(state)
+        seen = {start, *layer}
+        while layer:
+            hits = np.flatnonzero(wanted(layer))
+            if len(hits):
+                return first[layer[hits[int(rng.integers(len(hits)))]]]
+            following = []
+            for state in layer:
+                for next_state in self._out.get(state, {}).values():
+                    if next_state not in seen:
+                        seen.add(next_state)
+                        first[next_state] = first[state]
+                        following.append(next_state)
+            layer = following
+        return None
+
+    def state_dict(self) -> dict:
+        """The edges as three int64 arrays (state, action, next state), in insertion order."""
+        edges = [(state, action, next_state) for state, moves in self._out.items()
+                 for action, next_state in moves.items()]
+        columns = np.array(edges, np.int64).reshape(-1, 3)
+        return {'state': columns[:, 0].copy(), 'action': columns[:, 1].copy(),
+                'next_state': columns[:, 2].copy()}
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> 'KnownMoves':
+        """The map ``state_dict`` wrote."""
+        moves = cls()
+        for row in zip(*(np.asarray(state[name], np.int64).tolist()
+                         for name in ('state', 'action', 'next_state'))):
+            moves.add(*row)
+        return moves

@@ -1,0 +1,102 @@
+"""``frontier_walk``: the known moves, and the walk to the nearest action left to try."""
+
+from config_helpers import changed_set
+import numpy as np
+import pytest
+
+from hrl_agent.learn import checkpoint
+from hrl_agent.learn.config import load_hparams
+from hrl_agent.learn.graph import KnownMoves
+from hrl_agent.learn.trainers import build_trainer
+from kitchen_sim.vocabulary import Action, NUM_ACTIONS
+
+
+def test_known_moves_find_the_first_step_of_a_shortest_way():
+    moves = KnownMoves()
+    moves.add(1, 0, 1)  # changed nothing: not an edge
+    for state, action, next_state in ((1, 0, 2), (2, 0, 3), (1, 1, 4), (4, 2, 5), (5, 3, 3)):
+        moves.add(state, action, next_state)
+    assert len(moves) == 5
+    rng = np.random.default_rng(0)
+
+    def wanted(names):
+        return lambda states: np.isin(states, names)
+    assert moves.first_step(1, wanted([3]), rng) == 0  # 1 -0-> 2 -0-> 3, not via 4 and 5
+    assert moves.first_step(1, wanted([5]), rng) == 1
+    assert moves.first_step(1, wanted([1]), rng) is None  # only states after the start
+    assert moves.first_step(3, wanted([1]), rng) is None  # no known way back
+    assert {moves.first_step(1, wanted([2, 4]), np.random.default_rng(s))
+            for s in range(20)} == {0, 1}  # ties drawn
+    restored = KnownMoves.from_state_dict(moves.state_dict())
+    assert restored.state_dict()['next_state'].tolist() == [2, 4, 3, 5, 3]
+    assert restored.first_step(1, wanted([5]), rng) == 1
+
+
+def frontier_set(**changes):
+    switches = {'frontier_walk': True, 'shared_counts': True, 'master_init': 'subpolicies',
+                'parallel_updates': False, 'master': {'eps_start': 0.0, 'eps_end': 0.0},
+                'subpolicy': {'count_optimism': True, 'mask_self_loops': True,
+                              'mask_foreign_cells': True, 'eps_start': 0.0, 'eps_end': 0.0}}
+    return changed_set('smoke', 'hrl', **{**switches, **changes})
+
+
+def test_frontier_walk_needs_the_shared_optimistic_table():
+    with pytest.raises(ValueError, match='frontier_walk'):
+        load_hparams(changed_set('smoke', 'hrl', frontier_walk=True, shared_counts=True), 'hrl')
+    with pytest.raises(ValueError, match='frontier_walk'):
+        load_hparams(frontier_set(shared_counts=False), 'hrl')
+
+
+def test_the_walk_heads_for_the_nearest_state_with_an_untried_action(world):
+    trainer = build_trainer('hrl', frontier_set(), ['make_tea'], world=world)
+    task = world.recipes.task('make_tea')
+    trainer.agent.master(task.id)
+    learner = trainer.agent.subpolicies[0]
+    here, right = world.initial_state(), world.encode((4, 3))
+    assert trainer._frontier_step(here, task) is None  # untried actions here
+    obs = trainer._observe(here, task.id)[1]
+    for action in range(NUM_ACTIONS):
+        learner.mark_tried(obs, action)
+    assert trainer._frontier_step(here, task) is None  # nothing left, no known way
+    trainer.known_moves.add(here, Action.MOVE_RIGHT, right)
+    assert trainer._frontier_step(here, task) == Action.MOVE_RIGHT
+    right_obs = trainer._observe(right, task.id)[1]
+    for action in range(NUM_ACTIONS):
+        learner.mark_tried(right_obs, action)
+    assert trainer._frontier_step(here, task) is None  # the way leads nowhere new
+
+
+def test_collection_takes_the_walks_steps_until_the_goal_is_known(world, monkeypatch):
+    trainer = build_trainer('hrl', frontier_set(cycles=3, collect_steps=500), ['make_tea'],
+                            world=world)
+    walked, taken = [], []
+    step = trainer._frontier_step
+    monkeypatch.setattr(trainer, '_frontier_step', lambda state, task: walked.append(
+        (trainer.steps, step(state, task))) or walked[-1][1])
+    env_step = trainer._env_step
+    monkeypatch.setattr(trainer, '_env_step', lambda state, action, task: taken.append(
+        (trainer.steps, action)) or env_step(state, action, task))
+    trainer.run()
+    steps = [(at, action) for at, action in walked if action is not None]
+    assert steps and set(steps) <= set(taken)
+    monkeypatch.setattr(trainer, 'goal_known', {world.recipes.task('make_tea').id})
+    walked.clear()
+    trainer.run(max_steps=trainer.steps + 100)
+    assert not walked
+
+
+def test_a_run_records_its_moves_and_a_checkpoint_keeps_them(world, tmp_path):
+    trainer = build_trainer('hrl', frontier_set(cycles=2), ['make_tea'], world=world,
+                            out_dir=tmp_path / 'run')
+    trainer.run()
+    assert len(trainer.known_moves) > 10
+    resumed = build_trainer('hrl', frontier_set(cycles=3), ['make_tea'], world=world,
+                            out_dir=tmp_path / 'run', resume=True)
+    for name, column in trainer.known_moves.state_dict().items():
+        assert resumed.known_moves.state_dict()[name].tolist() == column.tolist(), name
+    path = trainer.save(tmp_path / 'x.pt')
+    assert 'known_moves' in checkpoint.load(path)
+    plain = build_trainer('hrl', changed_set('smoke', 'hrl', cycles=1), ['make_tea'],
+                          world=world)
+    plain.run()
+    assert len(plain.known_moves) == 0
