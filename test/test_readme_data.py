@@ -813,7 +813,8 @@ def test_the_short_ways_table_and_ratios_match_the_result_files():
 MORE_SEEDS = (3, 4, 5)
 # the chains run with stop_at_greedy (the main profile's since it joined): the set and switch
 CHAIN_LABELS = {'hrl_fast_world_ways_greedy_stop': '`hrl_fast_world_ways`, `stop_at_greedy`',
-                'hrl_fast_guarded_ways': '`hrl_fast_guarded_ways`, `stop_at_greedy`'}
+                'hrl_fast_guarded_ways': '`hrl_fast_guarded_ways`, `stop_at_greedy`',
+                'hrl_fast_world_frontier': '`hrl_fast_world_frontier`, `stop_at_greedy`'}
 
 
 def chain_row(name: str, seeds, within_column: bool = True) -> list:
@@ -973,3 +974,47 @@ def test_the_polishing_cost_in_the_main_job_is_quoted_from_its_summary():
     assert f'it has {left:.0f} s of its ten minutes left, while a lifelong stage of the ' \
         f'hierarchy trains at {min(rates):.1f}-{max(rates):.1f} ms a step' in \
         ' '.join(README.split())
+
+
+def test_the_frontier_chains_and_long_stages_are_quoted_from_their_result_files():
+    rows = [chain_row(name, range(6))
+            for name in ('hrl_fast_world_ways_greedy_stop', 'hrl_fast_world_frontier')]
+    assert table_after('<!-- frontier chains: results/lifelong/main_chain -->') == rows
+    runs = [chain_results('hrl_fast_world_frontier', seed) for seed in range(6)]
+    assert all(run[stage]['profile'] == 'frontier_chain' for run in runs for stage in run)
+    final = [run['4.1.6']['evaluation'] for run in runs]
+    assert [seed for seed in range(6) if final[seed]['make_pasta']['accuracy'] >= 100] == \
+        [1, 2, 3]
+    kept_all = [seed for seed, run in enumerate(runs)
+                if all(r['retention'][0] == r['retention'][1] for r in run.values())]
+    assert kept_all == [1, 3]
+    folder = REPO / 'results/lifelong/main_chain/hrl_fast_world_frontier'
+    first = [json.loads((folder / f'seed{seed}' / '4.1.2.json').read_text()) for seed in range(6)]
+    assert [seed for seed in range(6) if first[seed]['evaluation']['make_pasta']['accuracy']
+            >= 100] == [3]
+    assert all(stage['steps_to_threshold'] is None for stage in first)
+    long = {name: [json.loads((REPO / 'results/lifelong/long_4.1.2' / name / f'seed{seed}' /
+                               '4.1.2.json').read_text()) for seed in (0, 1)]
+            for name in ('hrl_fast_world_cells', 'hrl_fast_world_frontier')}
+    cells, walk = long['hrl_fast_world_cells'], long['hrl_fast_world_frontier']
+    assert all(run['steps_to_threshold'] is None and run['total_steps'] >= 60000 and
+               run['evaluation']['make_pasta']['accuracy'] == 0 and
+               run['evaluation']['make_tea']['accuracy'] == 100 for run in cells)
+    met = walk[1]
+    pasta, tea = met['evaluation']['make_pasta'], met['evaluation']['make_tea']
+    thesis = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    text = ' '.join(README.split())
+    assert f"meets its threshold on seed 1 at {met['steps_to_threshold']:,} steps, both tasks " \
+        f"greedy-solved (make_pasta in {pasta['mean_length']:.0f} steps, the optimum, make_tea " \
+        f"in {tea['mean_length']:.0f} against {tea['optimal_length']:.0f})" in text
+    table = thesis['stages']['4.1.2']['hrl_table']['steps'][0]
+    assert f"{met['steps_to_threshold'] / 6.05e6:.4f} of the thesis HRL's 6.05e6 and " \
+        f"{met['steps_to_threshold'] / table:.3f}x the HRL table's {table:,.0f}" in text
+    missed = walk[0]
+    assert missed['steps_to_threshold'] is None and \
+        f"seed 0 runs its {missed['total_steps']:,} steps short" in text
+    assert (missed['evaluation']['make_pasta']['accuracy'],
+            missed['evaluation']['make_tea']['accuracy']) == (100, 0)
+    alone = json.loads((REPO / 'results/competence/pasta_alone_world_cells.json').read_text())
+    assert [(r['seed'], r['steps'], max(rate for _, rate in r['success_curve']))
+            for r in alone['records']] == [(0, 40000, 0), (1, 40000, 0)]
