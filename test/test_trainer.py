@@ -231,7 +231,13 @@ def test_stop_at_greedy_waits_for_greedy_episodes_to_solve(world, monkeypatch):
         checks.append((trainer.steps, tasks, episodes))
         return {'accuracy': {'clean_stove': 1.0 if len(checks) == 3 else 0.0}}
     monkeypatch.setattr(trainer, 'evaluate', evaluate)
-    status = trainer.run(max_steps=10000, stop_at_threshold=True, stop_at_greedy=True)
+    progress = []
+    status = trainer.run(max_steps=10000, stop_at_threshold=True, stop_at_greedy=True,
+                         on_progress=progress.append)
+    assert progress and all(p['awaiting_greedy'] for p in progress)
+    unmet = build_trainer('dqn', smoke('dqn', episodes=1), ['clean_stove'], world=world)
+    unmet.run(stop_at_threshold=True, stop_at_greedy=True, on_progress=progress.append)
+    assert progress[-1]['awaiting_greedy'] is False
     # the threshold's stop waits: greedy checked at once, then every 1,000 steps or more
     assert [tasks for _, tasks, _ in checks] == [['clean_stove']] * 3
     assert {episodes for _, _, episodes in checks} == {1}

@@ -206,7 +206,8 @@ class Trainer:
         With ``stop_at_greedy`` as well, the threshold stops the run only once greedy
         episodes also solve every task it counts (``greedy_solves``): the training episodes'
         successes may come from the exploring policy alone.
-        ``on_progress`` gets a metrics dict after every cycle or episode. Saves a
+        ``on_progress`` gets a metrics dict after every cycle or episode (with
+        ``stop_at_greedy``, ``awaiting_greedy``: met in training, not yet greedily). Saves a
         checkpoint every ``checkpoint.save_every`` units and at the end (with ``out_dir``).
         Returns ``status()``.
         """
@@ -226,6 +227,10 @@ class Trainer:
                 progress = self._run_unit()
                 self.elapsed_s += time.perf_counter() - self._unit_started
                 progress['elapsed_s'] = self.elapsed_s
+                if stop_at_threshold and stop_at_greedy:
+                    # met in training but not yet by greedy episodes: the run goes on for them
+                    progress['awaiting_greedy'] = self.tracker.reached and \
+                        self.greedy_solved_steps is None
                 unsaved = True
                 every = self.config.checkpoint.save_every
                 # a unit may count several episodes (num_envs): save when it passes a multiple
