@@ -1,10 +1,12 @@
 # The main job (scripts/main): the whole chapter-4 curriculum on the compact kitchen, one
 # seed, for the tabular references of both agents (which learn every stage in minutes) and
-# the neural agents on their efficient sets (the hierarchy's hrl_fast_world_ways:
+# the neural agents on their efficient sets (the hierarchy's hrl_fast_world_frontier:
 # hrl_fast whose stages guard the old tasks' best stored ways, imprint each cycle's task's,
 # cap an unsolved task's tried actions below its untried ones and shorten every way they
 # record in the world first, moving single steps and pairs of steps along the moves every
-# task's transitions show; dqn_main_world_ways: dqn_main imprinting its best stored ways,
+# task's transitions show, whose no-ops carry over the observations of their cell and whose
+# collection walks to the nearest action left to try while a goal is unknown;
+# dqn_main_world_ways: dqn_main imprinting its best stored ways,
 # shortened the same way, with the same cap), each neural stage capped so that the job
 # stays within about ten minutes on two cores: the hierarchy at 10,000 environment steps,
 # the flat agent, whose steps cost about a quarter of the hierarchy's, at 15,000.
@@ -16,7 +18,7 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
-  hrl: hrl_fast_world_ways
+  hrl: hrl_fast_world_frontier
   dqn: dqn_main_world_ways
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 1e4, dqn: 1.5e4}
 stop_at_threshold: true
