@@ -814,7 +814,8 @@ MORE_SEEDS = (3, 4, 5)
 # the chains run with stop_at_greedy (the main profile's since it joined): the set and switch
 CHAIN_LABELS = {'hrl_fast_world_ways_greedy_stop': '`hrl_fast_world_ways`, `stop_at_greedy`',
                 'hrl_fast_guarded_ways': '`hrl_fast_guarded_ways`, `stop_at_greedy`',
-                'hrl_fast_world_frontier': '`hrl_fast_world_frontier`, `stop_at_greedy`'}
+                'hrl_fast_world_frontier': '`hrl_fast_world_frontier`, `stop_at_greedy`',
+                'hrl_fast_guarded_frontier': '`hrl_fast_guarded_frontier`, `stop_at_greedy`'}
 
 
 def chain_row(name: str, seeds, within_column: bool = True) -> list:
@@ -977,9 +978,14 @@ def test_the_polishing_cost_in_the_main_job_is_quoted_from_its_summary():
 
 
 def test_the_frontier_chains_and_long_stages_are_quoted_from_their_result_files():
-    rows = [chain_row(name, range(6))
-            for name in ('hrl_fast_world_ways_greedy_stop', 'hrl_fast_world_frontier')]
+    rows = [chain_row(name, range(6)) for name in (
+        'hrl_fast_world_ways_greedy_stop', 'hrl_fast_world_frontier', 'hrl_fast_guarded_frontier')]
     assert table_after('<!-- frontier chains: results/lifelong/main_chain -->') == rows
+    guarded = [json.loads((REPO / 'results/lifelong/main_chain/hrl_fast_guarded_frontier' /
+                           f'seed{seed}' / '4.1.2.json').read_text())['evaluation']
+               for seed in range(6)]
+    assert [sorted(task for task, e in run.items() if e['accuracy'] >= 100)
+            for run in guarded] == [['make_tea']] * 2 + [['make_pasta']] + [['make_tea']] * 3
     runs = [chain_results('hrl_fast_world_frontier', seed) for seed in range(6)]
     assert all(run[stage]['profile'] == 'frontier_chain' for run in runs for stage in run)
     final = [run['4.1.6']['evaluation'] for run in runs]
@@ -993,6 +999,8 @@ def test_the_frontier_chains_and_long_stages_are_quoted_from_their_result_files(
     assert [seed for seed in range(6) if first[seed]['evaluation']['make_pasta']['accuracy']
             >= 100] == [3]
     assert all(stage['steps_to_threshold'] is None for stage in first)
+    assert sum(any(e['accuracy'] >= 100 for e in stage['evaluation'].values())
+               for stage in first) == 3
     long = {name: [json.loads((REPO / 'results/lifelong/long_4.1.2' / name / f'seed{seed}' /
                                '4.1.2.json').read_text()) for seed in (0, 1)]
             for name in ('hrl_fast_world_cells', 'hrl_fast_world_frontier')}
