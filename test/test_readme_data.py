@@ -9,7 +9,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_world_ways)': 'hrl',
+          'HRL (hrl_fast_world_frontier)': 'hrl',
           'Q-learning (dqn_main_world_ways)': 'dqn'}
 
 
@@ -386,30 +386,45 @@ def test_the_main_jobs_earlier_flat_sets_trained_the_hierarchy_and_tables_alike(
 
 def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
-    current, ungated, pairs, previous, before, older = (
+    current, world, ungated, pairs, previous, before, older = (
         json.loads((folder / name).read_text()) for name in (
-            'summary.json', 'world_ways_2026-12-22T08-01_summary.json',
+            'summary.json', 'world_ways_greedy_2026-12-22T09-18_summary.json',
+            'world_ways_2026-12-22T08-01_summary.json',
             'pair_ways_2026-12-22T07-33_summary.json',
             'short_ways_2026-12-22T05-44_summary.json',
             'imprint_ways_cap_2026-12-22T03-06_summary.json',
             'remind_paths_2026-12-22T01-55_summary.json'))
-    assert current['profile']['hparams']['hrl'] == 'hrl_fast_world_ways'
+    assert current['profile']['hparams'] == dict(world['profile']['hparams'],
+                                                 hrl='hrl_fast_world_frontier')
+    assert world['profile']['hparams']['hrl'] == 'hrl_fast_world_ways'
     assert current['profile']['hparams']['dqn'] == 'dqn_main_world_ways'
-    assert pairs['profile']['hparams'] == dict(current['profile']['hparams'],
+    assert pairs['profile']['hparams'] == dict(world['profile']['hparams'],
                                                hrl='hrl_fast_pair_ways', dqn='dqn_main_pair_ways')
-    assert current['profile']['stop_at_greedy'] and 'stop_at_greedy' not in ungated['profile']
-    assert ungated['profile']['hparams'] == current['profile']['hparams']
-    # the job before stop_at_greedy and the pair-ways job trained alike: the same steps,
-    # accuracies and retention
+    assert world['profile']['stop_at_greedy'] and 'stop_at_greedy' not in ungated['profile']
+    assert current['profile']['stop_at_greedy']
+    assert ungated['profile']['hparams'] == world['profile']['hparams']
+    # the world-ways job before stop_at_greedy and the pair-ways job trained alike to it:
+    # the same steps, accuracies and retention
     for earlier in (ungated, pairs):
-        assert earlier['metrics'] == current['metrics']
-        for stage, agents in current['stages'].items():
+        assert earlier['metrics'] == world['metrics']
+        for stage, agents in world['stages'].items():
             for agent, result in agents.items():
                 for name in ('steps', 'accuracy', 'retention', 'reached'):
                     assert earlier['stages'][stage][agent][name] == result[name]
     seconds = ungated['run_time']['since_launch_s']
     assert f'{seconds:.0f} s ({seconds / 600:.2f}x; [its summary](results/main_job/' \
         'world_ways_2026-12-22T08-01_summary.json))' in ' '.join(README.split())
+    seconds = world['run_time']['since_launch_s']
+    assert f'{seconds:.0f} s ({seconds / 600:.2f}x; [its summary](results/main_job/' \
+        'world_ways_greedy_2026-12-22T09-18_summary.json))' in ' '.join(README.split())
+    # the new set keeps on this seed what the one before kept
+    for stage in ('4.1.4', '4.1.5', '4.1.6'):
+        assert world['stages'][stage]['hrl']['retention'] == \
+            current['stages'][stage]['hrl']['retention']
+    steps = ', '.join(f"{int(world['stages'][stage]['hrl']['steps'][0]):,}"
+                      for stage in ('4.1.1', '4.1.4', '4.1.5', '4.1.6')).rsplit(', ', 1)
+    assert '{} and {} steps for 4.1.1, 4.1.4, 4.1.5 and 4.1.6, the same tasks kept'.format(
+        *steps) in ' '.join(README.split())
     seconds = pairs['run_time']['since_launch_s']
     assert f'{seconds:.0f} s ({seconds / 600:.2f}x; [its summary](results/main_job/' \
         'pair_ways_2026-12-22T07-33_summary.json))' in ' '.join(README.split())
@@ -429,7 +444,7 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
         steps, table = stages[stage]['hrl']['steps'][0], stages[stage]['hrl_table']['steps'][0]
         assert wording.format(steps, steps / thesis[stage], steps / table, table) in text, stage
     transfer = stages['4.1.6']['hrl']['steps'][0] / stages['4.1.1']['hrl']['steps'][0]
-    assert f"over 4.1.1's steps {transfer:.2f}, the earlier tasks helped" in text
+    assert f"over 4.1.1's steps {transfer:.2f}, the earlier tasks did not help" in text
     assert not stages['4.1.2']['hrl']['steps'] and not stages['4.1.3']['hrl']['steps']
     kept = [stages[stage]['hrl']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
     assert kept == [[1, 2], [2, 3], [3, 4]]
@@ -439,11 +454,16 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     assert 'ends 4.1.6 with four of its five tasks at 100% greedy (clean_stove, make_tea, ' \
         'make_soup, make_pancakes)' in text
     detours = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
-    for agent, bound, count in (('hrl', 1.06, 4), ('dqn', 1.11, 3)):
+    for agent, bound, count in (('hrl', 1.18, 4), ('dqn', 1.11, 3)):
         records = detours[f'runs/experiments/main/{agent}/seed0/4.1.6/train']
         solved = [r['length'] / r['optimal'] for r in records if r['solved']]
         assert len(solved) == count and bound - 0.01 < max(solved) <= bound + 0.005
-    assert 'each within 1.06x the optimum' in text and 'each within 1.11x the optimum' in text
+    assert 'each within 1.18x the optimum' in text and 'each within 1.11x the optimum' in text
+    before_detours = json.loads((REPO / 'results/optimality/world_ways_2026-12-22T09-18.json')
+                                .read_text())['runs']
+    solved = [r['length'] / r['optimal'] for run in ('4.1.1', '4.1.6') for r in before_detours[
+        f'runs/experiments/main/hrl/seed0/{run}/train'] if r['solved']]
+    assert 1.05 < max(solved) <= 1.06 and 'every solved task within 1.06x the optimum' in text
     earlier = previous['stages']
     steps = ', '.join(f"{int(earlier[stage]['hrl']['steps'][0]):,}"
                       for stage in ('4.1.1', '4.1.4', '4.1.5')).rsplit(', ', 1)
@@ -896,11 +916,15 @@ def test_the_six_seed_table_matches_the_result_files():
     assert table_after('<!-- six seeds: results/lifelong/main_chain -->') == rows
     # seed 0 of the pair and world sets is the main job's run of those stages (the same
     # steps, accuracies and retention with both sets)
-    job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
-    for name in ('hrl_fast_pair_ways', 'hrl_fast_world_ways', 'hrl_fast_world_ways_greedy_stop'):
+    job, world_job = (json.loads((REPO / 'results/main_job' / name).read_text())['stages']
+                      for name in ('summary.json',
+                                   'world_ways_greedy_2026-12-22T09-18_summary.json'))
+    for name, summary in (('hrl_fast_pair_ways', world_job), ('hrl_fast_world_ways', world_job),
+                          ('hrl_fast_world_ways_greedy_stop', world_job),
+                          ('hrl_fast_world_frontier', job)):
         assert [chain_results(name, 0)[stage]['steps_to_threshold']
                 for stage in ('4.1.4', '4.1.5', '4.1.6')] == \
-            [job[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+            [summary[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
     for name in ('hrl_fast_pair_ways', 'hrl_fast_world_ways'):
         folder = REPO / 'results/lifelong/main_chain' / name
         tea = [json.loads((folder / f'seed{seed}' / '4.1.2.json').read_text())[
@@ -963,7 +987,7 @@ def test_the_long_pasta_stage_is_quoted_from_its_result_files():
     assert all(run['total_steps'] >= 60000 and run['steps_to_threshold'] is None and
                run['evaluation']['make_pasta']['accuracy'] == 0 for run in runs)
     assert [run['evaluation']['make_tea']['accuracy'] for run in runs] == [100, 0]
-    assert 'nor in six times as many: 4.1.2 alone at 60,000 steps a stage' in \
+    assert 'not even in six times as many: 4.1.2 alone at 60,000 steps a stage' in \
         ' '.join(README.split())
 
 
