@@ -100,3 +100,41 @@ def test_a_run_records_its_moves_and_a_checkpoint_keeps_them(world, tmp_path):
                           world=world)
     plain.run()
     assert len(plain.known_moves) == 0
+
+
+def dqn_frontier_set(**changes):
+    switches = {'frontier_walk': True, 'tried_at_step': True, 'avoid_repeats': True,
+                'episodes': 3,
+                'q': {'count_optimism': True, 'mask_self_loops': True,
+                      'mask_foreign_cells': True, 'return_bound': True,
+                      'eps_start': 0.0, 'eps_end': 0.0}}
+    return changed_set('smoke', 'dqn', **{**switches, **changes})
+
+
+def test_the_flat_agents_walk_needs_counts_taken_at_each_step():
+    for changes in ({'tried_at_step': False}, {'q': {'count_optimism': False}},
+                    {'num_envs': 2}):
+        with pytest.raises(ValueError, match='frontier_walk'):
+            load_hparams(dqn_frontier_set(**changes), 'dqn')
+
+
+def test_the_flat_agent_takes_the_walks_steps_and_keeps_its_moves(
+        world, monkeypatch, tmp_path):
+    config = dqn_frontier_set(env={'max_episode_steps': 400})
+    trainer = build_trainer('dqn', config, ['make_tea'], world=world, out_dir=tmp_path / 'r')
+    walked, taken = [], []
+    step = trainer._frontier_step
+    monkeypatch.setattr(trainer, '_frontier_step', lambda state, task: walked.append(
+        (trainer.steps, step(state, task))) or walked[-1][1])
+    env_step = trainer._env_step
+    monkeypatch.setattr(trainer, '_env_step', lambda state, action, task: taken.append(
+        (trainer.steps, action)) or env_step(state, action, task))
+    trainer.run()
+    steps = [(at, action) for at, action in walked if action is not None]
+    assert steps and set(steps) <= set(taken) and len(trainer.known_moves) > 10
+    trainer.save()
+    resumed = build_trainer('dqn', dqn_frontier_set(episodes=4,
+                                                    env={'max_episode_steps': 400}),
+                            ['make_tea'], world=world, out_dir=tmp_path / 'r', resume=True)
+    assert resumed.known_moves.state_dict()['next_state'].tolist() == \
+        trainer.known_moves.state_dict()['next_state'].tolist()

@@ -471,6 +471,12 @@ class DQNConfig:
     observation has another action left (``HRLConfig.avoid_repeats``; with
     ``count_optimism``, whose counts are kept when the episode is stored, a state revisited
     in an episode would otherwise get the same untried action again)."""
+    frontier_walk: bool = False
+    """While no episode has reached the task's goal, where its observation has no action
+    left that is untried and not a known no-op, the agent takes the first step of a shortest
+    way, along the transitions the run has taken, to the nearest observation that has one
+    (``HRLConfig.frontier_walk``; needs ``tried_at_step``, so that the tables it reads are
+    those of the episode so far)."""
     imprint_way: bool = False
     """At an episode's start, once every ``imprint_every`` steps, the best way to each
     training task's goal from the fixed start that the buffer holds is recorded
@@ -542,6 +548,10 @@ class DQNConfig:
         _require(self.num_envs == 1 or not self.cap_unsolved, 'cap_unsolved',
                  self.cap_unsolved, 'false with num_envs > 1 (lockstep collection acts '
                  'uncapped)')
+        _require(not self.frontier_walk or (self.q.count_optimism and self.tried_at_step
+                                            and self.num_envs == 1), 'frontier_walk',
+                 self.frontier_walk, 'false without q.count_optimism and tried_at_step, or '
+                 'with num_envs > 1 (it reads the tried table of the episode so far)')
         _require(self.num_envs == 1 or not self.imprint_way, 'imprint_way', self.imprint_way,
                  'false with num_envs > 1 (the margin step follows one episode at a time)')
         _require(self.num_envs == 1 or not (self.novelty_bonus or self.table_behaviour or

@@ -82,10 +82,15 @@ class DQNTrainer(Trainer):
             else:
                 taken = episode_taken.get(obs.tobytes()) if cfg.avoid_repeats else None
                 action = agent.act(obs_t, eps, rng, obs, taken, cap)
+                if cfg.frontier_walk and task.id not in self.goals_seen:
+                    step = self._frontier_step(state, task)
+                    action = action if step is None else step
             if cfg.avoid_repeats:
                 episode_taken.setdefault(obs.tobytes(), np.zeros(NUM_ACTIONS, np.bool_))[
                     action] = True
             next_state, reward, terminated = self._env_step(state, action, task)
+            if cfg.frontier_walk:
+                self.known_moves.add(state, action, next_state)
             _, next_obs, next_obs_t = self._observe(next_state, task.id)
             if cfg.tried_at_step:
                 agent.q.mark(obs, action, reward, next_obs)
@@ -123,6 +128,9 @@ class DQNTrainer(Trainer):
                 'subpolicy_usage': [length],
                 'success_rate': {t.name: self.tracker.success_rate(t.id) for t in tasks},
                 'threshold_reached': self.tracker.reached}
+
+    def _frontier_learner(self):
+        return self.agent.q
 
     def _record_ways(self):
         """``imprint_way``: each training task's best way from the start the buffer holds.
@@ -308,7 +316,7 @@ class DQNTrainer(Trainer):
         cfg = self.config
         if cfg.novelty_bonus or cfg.table_behaviour or cfg.explore_until_goal:
             state['novelty'] = self.novelty.state_dict()
-        if cfg.explore_until_goal or cfg.cap_unsolved:
+        if cfg.explore_until_goal or cfg.cap_unsolved or cfg.frontier_walk:
             state['goals_seen'] = sorted(self.goals_seen)
         if cfg.imprint_way:
             state['ways'] = {str(t): way.state_dict() for t, way in self.ways.items()}

@@ -9,7 +9,7 @@ import torch
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.dqn import PathMargin, UpdateRunner, usable_cores
 from hrl_agent.learn.dqn_trainer import episode_bounds
-from hrl_agent.learn.graph import KnownMoves, TransitionGraph
+from hrl_agent.learn.graph import TransitionGraph
 from hrl_agent.learn.hrl import derived_seed, HierarchicalAgent
 from hrl_agent.learn.metrics import greedy_episode, SuccessTracker
 from hrl_agent.learn.policy import task_id_of
@@ -49,7 +49,6 @@ class HRLTrainer(Trainer):
         self.imprinted_way = None
         self.guarded_ways = {}  # guard_stage_ways: other task id -> (task, its best stored way)
         self.goal_known = set()  # task ids whose buffers got a transition reaching the goal
-        self.known_moves = KnownMoves()  # frontier_walk: every state-changing step taken
 
     @property
     def algorithm(self) -> int:
@@ -249,26 +248,8 @@ class HRLTrainer(Trainer):
                 'subpolicy_usage': usage,
                 'epsilons': {'master': eps_master, 'subpolicy': eps_sub}}
 
-    def _has_untried(self, states, task) -> np.ndarray:
-        """Per state: whether its observation of ``task`` has an untried action left.
-
-        One not a known no-op, read off the sub-policies' shared table.
-        """
-        rows = np.stack([self._observe(state, task.id)[1] for state in states])
-        untried, loops = self.agent.subpolicies[0].acting_masks(rows)
-        if loops is not None:
-            untried &= ~loops
-        return untried.any(axis=1)
-
-    def _frontier_step(self, state, task) -> int | None:
-        """``frontier_walk``: the first step to the nearest state with an action left to try.
-
-        None where this state has one, or where no known way leads to one.
-        """
-        if self._has_untried([state], task)[0]:
-            return None
-        return self.known_moves.first_step(state, lambda states: self._has_untried(
-            states, task), self.rng)
+    def _frontier_learner(self):
+        return self.agent.subpolicies[0]  # frontier_walk needs shared_counts: one table
 
     def _step_updates(self, task):
         """The per-step updates: the cycle's master's, the sub-policies', then the reminds."""
@@ -558,8 +539,6 @@ class HRLTrainer(Trainer):
                      polish_rng=json.dumps(self.polish_rng.bit_generator.state),
                      old_paths={str(t): path.state_dict() for t, path in self.old_paths.items()},
                      goal_known=sorted(self.goal_known))
-        if cfg.frontier_walk:
-            state['known_moves'] = self.known_moves.state_dict()
         state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
                      added_subpolicies=self.added_subpolicies,
                      master_reset_step={str(t): s for t, s in self.master_reset_step.items()})
@@ -622,8 +601,6 @@ class HRLTrainer(Trainer):
         self.goal_known = set(state['goal_known']) if 'goal_known' in state else {
             task_id for (_, task_id), buffer in self.agent.buffers().items()
             if buffer.terminated[:len(buffer)].any()}
-        if 'known_moves' in state:
-            self.known_moves = KnownMoves.from_state_dict(state['known_moves'])
         if self.config.remind_target == 'snapshot' and self.new_task is not None:
             self.agent.freeze_remind_teachers(state.get('remind_teachers') if resume else None)
         if resume:

@@ -19,6 +19,7 @@ import yaml
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import to_dict
 from hrl_agent.learn.float_mode import set_flush_denormal
+from hrl_agent.learn.graph import KnownMoves
 from hrl_agent.learn.metrics import evaluate_policy, retention, SuccessTracker
 from hrl_agent.learn.shortcuts import StoredModel, WayShortener
 from kitchen_sim.planner import Planner
@@ -79,6 +80,7 @@ class Trainer:
         self.shortening_steps = 0  # of self.steps, those shorten_ways took
         self.greedy_solved_steps = None  # stop_at_greedy: steps when greedy first solved all
         self._greedy_checked_at = None
+        self.known_moves = KnownMoves()  # frontier_walk: every state-changing step taken
         self.resumed = False
         self._obs_cache = {}
         self._planner = None
@@ -151,6 +153,31 @@ class Trainer:
             cells = self._kitchen_cells
             return self.world.initial_state(cells[self.rng.integers(len(cells))])
         return self.world.initial_state()
+
+    def _frontier_learner(self):
+        """The Q-learner whose tables of tried actions and no-ops ``frontier_walk`` reads."""
+        raise NotImplementedError
+
+    def _has_untried(self, states, task) -> np.ndarray:
+        """Per state: whether its observation of ``task`` has an untried action left.
+
+        One not a known no-op, read off ``_frontier_learner``'s tables.
+        """
+        rows = np.stack([self._observe(state, task.id)[1] for state in states])
+        untried, loops = self._frontier_learner().acting_masks(rows)
+        if loops is not None:
+            untried &= ~loops
+        return untried.any(axis=1)
+
+    def _frontier_step(self, state, task) -> int | None:
+        """``frontier_walk``: the first step to the nearest state with an action left to try.
+
+        None where this state has one, or where no known way leads to one.
+        """
+        if self._has_untried([state], task)[0]:
+            return None
+        return self.known_moves.first_step(state, lambda states: self._has_untried(
+            states, task), self.rng)
 
     def _env_step(self, state, action, task):
         """(next state, reward, terminated) with the intended task's +100."""
@@ -355,6 +382,8 @@ class Trainer:
             'shortening_steps': self.shortening_steps,
             'numpy_rng': json.dumps(self.rng.bit_generator.state),
             'torch_rng': torch.get_rng_state(),
+            **({'known_moves': self.known_moves.state_dict()}
+               if getattr(self.config, 'frontier_walk', False) else {}),
         }
 
     def _check_compatible(self, state: dict, where, resume: bool):
@@ -404,6 +433,8 @@ class Trainer:
         try:
             # the tasks' ways stay shortened into later stages (older checkpoints: none)
             self.shortened = {int(t): int(n) for t, n in (state.get('shortened') or {}).items()}
+            if 'known_moves' in state:  # the world is one: the moves carry into later stages
+                self.known_moves = KnownMoves.from_state_dict(state['known_moves'])
             self._restore_agent(state, path, resume)
             if resume:
                 self._restore_common(state)
