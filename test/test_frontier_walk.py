@@ -66,9 +66,8 @@ def test_the_walk_heads_for_the_nearest_state_with_an_untried_action(world):
     assert trainer._frontier_step(here, task) is None  # the way leads nowhere new
 
 
-def test_collection_takes_the_walks_steps_until_the_goal_is_known(world, monkeypatch):
-    trainer = build_trainer('hrl', frontier_set(cycles=3, collect_steps=500), ['make_tea'],
-                            world=world)
+def record_walk(trainer, monkeypatch) -> tuple:
+    """Lists the run fills: (step, the walk's answer) per call, (step, action) per step."""
     walked, taken = [], []
     step = trainer._frontier_step
     monkeypatch.setattr(trainer, '_frontier_step', lambda state, task: walked.append(
@@ -76,6 +75,13 @@ def test_collection_takes_the_walks_steps_until_the_goal_is_known(world, monkeyp
     env_step = trainer._env_step
     monkeypatch.setattr(trainer, '_env_step', lambda state, action, task: taken.append(
         (trainer.steps, action)) or env_step(state, action, task))
+    return walked, taken
+
+
+def test_collection_takes_the_walks_steps_until_the_goal_is_known(world, monkeypatch):
+    trainer = build_trainer('hrl', frontier_set(cycles=3, collect_steps=500), ['make_tea'],
+                            world=world)
+    walked, taken = record_walk(trainer, monkeypatch)
     trainer.run()
     steps = [(at, action) for at, action in walked if action is not None]
     assert steps and set(steps) <= set(taken)
@@ -122,13 +128,7 @@ def test_the_flat_agent_takes_the_walks_steps_and_keeps_its_moves(
         world, monkeypatch, tmp_path):
     config = dqn_frontier_set(env={'max_episode_steps': 400})
     trainer = build_trainer('dqn', config, ['make_tea'], world=world, out_dir=tmp_path / 'r')
-    walked, taken = [], []
-    step = trainer._frontier_step
-    monkeypatch.setattr(trainer, '_frontier_step', lambda state, task: walked.append(
-        (trainer.steps, step(state, task))) or walked[-1][1])
-    env_step = trainer._env_step
-    monkeypatch.setattr(trainer, '_env_step', lambda state, action, task: taken.append(
-        (trainer.steps, action)) or env_step(state, action, task))
+    walked, taken = record_walk(trainer, monkeypatch)
     trainer.run()
     steps = [(at, action) for at, action in walked if action is not None]
     assert steps and set(steps) <= set(taken) and len(trainer.known_moves) > 10
