@@ -10,7 +10,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
           'HRL (hrl_fast_world_frontier)': 'hrl',
-          'Q-learning (dqn_main_world_cells)': 'dqn'}
+          'Q-learning (dqn_main_world_ways)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
@@ -40,7 +40,7 @@ def test_main_job_table_matches_its_summary():
             assert number(seconds) == pytest.approx(found['time_s'][0], abs=0.05)
         else:
             assert steps == '-' and seconds == '-'
-        assert number(accuracy.rstrip('%')) == pytest.approx(found['accuracy'][0], abs=0.5)
+        assert number(accuracy.rstrip('%')) == pytest.approx(found['accuracy'][0])
         expected = f'{found["retention"][0][0]}/{found["retention"][0][1]}' \
             if found['retention'] else '-'
         assert retention == expected
@@ -386,28 +386,18 @@ def test_the_main_jobs_earlier_flat_sets_trained_the_hierarchy_and_tables_alike(
 
 def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
-    current, frontier, world, ungated, pairs, previous, before, older = (
+    current, world, ungated, pairs, previous, before, older = (
         json.loads((folder / name).read_text()) for name in (
-            'summary.json', 'frontier_2026-12-22T12-16_summary.json',
-            'world_ways_greedy_2026-12-22T09-18_summary.json',
+            'summary.json', 'world_ways_greedy_2026-12-22T09-18_summary.json',
             'world_ways_2026-12-22T08-01_summary.json',
             'pair_ways_2026-12-22T07-33_summary.json',
             'short_ways_2026-12-22T05-44_summary.json',
             'imprint_ways_cap_2026-12-22T03-06_summary.json',
             'remind_paths_2026-12-22T01-55_summary.json'))
-    assert frontier['profile']['hparams'] == dict(world['profile']['hparams'],
-                                                  hrl='hrl_fast_world_frontier')
-    assert current['profile']['hparams'] == dict(frontier['profile']['hparams'],
-                                                 dqn='dqn_main_world_cells')
+    assert current['profile']['hparams'] == dict(world['profile']['hparams'],
+                                                 hrl='hrl_fast_world_frontier')
     assert world['profile']['hparams']['hrl'] == 'hrl_fast_world_ways'
-    assert world['profile']['hparams']['dqn'] == 'dqn_main_world_ways'
-    # the job before the flat agent's cells: the same hierarchy, step for step
-    for stage, agents in current['stages'].items():
-        for name in ('steps', 'accuracy', 'retention', 'reached'):
-            assert frontier['stages'][stage]['hrl'][name] == agents['hrl'][name]
-    seconds = frontier['run_time']['since_launch_s']
-    assert f'{seconds:.0f} s ({seconds / 600:.2f}x; [its summary](results/main_job/' \
-        'frontier_2026-12-22T12-16_summary.json)), whose hierarchy' in ' '.join(README.split())
+    assert current['profile']['hparams']['dqn'] == 'dqn_main_world_ways'
     assert pairs['profile']['hparams'] == dict(world['profile']['hparams'],
                                                hrl='hrl_fast_pair_ways', dqn='dqn_main_pair_ways')
     assert world['profile']['stop_at_greedy'] and 'stop_at_greedy' not in ungated['profile']
@@ -464,15 +454,11 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     assert 'ends 4.1.6 with four of its five tasks at 100% greedy (clean_stove, make_tea, ' \
         'make_soup, make_pancakes)' in text
     detours = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
-    flat_detours = json.loads((REPO / 'results/optimality/frontier_2026-12-22T12-16.json')
-                              .read_text())['runs']
-    for runs, agent, bound, count in ((detours, 'hrl', 1.18, 4), (flat_detours, 'dqn', 1.11, 3),
-                                      (detours, 'dqn', 1.67, 5)):
-        records = runs[f'runs/experiments/main/{agent}/seed0/4.1.6/train']
+    for agent, bound, count in (('hrl', 1.18, 4), ('dqn', 1.11, 3)):
+        records = detours[f'runs/experiments/main/{agent}/seed0/4.1.6/train']
         solved = [r['length'] / r['optimal'] for r in records if r['solved']]
         assert len(solved) == count and bound - 0.01 < max(solved) <= bound + 0.005
     assert 'each within 1.18x the optimum' in text and 'each within 1.11x the optimum' in text
-    assert 'each at the optimum but make_tea (30 steps against 18)' in text
     before_detours = json.loads((REPO / 'results/optimality/world_ways_2026-12-22T09-18.json')
                                 .read_text())['runs']
     solved = [r['length'] / r['optimal'] for run in ('4.1.1', '4.1.6') for r in before_detours[
@@ -498,24 +484,10 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     flat = stages['4.1.1']['dqn']['steps'][0]
     ratio = current['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
     table = stages['4.1.1']['dqn_table']['steps'][0]
-    assert f'meets the thresholds of 4.1.1, at {flat:,.0f} steps ' \
+    assert f'meets the threshold of 4.1.1 alone, at {flat:,.0f} steps ' \
         f"({flat / table:.2f}x the Q table's" in text
     assert f'make_pancakes in {16 * ratio:.0f} steps ({ratio:.2f}x the optimum)' in text
-    for stage, wording in (('4.1.4', "make_soup in {:,.0f} steps ({:.2f}x the Q table's {:,.0f})"),
-                           ('4.1.5', 'clean_stove in {:,.0f} ({:.2f}x of {:,.0f})'),
-                           ('4.1.6', 'make_pancakes in {:,.0f} ({:.2f}x of {:,.0f})')):
-        steps, table = stages[stage]['dqn']['steps'][0], stages[stage]['dqn_table']['steps'][0]
-        assert wording.format(steps, steps / table, table) in text, stage
-    assert not stages['4.1.2']['dqn']['steps'] and not stages['4.1.3']['dqn']['steps']
     kept = [stages[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
-    assert kept == [[2, 2], [3, 3], [4, 4]] and 'retention 2/2, 3/3, 4/4' in text
-    final = current['metrics']['dqn']['evaluation_matrix']
-    assert all(values[0] == 100 for values in final['4.1.6'].values())
-    assert final['4.1.2']['make_pasta'][0] == 100 and final['4.1.2']['make_tea'][0] == 0
-    old_flat = frontier['stages']
-    assert f"met the threshold of 4.1.1 alone, at {old_flat['4.1.1']['dqn']['steps'][0]:,.0f} " \
-        'steps' in text
-    kept = [old_flat[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
     assert 'retention {}, {}, {}'.format(*(f'{a}/{b}' for a, b in kept)) in text
     assert kept == [earlier[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
     assert f"it met the threshold of 4.1.1 at {earlier['4.1.1']['dqn']['steps'][0]:,.0f} " \
@@ -816,7 +788,7 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
              if 'make_pasta' in r['evaluation']]
     assert pasta == [0, 0, 0, 100, 100]  # 4.1.2, 4.1.3, 4.1.4, 4.1.5, 4.1.6
     # seed 0 of each is a main job's own flat run
-    for name, file in (('dqn_main_world_ways', 'frontier_2026-12-22T12-16_summary.json'),
+    for name, file in (('dqn_main_world_ways', 'summary.json'),
                        ('dqn_main_pair_ways', 'pair_ways_2026-12-22T07-33_summary.json'),
                        ('dqn_main_short_ways', 'short_ways_2026-12-22T05-44_summary.json'),
                        ('dqn_main_imprint_cap', 'imprint_ways_cap_2026-12-22T03-06_summary.json'),
