@@ -6,8 +6,8 @@
 # record in the world first, moving single steps and pairs of steps along the moves every
 # task's transitions show, whose no-ops carry over the observations of their cell and whose
 # collection walks to the nearest action left to try while a goal is unknown;
-# dqn_main_world_cells: dqn_main imprinting its best stored ways,
-# shortened the same way, with the same cap and the no-ops of a cell), each neural stage capped so the job
+# dqn_main_world_ways: dqn_main imprinting its best stored ways,
+# shortened the same way, with the same cap), each neural stage capped so that the job
 # stays within about ten minutes on two cores: the hierarchy at 10,000 environment steps,
 # the flat agent, whose steps cost about a quarter of the hierarchy's, at 15,000.
 name: main
@@ -19,7 +19,7 @@ hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
   hrl: hrl_fast_world_frontier
-  dqn: dqn_main_world_cells
+  dqn: dqn_main_world_ways
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 1e4, dqn: 1.5e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
