@@ -739,7 +739,7 @@ def flat_chain(name: str, seed: int) -> dict:
 def test_the_flat_chain_table_and_counts_match_the_result_files():
     expected, totals = [], {}
     for name in ('dqn_main_imprint', 'dqn_main_imprint_cap', 'dqn_main_short_ways',
-                 'dqn_main_pair_ways', 'dqn_main_world_ways'):
+                 'dqn_main_pair_ways', 'dqn_main_world_ways', 'dqn_main_world_cells'):
         met = kept = final = 0
         for seed in range(3):
             results = flat_chain(name, seed)
@@ -756,7 +756,7 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
     assert table_after('<!-- flat chain: results/lifelong/main_chain -->') == expected
     assert totals == {'dqn_main_imprint': (3, 10, 7), 'dqn_main_imprint_cap': (6, 13, 7),
                       'dqn_main_short_ways': (6, 20, 10), 'dqn_main_pair_ways': (7, 21, 11),
-                      'dqn_main_world_ways': (8, 23, 13)}
+                      'dqn_main_world_ways': (8, 23, 13), 'dqn_main_world_cells': (8, 23, 12)}
     text = ' '.join(README.split())
     assert 'The cap meets 6 stage thresholds of 18 against 3 and keeps 13 old-task checks of ' \
         '27 against 10; the tasks at 100% after 4.1.6 are 7 of 15 with both' in text
@@ -788,7 +788,15 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
              if 'make_pasta' in r['evaluation']]
     assert pasta == [0, 0, 0, 100, 100]  # 4.1.2, 4.1.3, 4.1.4, 4.1.5, 4.1.6
     # seed 0 of each is a main job's own flat run
-    for name, file in (('dqn_main_world_ways', 'summary.json'),
+    cells = [flat_chain('dqn_main_world_cells', seed) for seed in range(3)]
+    assert [run['4.1.1']['steps_to_threshold'] for run in cells] == [4934, 6135, 4624]
+    assert [flat_chain('dqn_main_world_ways', seed)['4.1.1']['steps_to_threshold']
+            for seed in range(3)] == [8444, 5304, 10183]
+    assert 'on seeds 0 and 2 (4,934 and 4,624 steps against 8,444 and 10,183) and later on ' \
+        'seed 1 (6,135 against 5,304)' in text and 'it meets 8 of 18 thresholds, keeps 23 of ' \
+        '27 old-task checks and ends 4.1.6 with 12 of 15 tasks at 100%, level with' in text
+    for name, file in (('dqn_main_world_cells', 'flat_cells_2026-12-22T12-31_summary.json'),
+                       ('dqn_main_world_ways', 'summary.json'),
                        ('dqn_main_pair_ways', 'pair_ways_2026-12-22T07-33_summary.json'),
                        ('dqn_main_short_ways', 'short_ways_2026-12-22T05-44_summary.json'),
                        ('dqn_main_imprint_cap', 'imprint_ways_cap_2026-12-22T03-06_summary.json'),
@@ -1050,3 +1058,16 @@ def test_the_frontier_chains_and_long_stages_are_quoted_from_their_result_files(
     alone = json.loads((REPO / 'results/competence/pasta_alone_world_cells.json').read_text())
     assert [(r['seed'], r['steps'], max(rate for _, rate in r['success_curve']))
             for r in alone['records']] == [(0, 40000, 0), (1, 40000, 0)]
+
+
+def test_the_flat_walk_is_quoted_from_its_result_files():
+    folder = REPO / 'results/lifelong/flat_walk/dqn_main_world_frontier/seed0'
+    walk = {stage: json.loads((folder / f'{stage}.json').read_text())
+            for stage in ('4.1.1', '4.1.2', '4.1.4', '4.1.5')}
+    assert all(run['profile'] == 'dqn_frontier' and run['seed'] == 0 for run in walk.values())
+    assert [run['steps_to_threshold'] for run in walk.values()] == [7161, None, None, None]
+    cells = flat_chain('dqn_main_world_cells', 0)
+    assert [cells[stage]['steps_to_threshold'] is not None
+            for stage in ('4.1.2', '4.1.4', '4.1.5')] == [False, True, True]
+    assert 'it meets 4.1.1 at 7,161 steps and none of 4.1.2, 4.1.4 and 4.1.5' in \
+        ' '.join(README.split())
