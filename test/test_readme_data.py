@@ -1071,3 +1071,16 @@ def test_the_flat_walk_is_quoted_from_its_result_files():
             for stage in ('4.1.2', '4.1.4', '4.1.5')] == [False, True, True]
     assert 'it meets 4.1.1 at 7,161 steps and none of 4.1.2, 4.1.4 and 4.1.5' in \
         ' '.join(README.split())
+
+
+def test_the_flat_cells_job_trained_the_hierarchy_as_the_main_job():
+    folder = REPO / 'results/main_job'
+    current, cells = (json.loads((folder / name).read_text())
+                      for name in ('summary.json', 'flat_cells_2026-12-22T12-31_summary.json'))
+    assert cells['profile']['hparams'] == dict(current['profile']['hparams'],
+                                               dqn='dqn_main_world_cells')
+    for stage, agents in current['stages'].items():
+        for agent in ('hrl', 'hrl_table', 'dqn_table'):
+            for name in ('steps', 'accuracy', 'retention', 'reached'):
+                assert cells['stages'][stage][agent][name] == agents[agent][name], (stage, agent)
+    assert 'whose hierarchy trained step for step as the main job' in ' '.join(README.split())
