@@ -1055,6 +1055,15 @@ def test_the_frontier_chains_and_long_stages_are_quoted_from_their_result_files(
         f"seed 0 runs its {missed['total_steps']:,} steps short" in text
     assert (missed['evaluation']['make_pasta']['accuracy'],
             missed['evaluation']['make_tea']['accuracy']) == (100, 0)
+    walked = {r['seed']: r for r in json.loads(
+        (REPO / 'results/competence/pasta_alone_world_frontier.json').read_text())['records']}
+    assert (walked[2]['threshold_steps'], walked[2]['greedy_steps']) == (28631, 26208)
+    assert walked[0]['threshold_steps'] is None and walked[0]['greedy_steps'] == 60489
+    assert walked[1]['greedy_steps'] is None and max(r for _, r in walked[1]['success_curve']) == 0
+    ratios = [f"{walked[seed]['greedy_length_ratio']:.2f}" for seed in (2, 0)]
+    assert 'meets the threshold on seed 2 at 28,631 steps (greedy-solved at 26,208, ' \
+        f"{ratios[0]}x the optimum); seed 0's greedy policy solves it at its last " \
+        f'evaluation, 60,489 steps ({ratios[1]}x)' in text
     alone = json.loads((REPO / 'results/competence/pasta_alone_world_cells.json').read_text())
     assert [(r['seed'], r['steps'], max(rate for _, rate in r['success_curve']))
             for r in alone['records']] == [(0, 40000, 0), (1, 40000, 0)]
