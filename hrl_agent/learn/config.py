@@ -312,6 +312,18 @@ class HRLConfig:
     (ties at random). Until a goal is known every tried action's value is an estimate of the
     way to the nearest untried one, which an optimistic table's sweep makes exact and a
     fitted network blurs: this walks that way instead of the blur."""
+    cycle_unmet_tasks: bool = False
+    """A joint stage (algorithm 2) draws each cycle's task among the tasks whose last 100
+    episodes are below the threshold (among all once each meets it): a task already met
+    does not take half the cycles from one still exploring. Its record waits meanwhile, and
+    its ways are kept by the imprint and the guard, not by its own cycles."""
+    goal_walk: bool = False
+    """Once a stored transition has reached the collected task's goal, the acting sub-policy
+    takes the first step of a shortest way to it along the transitions the run has taken
+    (those of ``frontier_walk``, and the steps ``shorten_ways`` tried), where one is known:
+    training episodes go the known way, whose steps the buffers and the margin steps of the
+    imprinted way fit, instead of leaving it for untried actions the networks value above
+    a way they have not fitted yet. Greedy evaluation is the networks' alone."""
     shared_counts: bool = False
     """The sub-policies share one table of tried actions and of costly no-ops: an action is
     untried at an observation until some sub-policy has tried it (with ``count_optimism``,
@@ -386,6 +398,8 @@ class HRLConfig:
                                             and self.shared_counts), 'frontier_walk',
                  self.frontier_walk, 'false without subpolicy.count_optimism and '
                  "shared_counts (it walks to the shared table's untried actions)")
+        _require(not self.goal_walk or self.frontier_walk, 'goal_walk', self.goal_walk,
+                 'false without frontier_walk (it walks the moves that one records)')
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
         _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')
@@ -477,6 +491,10 @@ class DQNConfig:
     way, along the transitions the run has taken, to the nearest observation that has one
     (``HRLConfig.frontier_walk``; needs ``tried_at_step``, so that the tables it reads are
     those of the episode so far)."""
+    goal_walk: bool = False
+    """Once an episode has reached the task's goal, the agent takes the first step of a
+    shortest way to it along the transitions the run has taken, where one is known
+    (``HRLConfig.goal_walk``; needs ``frontier_walk``, which records them)."""
     imprint_way: bool = False
     """At an episode's start, once every ``imprint_every`` steps, the best way to each
     training task's goal from the fixed start that the buffer holds is recorded
@@ -552,6 +570,8 @@ class DQNConfig:
                                             and self.num_envs == 1), 'frontier_walk',
                  self.frontier_walk, 'false without q.count_optimism and tried_at_step, or '
                  'with num_envs > 1 (it reads the tried table of the episode so far)')
+        _require(not self.goal_walk or self.frontier_walk, 'goal_walk', self.goal_walk,
+                 'false without frontier_walk (it walks the moves that one records)')
         _require(self.num_envs == 1 or not self.imprint_way, 'imprint_way', self.imprint_way,
                  'false with num_envs > 1 (the margin step follows one episode at a time)')
         _require(self.num_envs == 1 or not (self.novelty_bonus or self.table_behaviour or

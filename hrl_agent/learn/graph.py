@@ -151,19 +151,59 @@ class KnownMoves:
 
     The world is deterministic, so each is an edge of the one true graph; ``first_step``
     finds, by breadth-first search over them, the nearest states that pass a test (for
-    ``frontier_walk``: an action left to try there) and the first action of a shortest way.
+    ``frontier_walk``: an action left to try there) and the first action of a shortest way;
+    ``distances_to`` and ``step_towards`` do the same towards a fixed set of states (for
+    ``goal_walk``: where a task's goal holds) from every state at once.
     """
 
     def __init__(self):
         self._out = {}  # state -> {action: next state}
+        self.edges = 0  # how many: a cache of ``distances_to`` is stale once it changes
 
     def __len__(self):
-        return sum(len(moves) for moves in self._out.values())
+        return self.edges
 
     def add(self, state: int, action: int, next_state: int):
         """Record a step; one that left the state as it was is not an edge."""
         if next_state != state:
-            self._out.setdefault(state, {})[action] = next_state
+            moves = self._out.setdefault(state, {})
+            self.edges += action not in moves
+            moves[action] = next_state
+
+    def distances_to(self, wanted) -> dict:
+        """Known steps from every state with a known way to a wanted one (0 at those).
+
+        ``wanted(state)`` -> bool, asked of every state some known step reaches.
+        """
+        into = {}
+        for state, moves in self._out.items():
+            for next_state in moves.values():
+                into.setdefault(next_state, []).append(state)
+        layer = [state for state in into if wanted(state)]
+        distances = dict.fromkeys(layer, 0)
+        while layer:
+            following = []
+            for state in layer:
+                for before in into.get(state, ()):
+                    if before not in distances:
+                        distances[before] = distances[state] + 1
+                        following.append(before)
+            layer = following
+        return distances
+
+    def step_towards(self, state: int, distances: dict, rng: np.random.Generator) -> int | None:
+        """The first action of a shortest known way from ``state`` down ``distances``.
+
+        Ties at random from ``rng``; None where no known way leads from ``state`` or it is
+        at distance 0 already.
+        """
+        if distances.get(state, 0) == 0:
+            return None
+        moves = self._out[state]
+        best = distances[state] - 1
+        choices = [action for action, next_state in moves.items()
+                   if distances.get(next_state) == best]
+        return choices[int(rng.integers(len(choices)))]
 
     def first_step(self, start: int, wanted, rng: np.random.Generator) -> int | None:
         """The first action of a shortest known way from ``start`` to a wanted state.

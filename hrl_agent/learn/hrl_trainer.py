@@ -74,8 +74,7 @@ class HRLTrainer(Trainer):
         cfg = self.config
         rng = self.rng
         cycle = self.cycle
-        task = self.new_task if self.algorithm == 3 else \
-            self.old_tasks[int(rng.integers(len(self.old_tasks)))]
+        task = self.new_task if self.algorithm == 3 else self._draw_cycle_task()
         if cfg.reset_master_each_cycle or task.id not in self.agent.masters:
             self.agent.reset_master(task.id, cycle)
             self.master_reset_step[task.id] = self.steps
@@ -105,6 +104,17 @@ class HRLTrainer(Trainer):
             progress['remind'] = self.remind()
         progress.update(self._progress_common())
         return progress
+
+    def _draw_cycle_task(self):
+        """A joint stage's cycle task: drawn among all, or among those below the threshold.
+
+        With ``cycle_unmet_tasks`` a task whose last 100 episodes meet the threshold gets no
+        cycle while another is below it (its episodes, and so its record, wait).
+        """
+        tasks = self.old_tasks
+        if self.config.cycle_unmet_tasks:
+            tasks = [t for t in tasks if not self.tracker.meets(t.id)] or tasks
+        return tasks[int(self.rng.integers(len(tasks)))]
 
     def _imprints(self, task) -> bool:
         """Whether ``task``'s cycles imprint its way (the new task's, or every task's)."""
@@ -197,8 +207,11 @@ class HRLTrainer(Trainer):
                 action = sub_greedy[k].get(key)
                 if action is None:
                     action = sub_greedy[k][key] = subpolicies[k].greedy(obs_t)
-            if cfg.frontier_walk and not explored and task.id not in self.goal_known:
-                step = self._frontier_step(state, task)
+            if cfg.frontier_walk and not explored:
+                if task.id not in self.goal_known:
+                    step = self._frontier_step(state, task)
+                else:
+                    step = self._goal_step(state, task) if cfg.goal_walk else None
                 action = action if step is None else step
             if cfg.avoid_repeats:
                 if key not in episode_taken:

@@ -46,6 +46,10 @@ class SuccessTracker:
             return True
         return False
 
+    def meets(self, task_id: int) -> bool:
+        """Whether the task's last (up to) 100 episodes meet the threshold now."""
+        return sum(self.history.get(task_id, ())) >= successes_needed(self.rho)
+
     @property
     def reached(self) -> bool:
         """Whether every target has met the threshold at some point."""

@@ -81,6 +81,7 @@ class Trainer:
         self.greedy_solved_steps = None  # stop_at_greedy: steps when greedy first solved all
         self._greedy_checked_at = None
         self.known_moves = KnownMoves()  # frontier_walk: every state-changing step taken
+        self._goal_distances = {}  # goal_walk: task id -> (known edges, distances_to)
         self.resumed = False
         self._obs_cache = {}
         self._planner = None
@@ -179,6 +180,18 @@ class Trainer:
         return self.known_moves.first_step(state, lambda states: self._has_untried(
             states, task), self.rng)
 
+    def _goal_step(self, state, task) -> int | None:
+        """``goal_walk``: the first step of a shortest known way to the task's goal.
+
+        None where no known way leads from this state to it.
+        """
+        edges, distances = self._goal_distances.get(task.id, (None, None))
+        if edges != self.known_moves.edges:
+            edges, distances = self._goal_distances[task.id] = (
+                self.known_moves.edges, self.known_moves.distances_to(
+                    lambda reached: task.holds(reached & self._fact_mask)))
+        return self.known_moves.step_towards(state, distances, self.rng)
+
     def _env_step(self, state, action, task):
         """(next state, reward, terminated) with the intended task's +100."""
         next_state, reward, _ = self.world.step(state, action)
@@ -205,6 +218,8 @@ class Trainer:
 
         def step(state, action):
             next_state, _, done = self._env_step(state, action, task)
+            if self.config.frontier_walk:  # a step taken like any other: a known move
+                self.known_moves.add(state, action, next_state)
             return next_state, done
         budget = self.config.shorten_budget
         world_rows = all_rows() if self.config.shorten_all_tasks else None
