@@ -218,7 +218,7 @@ class Trainer:
 
         def step(state, action):
             next_state, _, done = self._env_step(state, action, task)
-            if self.config.frontier_walk:  # a step taken like any other: a known move
+            if self.config.goal_walk:  # a step taken like any other: a known move to walk
                 self.known_moves.add(state, action, next_state)
             return next_state, done
         budget = self.config.shorten_budget
