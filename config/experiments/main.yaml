@@ -1,15 +1,17 @@
 # The main job (scripts/main): the whole chapter-4 curriculum on the compact kitchen, one
 # seed, for the tabular references of both agents (which learn every stage in minutes) and
-# the neural agents on their efficient sets (the hierarchy's hrl_fast_world_frontier:
-# hrl_fast whose stages guard the old tasks' best stored ways, imprint each cycle's task's,
-# cap an unsolved task's tried actions below its untried ones and shorten every way they
-# record in the world first, moving single steps and pairs of steps along the moves every
-# task's transitions show, whose no-ops carry over the observations of their cell and whose
-# collection walks to the nearest action left to try while a goal is unknown;
-# dqn_main_world_ways: dqn_main imprinting its best stored ways,
-# shortened the same way, with the same cap), each neural stage capped so that the job
-# stays within about ten minutes on two cores: the hierarchy at 10,000 environment steps,
-# the flat agent, whose steps cost about a quarter of the hierarchy's, at 15,000.
+# the neural agents on their efficient sets (the hierarchy's hrl_fast_guarded_goal_walk:
+# hrl_fast whose stages guard the old tasks' best stored ways, imprint each cycle's task's
+# and, in joint stages, keep the other tasks' ways too, cap an unsolved task's tried actions
+# below its untried ones and shorten every way they record in the world first, moving single
+# steps and pairs of steps along the moves every task's transitions show, whose no-ops carry
+# over the observations of their cell, whose collection walks to the nearest action left to
+# try while a goal is unknown and the shortest known way to it once it is known, and whose
+# joint stages give their cycles to the tasks still below the threshold;
+# dqn_main_goal_walk: dqn_main imprinting its best stored ways, shortened the same way, with
+# the same cap, cells and both walks), each neural stage capped so that the job stays within
+# about ten minutes on two cores: the hierarchy at 20,000 environment steps, the flat agent,
+# whose steps cost about a quarter of the hierarchy's, at 15,000.
 name: main
 description: 'Whole curriculum, tabular references and efficient neural sets, one seed.'
 seeds: [0]
@@ -18,9 +20,9 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
-  hrl: hrl_fast_world_frontier
-  dqn: dqn_main_world_ways
-max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 1e4, dqn: 1.5e4}
+  hrl: hrl_fast_guarded_goal_walk
+  dqn: dqn_main_goal_walk
+max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2e4, dqn: 1.5e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
 threshold: 75
