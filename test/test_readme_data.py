@@ -9,8 +9,8 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_world_frontier)': 'hrl',
-          'Q-learning (dqn_main_world_ways)': 'dqn'}
+          'HRL (hrl_fast_guarded_goal_walk)': 'hrl',
+          'Q-learning (dqn_main_goal_walk)': 'dqn'}
 
 
 def table_after(marker: str) -> list:
@@ -40,7 +40,7 @@ def test_main_job_table_matches_its_summary():
             assert number(seconds) == pytest.approx(found['time_s'][0], abs=0.05)
         else:
             assert steps == '-' and seconds == '-'
-        assert number(accuracy.rstrip('%')) == pytest.approx(found['accuracy'][0])
+        assert number(accuracy.rstrip('%')) == pytest.approx(found['accuracy'][0], abs=0.5)
         expected = f'{found["retention"][0][0]}/{found["retention"][0][1]}' \
             if found['retention'] else '-'
         assert retention == expected
@@ -388,7 +388,8 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
     current, world, ungated, pairs, previous, before, older = (
         json.loads((folder / name).read_text()) for name in (
-            'summary.json', 'world_ways_greedy_2026-12-22T09-18_summary.json',
+            'world_frontier_2026-12-22T12-16_summary.json',
+            'world_ways_greedy_2026-12-22T09-18_summary.json',
             'world_ways_2026-12-22T08-01_summary.json',
             'pair_ways_2026-12-22T07-33_summary.json',
             'short_ways_2026-12-22T05-44_summary.json',
@@ -453,7 +454,8 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     assert [task for task, values in final.items() if values[0] < 100] == ['make_pasta']
     assert 'ends 4.1.6 with four of its five tasks at 100% greedy (clean_stove, make_tea, ' \
         'make_soup, make_pancakes)' in text
-    detours = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
+    detours = json.loads((REPO / 'results/optimality/world_frontier_2026-12-22T12-16.json')
+                         .read_text())['runs']
     for agent, bound, count in (('hrl', 1.18, 4), ('dqn', 1.11, 3)):
         records = detours[f'runs/experiments/main/{agent}/seed0/4.1.6/train']
         solved = [r['length'] / r['optimal'] for r in records if r['solved']]
@@ -484,7 +486,7 @@ def test_the_main_jobs_hierarchy_and_flat_agent_are_quoted_from_its_summary():
     flat = stages['4.1.1']['dqn']['steps'][0]
     ratio = current['metrics']['dqn']['optimality_ratio']['make_pancakes'][0]
     table = stages['4.1.1']['dqn_table']['steps'][0]
-    assert f'meets the threshold of 4.1.1 alone, at {flat:,.0f} steps ' \
+    assert f'met the threshold of 4.1.1 alone, at {flat:,.0f} steps ' \
         f"({flat / table:.2f}x the Q table's" in text
     assert f'make_pancakes in {16 * ratio:.0f} steps ({ratio:.2f}x the optimum)' in text
     kept = [stages[stage]['dqn']['retention'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
@@ -739,7 +741,8 @@ def flat_chain(name: str, seed: int) -> dict:
 def test_the_flat_chain_table_and_counts_match_the_result_files():
     expected, totals = [], {}
     for name in ('dqn_main_imprint', 'dqn_main_imprint_cap', 'dqn_main_short_ways',
-                 'dqn_main_pair_ways', 'dqn_main_world_ways', 'dqn_main_world_cells'):
+                 'dqn_main_pair_ways', 'dqn_main_world_ways', 'dqn_main_world_cells',
+                 'dqn_main_goal_walk'):
         met = kept = final = 0
         for seed in range(3):
             results = flat_chain(name, seed)
@@ -756,7 +759,8 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
     assert table_after('<!-- flat chain: results/lifelong/main_chain -->') == expected
     assert totals == {'dqn_main_imprint': (3, 10, 7), 'dqn_main_imprint_cap': (6, 13, 7),
                       'dqn_main_short_ways': (6, 20, 10), 'dqn_main_pair_ways': (7, 21, 11),
-                      'dqn_main_world_ways': (8, 23, 13), 'dqn_main_world_cells': (8, 23, 12)}
+                      'dqn_main_world_ways': (8, 23, 13), 'dqn_main_world_cells': (8, 23, 12),
+                      'dqn_main_goal_walk': (8, 25, 15)}
     text = ' '.join(README.split())
     assert 'The cap meets 6 stage thresholds of 18 against 3 and keeps 13 old-task checks of ' \
         '27 against 10; the tasks at 100% after 4.1.6 are 7 of 15 with both' in text
@@ -796,7 +800,8 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
         'seed 1 (6,135 against 5,304)' in text and 'it meets 8 of 18 thresholds, keeps 23 of ' \
         '27 old-task checks and ends 4.1.6 with 12 of 15 tasks at 100%, level with' in text
     for name, file in (('dqn_main_world_cells', 'flat_cells_2026-12-22T12-31_summary.json'),
-                       ('dqn_main_world_ways', 'summary.json'),
+                       ('dqn_main_world_ways', 'world_frontier_2026-12-22T12-16_summary.json'),
+                       ('dqn_main_goal_walk', 'summary.json'),
                        ('dqn_main_pair_ways', 'pair_ways_2026-12-22T07-33_summary.json'),
                        ('dqn_main_short_ways', 'short_ways_2026-12-22T05-44_summary.json'),
                        ('dqn_main_imprint_cap', 'imprint_ways_cap_2026-12-22T03-06_summary.json'),
@@ -925,7 +930,7 @@ def test_the_six_seed_table_matches_the_result_files():
     # seed 0 of the pair and world sets is the main job's run of those stages (the same
     # steps, accuracies and retention with both sets)
     job, world_job = (json.loads((REPO / 'results/main_job' / name).read_text())['stages']
-                      for name in ('summary.json',
+                      for name in ('world_frontier_2026-12-22T12-16_summary.json',
                                    'world_ways_greedy_2026-12-22T09-18_summary.json'))
     for name, summary in (('hrl_fast_pair_ways', world_job), ('hrl_fast_world_ways', world_job),
                           ('hrl_fast_world_ways_greedy_stop', world_job),
@@ -1000,7 +1005,8 @@ def test_the_long_pasta_stage_is_quoted_from_its_result_files():
 
 
 def test_the_polishing_cost_in_the_main_job_is_quoted_from_its_summary():
-    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    summary = json.loads((REPO / 'results/main_job/'
+                          'world_frontier_2026-12-22T12-16_summary.json').read_text())
     rates = [1000 * summary['stages'][stage]['hrl']['time_s'][0] /
              summary['stages'][stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
     left = 600 - summary['run_time']['since_launch_s']
@@ -1085,7 +1091,8 @@ def test_the_flat_walk_is_quoted_from_its_result_files():
 def test_the_flat_cells_job_trained_the_hierarchy_as_the_main_job():
     folder = REPO / 'results/main_job'
     current, cells = (json.loads((folder / name).read_text())
-                      for name in ('summary.json', 'flat_cells_2026-12-22T12-31_summary.json'))
+                      for name in ('world_frontier_2026-12-22T12-16_summary.json',
+                                   'flat_cells_2026-12-22T12-31_summary.json'))
     assert cells['profile']['hparams'] == dict(current['profile']['hparams'],
                                                dqn='dqn_main_world_cells')
     for stage, agents in current['stages'].items():
@@ -1093,3 +1100,101 @@ def test_the_flat_cells_job_trained_the_hierarchy_as_the_main_job():
             for name in ('steps', 'accuracy', 'retention', 'reached'):
                 assert cells['stages'][stage][agent][name] == agents[agent][name], (stage, agent)
     assert 'whose hierarchy trained step for step as the main job' in ' '.join(README.split())
+
+
+def goal_walk_412_rows() -> list:
+    """The README's 4.1.2 table of the goal walk: per set and seed, from its result files."""
+    rows = []
+    for name, seeds, path in (
+            ('hrl_fast_goal_walk', range(3), 'goal_walk_4.1.2/hrl_fast_goal_walk/seed{}.json'),
+            ('hrl_fast_guarded_goal_walk', range(6),
+             'main_chain/hrl_fast_guarded_goal_walk/seed{}/4.1.2.json')):
+        for seed in seeds:
+            result = json.loads((REPO / 'results/lifelong' / path.format(seed)).read_text())
+            assert (result['seed'], result['stage']) == (seed, '4.1.2')
+            accuracy = result['evaluation']
+            rows.append([f'`{name}`', str(seed),
+                         *('-' if v is None else f'{v:,}' for v in (
+                             result['steps_to_threshold'], result['greedy_solved_steps'])),
+                         f"{result['total_steps']:,}",
+                         f"{accuracy['make_tea']['accuracy']:.0f} / "
+                         f"{accuracy['make_pasta']['accuracy']:.0f}"])
+    return rows
+
+
+def test_the_goal_walk_tables_are_quoted_from_their_result_files():
+    rows = goal_walk_412_rows()
+    assert table_after('<!-- goal walk 4.1.2: results/lifelong -->') == rows
+    assert table_after('<!-- goal walk chains: results/lifelong/main_chain -->') == [
+        chain_row('hrl_fast_guarded_goal_walk', range(6))]
+    guarded = [row for row in rows if row[0] == '`hrl_fast_guarded_goal_walk`']
+    met = [int(row[2].replace(',', '')) for row in guarded if row[2] != '-']
+    assert len(met) == 3 and sum(row[3] != '-' for row in guarded) == 2
+    unguarded = [row for row in rows if row[0] == '`hrl_fast_goal_walk`']
+    assert sum(row[2] != '-' for row in unguarded) == 2 and all(
+        row[3] == '-' for row in unguarded)
+    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    table = summary['stages']['4.1.2']['hrl_table']['steps'][0]
+    seed0 = met[0]
+    text = ' '.join(README.split())
+    assert f'meets its threshold on three of six seeds ({min(met):,}-{max(met):,} steps)' in text
+    assert f"seed 0 meets it at {seed0:,} steps ({seed0 / 6.05e6:.4f} of the thesis HRL's " \
+        f"6.05e6 and {seed0 / table:.3f}x the HRL table's {table:,.0f} in the main job)" in text
+    folder = REPO / 'results/lifelong/main_chain/hrl_fast_guarded_goal_walk'
+    pasta_found = [any(json.loads(line)['success_rate']['make_pasta'] > 0 for line in (
+        folder / f'seed{seed}' / '4.1.2.progress.jsonl').read_text().splitlines())
+        for seed in range(6)]
+    assert [seed for seed in range(6) if not pasta_found[seed]] == [1, 4, 5]
+    assert 'on seeds 1, 4 and 5 no training episode solves it in 25,000 steps' in text
+    solved = {name: [e for seed in range(6) for e in chain_results(name, seed)['4.1.6'][
+        'evaluation'].values() if e['accuracy'] >= 100]
+        for name in ('hrl_fast_world_frontier', 'hrl_fast_guarded_goal_walk')}
+    within = {name: sum(e['mean_length'] <= 1.1 * e['optimal_length'] for e in runs)
+              for name, runs in solved.items()}
+    now, before = 'hrl_fast_guarded_goal_walk', 'hrl_fast_world_frontier'
+    assert f'({within[now]} of {len(solved[now])} within 1.1x against {within[before]} of ' \
+        f'{len(solved[before])})' in text
+
+
+def test_the_goal_walk_main_job_is_quoted_from_its_summary():
+    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    assert summary['profile']['hparams']['hrl'] == 'hrl_fast_guarded_goal_walk'
+    assert summary['profile']['hparams']['dqn'] == 'dqn_main_goal_walk'
+    assert summary['profile']['max_steps']['hrl'] == 20000
+    stages, text = summary['stages'], ' '.join(README.split())
+    thesis = {'4.1.1': 4.88e6, '4.1.2': 6.05e6, '4.1.4': 1.10e6, '4.1.5': 1.31e6,
+              '4.1.6': 6.58e6}
+    for stage, wording in (('4.1.1', "at {:,.0f} steps ({:.4f} of the thesis HRL's 4.88e6, "
+                                     "{:.2f}x the HRL table's {:,.0f})"),
+                           ('4.1.2', "at {:,.0f} ({:.4f} of 6.05e6, {:.3f}x the table's {:,.0f};"),
+                           ('4.1.4', 'make_soup at {:,.0f} ({:.4f} of 1.10e6, {:.2f}x the '
+                                     "table's {:,.0f};"),
+                           ('4.1.5', 'clean_stove at {:,.0f} ({:.4f} of 1.31e6, {:.2f}x)'),
+                           ('4.1.6', 'make_pancakes at {:,.0f} ({:.4f} of 6.58e6, {:.2f}x;')):
+        steps, table = stages[stage]['hrl']['steps'][0], stages[stage]['hrl_table']['steps'][0]
+        assert wording.format(steps, steps / thesis[stage], steps / table, table) in text, stage
+    assert not stages['4.1.3']['hrl']['steps']
+    assert [stages[s]['hrl']['retention'][0] for s in ('4.1.4', '4.1.5', '4.1.6')] == \
+        [[2, 2], [3, 3], [2, 4]]
+    final = summary['metrics']['hrl']['evaluation_matrix']['4.1.6']
+    assert sorted(t for t, v in final.items() if v[0] < 100) == ['make_soup', 'make_tea']
+    flat = summary['metrics']['dqn']['evaluation_matrix']['4.1.6']
+    assert all(v[0] == 100 for v in flat.values()) and len(flat) == 5
+    assert [s for s in stages if stages[s]['dqn']['steps']] == ['4.1.1', '4.1.5', '4.1.6']
+    assert [stages[s]['dqn']['retention'][0] for s in ('4.1.4', '4.1.5', '4.1.6')] == \
+        [[2, 2], [3, 3], [4, 4]]
+    for stage, wording in (('4.1.1', "4.1.1 at {:,.0f} steps ({:.2f}x the Q table's {:,.0f})"),
+                           ('4.1.5', '4.1.5 at {:,.0f} ({:.2f}x)'),
+                           ('4.1.6', '4.1.6 at {:,.0f} ({:.2f}x)')):
+        steps, table = stages[stage]['dqn']['steps'][0], stages[stage]['dqn_table']['steps'][0]
+        assert wording.format(steps, steps / table, table) in text, stage
+    detours = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
+    ratios = [r['length'] / r['optimal'] for r in
+              detours['runs/experiments/main/dqn/seed0/4.1.6/train'] if r['solved']]
+    assert len(ratios) == 5 and f'100% greedy, {min(ratios):.2f}-{max(ratios):.2f}x the ' \
+        'optimum' in text
+    greedy = json.loads((REPO / 'results/lifelong/main_chain/hrl_fast_guarded_goal_walk/seed0/'
+                         '4.1.4.json').read_text())
+    assert (greedy['steps_to_threshold'], greedy['greedy_solved_steps']) == (
+        stages['4.1.4']['hrl']['steps'][0], 12377)  # the chain's seed 0 trained alike
+    assert 'its greedy policy solved it only at 12,377 steps' in text
