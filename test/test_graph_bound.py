@@ -99,6 +99,21 @@ def test_a_shorter_way_found_later_raises_the_values_before_it():
     assert len(graph) == 5
 
 
+def test_far_from_the_goal_a_costless_cycle_holds_the_values_and_the_way_is_the_fewest_steps():
+    # 60 moves to the goal (worth less than 0 at gamma 0.9), and from the start a costless
+    # pair of steps out and back, as open_door then close_door
+    edges = [(i, 1, -0.1, i + 1, False) for i in range(59)] + [(59, 2, 100.0, 59, True)]
+    edges += [(0, 5, 0.0, 100, False), (100, 6, 0.0, 0, False), (0, 7, -0.1, 101, False),
+              (101, 1, -0.1, 10, False)]  # and a shortcut past the first moves
+    graph = graph_of(edges)
+    start = state(0).tobytes()
+    assert value_iteration(edges, GAMMA)[0] > -1e-300  # the cycle's, near 0
+    assert graph.value[start] == pytest.approx(value_iteration(edges, GAMMA)[0], abs=1e-300)
+    assert graph.best_way(state(0)) == [7, 1] + [1] * 49 + [2]  # 52 steps, not round the cycle
+    assert graph.best_way(state(40)) == [1] * 19 + [2]  # near the goal the values lead there
+    assert graph.best_way(state(100)) == [6, 7, 1] + [1] * 49 + [2]
+
+
 def checkpoint_round_trip(state: dict, folder) -> dict:
     """``state`` written to a replay checkpoint file and read back."""
     checkpoint.save(folder / 'r.pt', 'replay', {'replay': state})

@@ -9,8 +9,12 @@ return of a way to the goal that a later episode found from a state after it (an
 gets the return of the shorter way once one is known). It is exact shortest-path bookkeeping,
 no approximation: values only rise, to the least fixed point of
 ``V(s) = max over stored edges (r + gamma V(s'))`` (``r`` for an edge that ends the task).
-Every reward short of the goal is at most 0 and every step discounts, so no loop raises a
-value and the propagation ends.
+Every reward short of the goal is at most 0 and every step discounts, so where values are
+positive no loop raises one. Far from the goal, where a way is worth less than 0, a cycle of
+costless steps (an adequate action and its inverse) raises its states towards 0, looping for
+ever costing nothing, until the rise underflows and the propagation ends: still a lower
+bound of the optimal value, but not a way to the goal, so ``best_way`` takes the fewest
+stored steps to it from there.
 """
 
 import heapq
@@ -88,8 +92,12 @@ class TransitionGraph:
         the task. ``obs`` of any integer or float type (it is keyed as the buffers store it,
         uint8).
         """
-        key, actions = np.asarray(obs).astype(np.uint8).tobytes(), []
-        while key in self.value and len(actions) <= len(self._rows):
+        start = np.asarray(obs).astype(np.uint8).tobytes()
+        key, actions, passed = start, [], set()
+        while key in self.value:
+            if key in passed:  # the values lead round a costless cycle (module docstring)
+                return self._fewest_steps(start)
+            passed.add(key)
             value = self.value[key]
             for action, (reward, after, end) in self._out[key].items():
                 if (reward if end else reward + self.gamma * self.value.get(after, -np.inf)) \
@@ -101,6 +109,26 @@ class TransitionGraph:
             if end:
                 return actions
             key = after
+        return None
+
+    def _fewest_steps(self, start: bytes) -> list | None:
+        """The actions of a way to the goal from ``start`` in the fewest stored steps."""
+        first = {start: None}  # state -> (state before, action) it was first reached by
+        layer = [start]
+        while layer:
+            following = []
+            for key in layer:
+                for action, (_, after, end) in self._out.get(key, {}).items():
+                    if end:
+                        actions = [action]
+                        while first[key] is not None:
+                            key, step = first[key]
+                            actions.append(step)
+                        return actions[::-1]
+                    if after not in first:
+                        first[after] = (key, action)
+                        following.append(after)
+            layer = following
         return None
 
     def bounds(self, reward: np.ndarray, next_obs: np.ndarray,
