@@ -1175,9 +1175,18 @@ def test_the_goal_walk_main_job_is_quoted_from_its_summary():
         assert wording.format(steps, steps / thesis[stage], steps / table, table) in text, stage
     assert not stages['4.1.3']['hrl']['steps']
     assert [stages[s]['hrl']['retention'][0] for s in ('4.1.4', '4.1.5', '4.1.6')] == \
-        [[2, 2], [3, 3], [2, 4]]
+        [[2, 2], [3, 3], [3, 4]]
     final = summary['metrics']['hrl']['evaluation_matrix']['4.1.6']
-    assert sorted(t for t, v in final.items() if v[0] < 100) == ['make_soup', 'make_tea']
+    assert sorted(t for t, v in final.items() if v[0] < 100) == ['make_tea']
+    # the run before the best_way fix: alike but for 4.1.6, where it lost make_soup too
+    before = json.loads((REPO / 'results/main_job/'
+                         'goal_walk_before_way_fix_2026-12-22T14-39_summary.json').read_text())
+    for stage, agents in before['stages'].items():
+        for agent, result in agents.items():
+            if (stage, agent) != ('4.1.6', 'hrl'):
+                assert [result[k] for k in ('steps', 'accuracy', 'retention')] == [
+                    stages[stage][agent][k] for k in ('steps', 'accuracy', 'retention')]
+    assert before['stages']['4.1.6']['hrl']['retention'] == [[2, 4]]
     flat = summary['metrics']['dqn']['evaluation_matrix']['4.1.6']
     assert all(v[0] == 100 for v in flat.values()) and len(flat) == 5
     assert [s for s in stages if stages[s]['dqn']['steps']] == ['4.1.1', '4.1.5', '4.1.6']
