@@ -1207,3 +1207,15 @@ def test_the_goal_walk_main_job_is_quoted_from_its_summary():
     assert (greedy['steps_to_threshold'], greedy['greedy_solved_steps']) == (
         stages['4.1.4']['hrl']['steps'][0], 12377)  # the chain's seed 0 trained alike
     assert 'its greedy policy solved it only at 12,377 steps' in text
+
+
+def test_the_way_defect_is_quoted_from_the_run_before_the_fix():
+    records = json.loads((REPO / 'results/competence/pasta_alone_goal_walk.json').read_text())[
+        'records']
+    seed0 = next(r for r in records if r['seed'] == 0)
+    solved_from = next(steps for steps, rate in seed0['success_curve'] if rate == 1.0)
+    assert all(rate == 1.0 for steps, rate in seed0['success_curve'] if steps >= solved_from)
+    assert all(accuracy == 0 for _, accuracy in seed0['evaluations'])
+    assert f"met its threshold at {seed0['threshold_steps']:,} steps, every training episode " \
+        f'solving it from {solved_from:,} on, while its greedy policy solved it at no ' \
+        f"evaluation up to {seed0['evaluations'][-1][0]:,}" in ' '.join(README.split())
