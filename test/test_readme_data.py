@@ -1219,3 +1219,18 @@ def test_the_way_defect_is_quoted_from_the_run_before_the_fix():
     assert f"met its threshold at {seed0['threshold_steps']:,} steps, every training episode " \
         f'solving it from {solved_from:,} on, while its greedy policy solved it at no ' \
         f"evaluation up to {seed0['evaluations'][-1][0]:,}" in ' '.join(README.split())
+
+
+def test_make_pasta_alone_after_the_way_fix_is_quoted_from_its_records():
+    records = {r['seed']: r for r in json.loads(
+        (REPO / 'results/competence/pasta_alone_goal_walk_fixed.json').read_text())['records']}
+    assert {r['hparams'] for r in records.values()} == {'hrl_fast_guarded_goal_walk'}
+    first, third = records[0], records[2]
+    text = ' '.join(README.split())
+    assert f"seed 0 greedy-solved at {first['greedy_steps']:,} steps " \
+        f"({first['greedy_length_ratio']:.2f}x the optimum) and at the threshold at " \
+        f"{first['threshold_steps']:,}, seed 2 at the threshold at " \
+        f"{third['threshold_steps']:,} and greedy-solved at {third['greedy_steps']:,} " \
+        f"({third['greedy_length_ratio']:.2f}x); seed 1 has no success in 60,000 steps" in text
+    assert records[1]['threshold_steps'] is None and records[1]['greedy_steps'] is None
+    assert all(rate == 0 for _, rate in records[1]['success_curve'])
