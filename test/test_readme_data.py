@@ -110,7 +110,8 @@ def test_detour_table_matches_its_file():
 @pytest.mark.parametrize('name', ['compact_kitchen', 'open_house', 'fast_sets',
                                   'fast_sets_alone', 'fast_omelette_seed1_long',
                                   'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound',
-                                  'pasta_alone_pair_ways', 'world_open_house'])
+                                  'pasta_alone_pair_ways', 'world_open_house',
+                                  'goal_walk_open_house'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -1234,3 +1235,17 @@ def test_make_pasta_alone_after_the_way_fix_is_quoted_from_its_records():
         f"({third['greedy_length_ratio']:.2f}x); seed 1 has no success in 60,000 steps" in text
     assert records[1]['threshold_steps'] is None and records[1]['greedy_steps'] is None
     assert all(rate == 0 for _, rate in records[1]['success_curve'])
+
+
+def test_the_goal_walk_open_house_run_is_quoted_from_its_records():
+    records = sorted(json.loads((REPO / 'results/competence/goal_walk_open_house.json')
+                                .read_text())['records'], key=lambda r: r['seed'])
+    assert {(r['hparams'], r['layout']) for r in records} == {
+        ('hrl_fast_guarded_goal_walk', 'open_house')}
+    met = [r['threshold_steps'] for r in records]
+    greedy = [r['greedy_steps'] for r in records]
+    ratios = [r['greedy_length_ratio'] for r in records]
+    assert all(steps <= 2e5 for steps in met + greedy)
+    assert f'({met[0]:,}, {met[1]:,} and {met[2]:,} steps) and solve the task greedily ' \
+        f'({min(ratios):.2f}-{max(ratios):.2f}x the optimum), from {min(greedy):,}-' \
+        f'{max(greedy):,} steps' in ' '.join(README.split())
