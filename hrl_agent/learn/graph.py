@@ -89,8 +89,9 @@ class TransitionGraph:
         """The actions of the best known way to the goal from ``obs``, or None if none.
 
         From each state the stored action whose return is the state's value, until one ends
-        the task. ``obs`` of any integer or float type (it is keyed as the buffers store it,
-        uint8).
+        the task; where those actions come back to a state (a costless cycle far from the
+        goal, module docstring), the way of fewest stored steps instead. ``obs`` of any
+        integer or float type (it is keyed as the buffers store it, uint8).
         """
         start = np.asarray(obs).astype(np.uint8).tobytes()
         key, actions, passed = start, [], set()
