@@ -849,7 +849,9 @@ MORE_SEEDS = (3, 4, 5)
 CHAIN_LABELS = {'hrl_fast_world_ways_greedy_stop': '`hrl_fast_world_ways`, `stop_at_greedy`',
                 'hrl_fast_guarded_ways': '`hrl_fast_guarded_ways`, `stop_at_greedy`',
                 'hrl_fast_world_frontier': '`hrl_fast_world_frontier`, `stop_at_greedy`',
-                'hrl_fast_guarded_frontier': '`hrl_fast_guarded_frontier`, `stop_at_greedy`'}
+                'hrl_fast_guarded_frontier': '`hrl_fast_guarded_frontier`, `stop_at_greedy`',
+                'hrl_fast_guarded_goal_walk_before_way_fix':
+                    '`hrl_fast_guarded_goal_walk`, before the fix'}
 
 
 def chain_row(name: str, seeds, within_column: bool = True) -> list:
@@ -1103,18 +1105,24 @@ def test_the_flat_cells_job_trained_the_hierarchy_as_the_main_job():
     assert 'whose hierarchy trained step for step as the main job' in ' '.join(README.split())
 
 
+GOAL_WALK_412 = (
+    ('`hrl_fast_goal_walk`, before the fix', range(3),
+     'goal_walk_4.1.2/hrl_fast_goal_walk/seed{}.json'),
+    ('`hrl_fast_guarded_goal_walk`, before the fix', range(6),
+     'main_chain/hrl_fast_guarded_goal_walk_before_way_fix/seed{}/4.1.2.json'),
+    ('`hrl_fast_guarded_goal_walk`', range(6),
+     'main_chain/hrl_fast_guarded_goal_walk/seed{}/4.1.2.json'))
+
+
 def goal_walk_412_rows() -> list:
     """The README's 4.1.2 table of the goal walk: per set and seed, from its result files."""
     rows = []
-    for name, seeds, path in (
-            ('hrl_fast_goal_walk', range(3), 'goal_walk_4.1.2/hrl_fast_goal_walk/seed{}.json'),
-            ('hrl_fast_guarded_goal_walk', range(6),
-             'main_chain/hrl_fast_guarded_goal_walk/seed{}/4.1.2.json')):
+    for label, seeds, path in GOAL_WALK_412:
         for seed in seeds:
             result = json.loads((REPO / 'results/lifelong' / path.format(seed)).read_text())
             assert (result['seed'], result['stage']) == (seed, '4.1.2')
             accuracy = result['evaluation']
-            rows.append([f'`{name}`', str(seed),
+            rows.append([label, str(seed),
                          *('-' if v is None else f'{v:,}' for v in (
                              result['steps_to_threshold'], result['greedy_solved_steps'])),
                          f"{result['total_steps']:,}",
@@ -1127,18 +1135,21 @@ def test_the_goal_walk_tables_are_quoted_from_their_result_files():
     rows = goal_walk_412_rows()
     assert table_after('<!-- goal walk 4.1.2: results/lifelong -->') == rows
     assert table_after('<!-- goal walk chains: results/lifelong/main_chain -->') == [
-        chain_row('hrl_fast_guarded_goal_walk', range(6))]
-    guarded = [row for row in rows if row[0] == '`hrl_fast_guarded_goal_walk`']
-    met = [int(row[2].replace(',', '')) for row in guarded if row[2] != '-']
-    assert len(met) == 3 and sum(row[3] != '-' for row in guarded) == 2
-    unguarded = [row for row in rows if row[0] == '`hrl_fast_goal_walk`']
+        chain_row(name, range(6)) for name in ('hrl_fast_guarded_goal_walk_before_way_fix',
+                                               'hrl_fast_guarded_goal_walk')]
+    unguarded, before, fixed = ([row for row in rows if row[0] == label]
+                                for label, _, _ in GOAL_WALK_412)
+    met = [int(row[2].replace(',', '')) for row in fixed if row[2] != '-']
+    assert len(met) == 3 and all(row[3] != '-' for row in fixed if row[2] != '-')
+    assert [row[1] for row in before if row[2] != '-' and row[3] == '-'] == ['3']
     assert sum(row[2] != '-' for row in unguarded) == 2 and all(
         row[3] == '-' for row in unguarded)
     summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
     table = summary['stages']['4.1.2']['hrl_table']['steps'][0]
     seed0 = met[0]
     text = ' '.join(README.split())
-    assert f'meets its threshold on three of six seeds ({min(met):,}-{max(met):,} steps)' in text
+    assert f'meets its threshold on three of six seeds ({min(met):,}-{max(met):,} ' \
+        'steps), each greedy-solved' in text
     assert f"seed 0 meets it at {seed0:,} steps ({seed0 / 6.05e6:.4f} of the thesis HRL's " \
         f"6.05e6 and {seed0 / table:.3f}x the HRL table's {table:,.0f} in the main job)" in text
     folder = REPO / 'results/lifelong/main_chain/hrl_fast_guarded_goal_walk'
@@ -1147,14 +1158,25 @@ def test_the_goal_walk_tables_are_quoted_from_their_result_files():
         for seed in range(6)]
     assert [seed for seed in range(6) if not pasta_found[seed]] == [1, 4, 5]
     assert 'on seeds 1, 4 and 5 no training episode solves it in 25,000 steps' in text
+    main_job = REPO / 'results/main_job/summary.json'
+    seed0_stages = {stage: json.loads((folder / 'seed0' / f'{stage}.json').read_text())
+                    for stage in ('4.1.2', '4.1.4', '4.1.5', '4.1.6')}
+    job = json.loads(main_job.read_text())['stages']
+    assert all(result['profile'] == 'main' and result['steps_to_threshold'] ==
+               job[stage]['hrl']['steps'][0] for stage, result in seed0_stages.items())
+    runs = [chain_results('hrl_fast_guarded_goal_walk', seed) for seed in range(6)]
+    pasta = [run['4.1.6']['evaluation']['make_pasta'] for run in runs]
+    assert [seed for seed in range(6) if pasta[seed]['accuracy'] >= 100 and
+            runs[seed]['4.1.4']['evaluation']['make_pasta']['accuracy'] < 100] == [5]
+    assert pasta[5]['mean_length'] == 41
     solved = {name: [e for seed in range(6) for e in chain_results(name, seed)['4.1.6'][
         'evaluation'].values() if e['accuracy'] >= 100]
         for name in ('hrl_fast_world_frontier', 'hrl_fast_guarded_goal_walk')}
     within = {name: sum(e['mean_length'] <= 1.1 * e['optimal_length'] for e in runs)
               for name, runs in solved.items()}
-    now, before = 'hrl_fast_guarded_goal_walk', 'hrl_fast_world_frontier'
-    assert f'({within[now]} of {len(solved[now])} within 1.1x against {within[before]} of ' \
-        f'{len(solved[before])})' in text
+    now, earlier = 'hrl_fast_guarded_goal_walk', 'hrl_fast_world_frontier'
+    assert f'the solved ways are {within[now]} of {len(solved[now])} within 1.1x ' \
+        f'({within[earlier]} of {len(solved[earlier])} with the frontier set)' in text
 
 
 def test_the_goal_walk_main_job_is_quoted_from_its_summary():
