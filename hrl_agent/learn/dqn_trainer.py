@@ -83,10 +83,7 @@ class DQNTrainer(Trainer):
                 taken = episode_taken.get(obs.tobytes()) if cfg.avoid_repeats else None
                 action = agent.act(obs_t, eps, rng, obs, taken, cap)
                 if cfg.frontier_walk:
-                    if task.id not in self.goals_seen:
-                        step = self._frontier_step(state, task)
-                    else:
-                        step = self._goal_step(state, task) if cfg.goal_walk else None
+                    step = self._walk_step(state, task, task.id in self.goals_seen)
                     action = action if step is None else step
             if cfg.avoid_repeats:
                 episode_taken.setdefault(obs.tobytes(), np.zeros(NUM_ACTIONS, np.bool_))[

@@ -208,10 +208,7 @@ class HRLTrainer(Trainer):
                 if action is None:
                     action = sub_greedy[k][key] = subpolicies[k].greedy(obs_t)
             if cfg.frontier_walk and not explored:
-                if task.id not in self.goal_known:
-                    step = self._frontier_step(state, task)
-                else:
-                    step = self._goal_step(state, task) if cfg.goal_walk else None
+                step = self._walk_step(state, task, task.id in self.goal_known)
                 action = action if step is None else step
             if cfg.avoid_repeats:
                 if key not in episode_taken:

@@ -180,6 +180,15 @@ class Trainer:
         return self.known_moves.first_step(state, lambda states: self._has_untried(
             states, task), self.rng)
 
+    def _walk_step(self, state, task, goal_known: bool) -> int | None:
+        """``frontier_walk``'s step while the goal is unknown, ``goal_walk``'s once known.
+
+        None where the learner's own action stands.
+        """
+        if not goal_known:
+            return self._frontier_step(state, task)
+        return self._goal_step(state, task) if self.config.goal_walk else None
+
     def _goal_step(self, state, task) -> int | None:
         """``goal_walk``: the first step of a shortest known way to the task's goal.
 
