@@ -230,6 +230,10 @@ class HRLConfig:
     which a remind by TD targets does not guard."""
     path_margin: float = 1.0
     """The lead ``remind_paths`` asks for (in reward units)."""
+    path_margin_weight: float = 1.0
+    """The gradient of each step still behind in a large-margin step on a way, times the
+    way's length (1: the loss averaged over the way's steps). Adam scales every step by the
+    TD updates' larger gradients, so at 1 the margin steps move the networks little."""
     path_source: str = 'greedy'
     """Which episode ``remind_paths`` records for an old task: 'greedy' (its greedy episode,
     if it solves the task) or 'best_stored' (the best way to the goal through the
@@ -256,6 +260,18 @@ class HRLConfig:
     """With ``imprint_new_way`` or ``imprint_cycle_way``: a cycle that began with no way of
     its task to imprint records one as soon as an episode reaching the goal is stored, not
     at the next cycle's start (a stage may end before then)."""
+    settle_ways: bool = False
+    """At every cycle's end, large-margin steps on every way the cycle's margin steps keep
+    (the imprinted way, the guarded ways, algorithm 3's old-task paths) until each leads by
+    ``path_margin`` at every one of its steps, at most ``settle_max_updates`` rounds. One
+    margin step per collected step is a small push beside the TD updates (its gradient is
+    averaged over the way's steps, Adam scales by the TD gradients'), so a walked way can
+    stay ungreedy for thousands of steps and an old task's way can flip within a cycle; the
+    greedy checks and evaluations, which come between cycles, then see the settled ways.
+    No environment steps."""
+    settle_max_updates: int = 500
+    """The most rounds of ``settle_ways`` per cycle (a round: one margin step on each way
+    still behind somewhere)."""
     shorten_ways: bool = False
     """Before a best stored way from the fixed start is recorded (``imprint_new_way``,
     ``imprint_cycle_way``, ``path_source: best_stored``), edits of it are tried in the world
@@ -386,6 +402,8 @@ class HRLConfig:
         _require(self.remind_target in ('td', 'snapshot'), 'remind_target', self.remind_target,
                  "'td' or 'snapshot'")
         _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')
+        _require(self.path_margin_weight > 0, 'path_margin_weight', self.path_margin_weight,
+                 '> 0')
         _require(0 <= self.polish_deviation <= 1, 'polish_deviation', self.polish_deviation,
                  'in [0, 1]')
         _require(self.polish_deviation == 0 or self.subpolicy.count_optimism,
@@ -406,6 +424,12 @@ class HRLConfig:
         _require(not self.guard_stage_ways or self.imprint_cycle_way, 'guard_stage_ways',
                  self.guard_stage_ways, 'false without imprint_cycle_way (it guards the ways '
                  'that one imprints)')
+        _require(not self.settle_ways or self.imprint_new_way or self.imprint_cycle_way
+                 or self.remind_paths, 'settle_ways', self.settle_ways,
+                 'false without imprint_new_way, imprint_cycle_way or remind_paths (no way '
+                 'is kept to settle)')
+        _require(self.settle_max_updates >= 1, 'settle_max_updates', self.settle_max_updates,
+                 '>= 1')
         _require(not self.imprint_on_success or self.imprint_new_way or self.imprint_cycle_way,
                  'imprint_on_success', self.imprint_on_success,
                  'false without imprint_new_way or imprint_cycle_way (nothing is imprinted)')

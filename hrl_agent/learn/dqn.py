@@ -264,6 +264,7 @@ class PathMargin(typing.NamedTuple):
 
     margin: float
     on_option: bool = False
+    weight: float = 1.0  # fit_margin's weight
 
 
 class QLearner:
@@ -628,13 +629,14 @@ class QLearner:
         self.count_update()
         return loss
 
-    def fit_margin(self, batch: Batch, wanted: np.ndarray, margin: float) -> float:
+    def fit_margin(self, batch: Batch, wanted: np.ndarray, margin: float,
+                   weight: float = 1.0) -> float:
         """One large-margin step: each row's ``wanted`` output above the others by ``margin``.
 
         The loss is the mean over rows of max_a (Q(s, a) + margin [a != wanted]) - Q(s,
         wanted), the max over the outputs the greedy policy may choose (``allowed``, where
-        masks apply); a row already ahead by the margin adds nothing. No step is taken (and
-        0 is returned) when every row is.
+        masks apply), its gradient times ``weight``; a row already ahead by the margin adds
+        nothing. No step is taken (and 0 is returned) when every row is.
         """
         inputs = self.net_inputs(batch.obs.astype(np.float32))
         q = self.backprop.forward(inputs).numpy()
@@ -650,7 +652,7 @@ class QLearner:
         if not behind.any():
             return 0.0
         grad = np.zeros_like(q)
-        weight = np.float32(1.0 / len(wanted))
+        weight = np.float32(weight / len(wanted))
         grad[rows[behind], best[behind]] = weight
         grad[rows[behind], wanted[behind]] = -weight
         self.backprop.backward(torch.from_numpy(grad))
@@ -904,7 +906,8 @@ def _run_jobs(learner, jobs, losses):
             continue
         if isinstance(target, PathMargin):
             wanted = batch.option if target.on_option else batch.action
-            losses[slot] = learner.fit_margin(batch, wanted.astype(np.int64), target.margin)
+            losses[slot] = learner.fit_margin(batch, wanted.astype(np.int64), target.margin,
+                                              target.weight)
             continue
         if target:
             batch = batch._replace(action=batch.option)

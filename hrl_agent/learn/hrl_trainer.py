@@ -102,6 +102,8 @@ class HRLTrainer(Trainer):
         self.cycle += 1
         if self.algorithm == 3 and self.old_tasks and cycle % cfg.remind_every == 0:
             progress['remind'] = self.remind()
+        if cfg.settle_ways and not self._retraining:
+            progress['settle_rounds'] = self._settle_ways(task)
         progress.update(self._progress_common())
         return progress
 
@@ -135,6 +137,29 @@ class HRLTrainer(Trainer):
                 way = self._known_way(other, start)
                 if way is not None:
                     self.guarded_ways[other.id] = (other, path_buffer(way))
+
+    def _kept_ways(self, task) -> list:
+        """(task, way) of each way the cycle's margin steps keep on ``task``'s cycle.
+
+        The cycle task's imprinted way, the guarded ways of a joint stage, and in algorithm
+        3 with ``remind_paths`` every old task's recorded path.
+        """
+        ways = [] if self.imprinted_way is None else [(task, self.imprinted_way)]
+        ways += self.guarded_ways.values()
+        if self.algorithm == 3 and self.config.remind_paths:
+            ways += [(old, self.old_paths[old.id]) for old in self.old_tasks
+                     if old.id in self.old_paths]
+        return ways
+
+    def _settle_ways(self, task) -> int:
+        """``settle_ways``: margin rounds until every kept way leads; returns the rounds run."""
+        jobs = [job for other, way in self._kept_ways(task) for job in self._path_jobs(other, way)]
+        rounds = 0
+        while jobs and rounds < self.config.settle_max_updates:
+            if not any(self._updates.run(jobs)):
+                break  # a margin job that takes no step returns 0: every way leads
+            rounds += 1
+        return rounds
 
     @property
     def _stores_episodes(self) -> bool:
@@ -373,12 +398,12 @@ class HRLTrainer(Trainer):
         path = self.old_paths.get(task.id) if path is None else path
         if path is None:
             return []
-        margin = self.config.path_margin
+        margin, weight = self.config.path_margin, self.config.path_margin_weight
         options = path.option[:len(path)]
         jobs = [(self.agent.subpolicies[k], path, np.flatnonzero(options == k),
-                 PathMargin(margin)) for k in np.unique(options)]
+                 PathMargin(margin, weight=weight)) for k in np.unique(options)]
         jobs.append((self.agent.masters[task.id], path, np.arange(len(path)),
-                     PathMargin(margin, on_option=True)))
+                     PathMargin(margin, on_option=True, weight=weight)))
         return jobs
 
     def _record_old_paths(self):
