@@ -1,13 +1,15 @@
 # The main job (scripts/main): the whole chapter-4 curriculum on the compact kitchen, one
 # seed, for the tabular references of both agents (which learn every stage in minutes) and
-# the neural agents on their efficient sets (the hierarchy's hrl_fast_guarded_goal_walk:
-# hrl_fast whose stages guard the old tasks' best stored ways, imprint each cycle's task's
-# and, in joint stages, keep the other tasks' ways too, cap an unsolved task's tried actions
-# below its untried ones and shorten every way they record in the world first, moving single
+# the neural agents on their efficient sets (the hierarchy's hrl_fast whose stages guard
+# the old tasks' best stored ways, imprint each cycle's task's and, in joint stages, keep
+# the other tasks' ways too, cap an unsolved task's tried actions below its untried ones
+# and shorten every way they record in the world first, moving single
 # steps and pairs of steps along the moves every task's transitions show, whose no-ops carry
 # over the observations of their cell, whose collection walks to the nearest action left to
 # try while a goal is unknown and the shortest known way to it once it is known, and whose
-# joint stages give their cycles to the tasks still below the threshold;
+# joint stages give their cycles to the tasks still below the threshold, and whose cycles
+# end by settling every way they keep, with margin steps ten times as strong:
+# hrl_fast_settled_ways);
 # dqn_main_goal_walk: dqn_main imprinting its best stored ways, shortened the same way, with
 # the same cap, cells and both walks), each neural stage capped so that the job stays within
 # about ten minutes on two cores: the hierarchy at 20,000 environment steps, the flat agent,
@@ -20,7 +22,7 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
-  hrl: hrl_fast_guarded_goal_walk
+  hrl: hrl_fast_settled_ways
   dqn: dqn_main_goal_walk
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2e4, dqn: 1.5e4}
 stop_at_threshold: true
