@@ -225,6 +225,7 @@ def test_a_new_chore_as_a_file_trains_and_resumes(tmp_path):
         summary = json.load(handle)
     assert summary['tasks'] == ['boil_water_again', 'make_boiled_water']
     assert summary['accuracy'] == {'boil_water_again': 1.0, 'make_boiled_water': 1.0}
+    assert summary['steps_to_threshold'] <= summary['greedy_solved_steps'] == summary['steps']
     with open(os.path.join(run_dir, 'hparams.yaml')) as handle:
         assert yaml.safe_load(handle)['env']['extra_tasks'] == ['make_boiled_water', chore]
     assert train.main(['--resume', '--out', run_dir, '--max-steps', '3e5', '--progress',

@@ -319,7 +319,8 @@ def _summary(trainer, args) -> dict:
     """The run's outcome: the thesis's Time, Steps and Accuracy, and the optimality ratio.
 
     ``optimality_ratio`` is the greedy episode's length over the planner's optimal length
-    (1.0 is optimal; None where the task was not solved).
+    (1.0 is optimal; None where the task was not solved); ``greedy_solved_steps``, with
+    ``--stop-at-greedy``, the steps when greedy episodes first solved every task (else None).
     """
     status = trainer.status()
     evaluation = trainer.evaluate(episodes=args.eval_episodes) if args.eval_episodes else {}
@@ -333,6 +334,7 @@ def _summary(trainer, args) -> dict:
         'threshold_reached': status['threshold_reached'],
         'steps_to_threshold': status['threshold_steps'],
         'time_to_threshold_s': status['threshold_time_s'],
+        'greedy_solved_steps': status['greedy_solved_steps'],
         'success_rate_last_100': status['success_rate'],
         'evaluation_episodes': args.eval_episodes,
         'accuracy': evaluation.get('accuracy', {}),
