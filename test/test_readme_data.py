@@ -9,8 +9,13 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_guarded_goal_walk)': 'hrl',
+          'HRL (hrl_fast_settled_ways)': 'hrl',
           'Q-learning (dqn_main_goal_walk)': 'dqn'}
+
+
+# the main job's run on the goal-walk set, before the settled ways (its figures are quoted)
+GOAL_WALK_JOB = REPO / 'results/main_job/guarded_goal_walk_2026-12-22T15-06_summary.json'
+GOAL_WALK_DETOURS = REPO / 'results/optimality/guarded_goal_walk_2026-12-22T15-06.json'
 
 
 def table_after(marker: str) -> list:
@@ -1144,7 +1149,7 @@ def test_the_goal_walk_tables_are_quoted_from_their_result_files():
     assert [row[1] for row in before if row[2] != '-' and row[3] == '-'] == ['3']
     assert sum(row[2] != '-' for row in unguarded) == 2 and all(
         row[3] == '-' for row in unguarded)
-    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    summary = json.loads(GOAL_WALK_JOB.read_text())
     table = summary['stages']['4.1.2']['hrl_table']['steps'][0]
     seed0 = met[0]
     text = ' '.join(README.split())
@@ -1158,7 +1163,7 @@ def test_the_goal_walk_tables_are_quoted_from_their_result_files():
         for seed in range(6)]
     assert [seed for seed in range(6) if not pasta_found[seed]] == [1, 4, 5]
     assert 'on seeds 1, 4 and 5 no training episode solves it in 25,000 steps' in text
-    main_job = REPO / 'results/main_job/summary.json'
+    main_job = GOAL_WALK_JOB
     seed0_stages = {stage: json.loads((folder / 'seed0' / f'{stage}.json').read_text())
                     for stage in ('4.1.2', '4.1.4', '4.1.5', '4.1.6')}
     job = json.loads(main_job.read_text())['stages']
@@ -1180,7 +1185,7 @@ def test_the_goal_walk_tables_are_quoted_from_their_result_files():
 
 
 def test_the_goal_walk_main_job_is_quoted_from_its_summary():
-    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    summary = json.loads(GOAL_WALK_JOB.read_text())
     assert summary['profile']['hparams']['hrl'] == 'hrl_fast_guarded_goal_walk'
     assert summary['profile']['hparams']['dqn'] == 'dqn_main_goal_walk'
     assert summary['profile']['max_steps']['hrl'] == 20000
@@ -1220,7 +1225,7 @@ def test_the_goal_walk_main_job_is_quoted_from_its_summary():
                            ('4.1.6', '4.1.6 at {:,.0f} ({:.2f}x)')):
         steps, table = stages[stage]['dqn']['steps'][0], stages[stage]['dqn_table']['steps'][0]
         assert wording.format(steps, steps / table, table) in text, stage
-    detours = json.loads((REPO / 'results/optimality/main_job.json').read_text())['runs']
+    detours = json.loads((GOAL_WALK_DETOURS).read_text())['runs']
     ratios = [r['length'] / r['optimal'] for r in
               detours['runs/experiments/main/dqn/seed0/4.1.6/train'] if r['solved']]
     assert len(ratios) == 5 and f'100% greedy, {min(ratios):.2f}-{max(ratios):.2f}x the ' \
@@ -1271,3 +1276,61 @@ def test_the_goal_walk_open_house_run_is_quoted_from_its_records():
     assert f'({met[0]:,}, {met[1]:,} and {met[2]:,} steps) and solve the task greedily ' \
         f'({min(ratios):.2f}-{max(ratios):.2f}x the optimum), from {min(greedy):,}-' \
         f'{max(greedy):,} steps' in ' '.join(README.split())
+
+
+def test_the_settled_main_job_is_quoted_from_its_summary():
+    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    assert summary['profile']['hparams']['hrl'] == 'hrl_fast_settled_ways'
+    stages, text = summary['stages'], ' '.join(README.split())
+    thesis = {'4.1.1': 4.88e6, '4.1.2': 6.05e6, '4.1.3': 6.77e6, '4.1.4': 1.10e6,
+              '4.1.5': 1.31e6, '4.1.6': 6.58e6}
+    for stage, wording in (
+            ('4.1.1', "at {:,.0f} steps ({:.4f} of the thesis HRL's 4.88e6, {:.2f}x the HRL "
+                      "table's {:,.0f}, as before"),
+            ('4.1.2', "at {:,.0f} steps ({:.4f} of 6.05e6, {:.3f}x the table's {:,.0f}), in the "
+                      'cycle that crossed the 20,000-step cap'),
+            ('4.1.3', "at {:,.0f} ({:.4f} of the thesis's 6.77e6, {:.4f}x the table's {:,.0f})"),
+            ('4.1.4', "make_soup at {:,.0f} ({:.4f} of 1.10e6, {:.2f}x the table's {:,.0f})"),
+            ('4.1.5', 'clean_stove at {:,.0f} ({:.4f} of 1.31e6, {:.2f}x)'),
+            ('4.1.6', 'make_pancakes at {:,.0f} ({:.4f} of 6.58e6, {:.2f}x;')):
+        steps, table = stages[stage]['hrl']['steps'][0], stages[stage]['hrl_table']['steps'][0]
+        assert wording.format(steps, steps / thesis[stage], steps / table, table) in text, stage
+    assert f"{stages['4.1.6']['hrl']['steps'][0] / stages['4.1.1']['hrl']['steps'][0]:.2f} of " \
+        "4.1.1's steps" in text
+    assert all(stages[s]['hrl']['accuracy'] == [100.0] for s in stages)
+    assert [stages[s]['hrl']['retention'][0] for s in ('4.1.4', '4.1.5', '4.1.6')] == \
+        [[2, 2], [3, 3], [4, 4]]
+    final = summary['metrics']['hrl']['evaluation_matrix']['4.1.6']
+    assert len(final) == 5 and all(v == [100.0] for v in final.values())
+    folder = REPO / 'results/lifelong/main_chain/hrl_fast_settled_ways/seed0'
+    results = {s: json.loads((folder / f'{s}.json').read_text())
+               for s in ('4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6')}
+    for stage, result in results.items():  # the job's own stages
+        assert result['profile'] == 'main'
+        assert result['steps_to_threshold'] == stages[stage]['hrl']['steps'][0]
+    first = results['4.1.2']
+    assert first['steps_to_threshold'] > 20000 and first['greedy_solved_steps'] is None
+    lengths = {t: (e['mean_length'], e['optimal_length'])
+               for t, e in first['evaluation'].items()}
+    assert lengths['make_pasta'] == (32, 27)
+    assert 'its final evaluation solves both (make_pasta in 32 steps against 27)' in text
+    assert f"greedy-solved at {results['4.1.3']['greedy_solved_steps']:,}; and" in text
+    assert f"greedy-solved at {results['4.1.4']['greedy_solved_steps']:,}, clean_stove" in text
+    last = {t: (e['mean_length'], e['optimal_length'])
+            for t, e in results['4.1.6']['evaluation'].items()}
+    assert last['make_tea'] == (19, 18) and last['make_soup'] == (13, 11)
+    assert all(a == b for t, (a, b) in last.items() if t not in ('make_tea', 'make_soup'))
+    rows = [json.loads(line) for line in
+            (folder / '4.1.2.progress.jsonl').read_text().splitlines()]
+    found = next(r['steps'] for r in rows if r['success_rate']['make_pasta'] > 0)
+    assert rows[-2]['steps'] < 20000 <= rows[-1]['steps'] == first['total_steps']  # the cap
+    assert f'first make_pasta success comes in the cycle ending at {found:,} steps' in text
+    before = json.loads(GOAL_WALK_JOB.read_text())
+    more = stages['4.1.2']['hrl']['steps'][0] - before['stages']['4.1.2']['hrl']['steps'][0]
+    assert f'its 4.1.2 takes {more:,.0f} more steps' in text
+    seconds = before['run_time']['since_launch_s']
+    assert f'`hrl_fast_guarded_goal_walk`), {seconds:.0f} s ({seconds / 600:.2f}x; [its' in text
+    for stage, agents in before['stages'].items():  # the other learners trained alike
+        for agent in ('hrl_table', 'dqn_table', 'dqn'):
+            assert [agents[agent][k] for k in ('steps', 'accuracy', 'retention')] == [
+                stages[stage][agent][k] for k in ('steps', 'accuracy', 'retention')]
