@@ -3,9 +3,11 @@
 import dataclasses
 
 import pytest
+import yaml
 
 from hrl_agent.learn.config import DQNConfig, field_docs, from_dict, HRLConfig, load_hparams, \
     QLearnerConfig, to_dict
+from kitchen_sim import paths
 
 
 def test_thesis_hrl_is_table_b1():
@@ -104,3 +106,12 @@ def test_extra_tasks_are_a_list_of_names():
     assert load_hparams('dqn_table', 'dqn_table').env.extra_tasks == ()
     with pytest.raises(ValueError, match='extra_tasks: expected a list of strings'):
         load_hparams({'agent': 'dqn_table', 'env': {'extra_tasks': 'make_boiled_water'}})
+
+
+@pytest.mark.parametrize('path', sorted((paths.config_dir() / 'hparams').glob('*.yaml')),
+                         ids=lambda path: path.stem)
+def test_every_shipped_set_loads(path):
+    data = yaml.safe_load(path.read_text())
+    for agent in ([data['agent']] if 'agent' in data else list(data)):
+        config = load_hparams(path.stem, agent)
+        assert config.agent == agent

@@ -1334,3 +1334,61 @@ def test_the_settled_main_job_is_quoted_from_its_summary():
         for agent in ('hrl_table', 'dqn_table', 'dqn'):
             assert [agents[agent][k] for k in ('steps', 'accuracy', 'retention')] == [
                 stages[stage][agent][k] for k in ('steps', 'accuracy', 'retention')]
+
+
+SETTLE_SETS = ('hrl_fast_guarded_goal_walk', 'hrl_fast_margin_weight_10',
+               'hrl_fast_settled_ways_unweighted', 'hrl_fast_settled_ways')
+
+
+def settle_ablation_rows() -> list:
+    """The README's settling table: per stage and set, from its ``hrl_train`` summary."""
+    rows = []
+    for stage in ('4.1.4', '4.1.6'):
+        for name in SETTLE_SETS:
+            run = json.loads((REPO / f'results/settle/{stage}_{name}.json').read_text())
+            old = [t for t in run['tasks'] if t != run['new_task']]
+            rows.append([stage, f'`{name}`', *('-' if v is None else f'{v:,}' for v in (
+                run['steps_to_threshold'], run['greedy_solved_steps'])), f"{run['steps']:,}",
+                f"{run['retention'][0]}/{run['retention'][1]}",
+                ', '.join(t for t in old if run['accuracy'][t] < 1) or '-'])
+    return rows
+
+
+def test_the_settling_ablation_is_quoted_from_its_summaries():
+    assert table_after('<!-- settle ablation: results/settle -->') == settle_ablation_rows()
+    for stage, new in (('4.1.4', 'make_soup'), ('4.1.6', 'make_pancakes')):
+        for name in SETTLE_SETS:
+            run = json.loads((REPO / f'results/settle/{stage}_{name}.json').read_text())
+            assert run['new_task'] == new and run['accuracy'][new] == 1.0
+    job = json.loads(GOAL_WALK_JOB.read_text())['stages']
+    for stage in ('4.1.4', '4.1.6'):  # the set before trained as in its main job
+        run = json.loads((REPO / f'results/settle/{stage}_hrl_fast_guarded_goal_walk.json')
+                         .read_text())
+        assert run['steps_to_threshold'] == job[stage]['hrl']['steps'][0]
+        assert [run['retention']] == job[stage]['hrl']['retention']
+
+
+def from_scratch_rows(name: str) -> list:
+    """Per seed of a set's chains: 4.1.2 and 4.1.3, each threshold / greedy-solved / run."""
+    rows = []
+    for seed in range(6):
+        cells = [str(seed)]
+        for stage in ('4.1.2', '4.1.3'):
+            result = json.loads((REPO / 'results/lifelong/main_chain' / name / f'seed{seed}' /
+                                 f'{stage}.json').read_text())
+            assert (result['seed'], result['stage']) == (seed, stage)
+            cells.append(' / '.join('-' if v is None else f'{v:,}' for v in (
+                result['steps_to_threshold'], result['greedy_solved_steps'],
+                result['total_steps'])))
+            cells.append(', '.join(t for t, e in sorted(result['evaluation'].items())
+                                   if e['accuracy'] < 100) or '-')
+        rows.append(cells)
+    return rows
+
+
+def test_the_settled_chains_are_quoted_from_their_result_files():
+    assert table_after('<!-- settled from scratch: results/lifelong/main_chain -->') == \
+        from_scratch_rows('hrl_fast_settled_ways')
+    assert table_after('<!-- settled chains: results/lifelong/main_chain -->') == [
+        chain_row(name, range(6)) for name in ('hrl_fast_guarded_goal_walk',
+                                               'hrl_fast_settled_ways')]
