@@ -116,7 +116,7 @@ def test_detour_table_matches_its_file():
                                   'fast_sets_alone', 'fast_omelette_seed1_long',
                                   'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound',
                                   'pasta_alone_pair_ways', 'world_open_house',
-                                  'goal_walk_open_house'])
+                                  'goal_walk_open_house', 'settled_open_house'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -1392,3 +1392,24 @@ def test_the_settled_chains_are_quoted_from_their_result_files():
     assert table_after('<!-- settled chains: results/lifelong/main_chain -->') == [
         chain_row(name, range(6)) for name in ('hrl_fast_guarded_goal_walk',
                                                'hrl_fast_settled_ways')]
+
+
+def test_the_settled_open_house_run_is_quoted_from_its_records():
+    def records(name):
+        found = json.loads((REPO / f'results/competence/{name}.json').read_text())['records']
+        return {r['seed']: r for r in found}
+    now, before = records('settled_open_house'), records('goal_walk_open_house')
+    assert {r['hparams'] for r in now.values()} == {'hrl_fast_settled_ways'}
+    assert [now[s]['threshold_steps'] for s in range(3)] == [
+        before[s]['threshold_steps'] for s in range(3)]
+    text = ' '.join(README.split())
+    assert 'at the same steps on all three seeds ({:,}, {:,} and {:,})'.format(
+        *(now[s]['threshold_steps'] for s in range(3))) in text
+    assert 'greedily from {:,}, {:,} and {:,} steps'.format(
+        *(now[s]['greedy_steps'] for s in range(3))) in text
+    ratios = [now[s]['greedy_length_ratio'] for s in range(3)]
+    assert f'({min(ratios):.2f}-{max(ratios):.2f}x the optimum)' in text
+    sooner = before[2]['greedy_steps'] - now[2]['greedy_steps']
+    assert f"seed 2's greedy policy takes the way {sooner:,} steps sooner, before its" in text
+    assert now[2]['greedy_steps'] < now[2]['threshold_steps']
+    assert [now[s]['greedy_steps'] for s in (0, 1)] == [before[s]['greedy_steps'] for s in (0, 1)]

@@ -231,9 +231,9 @@ class HRLConfig:
     path_margin: float = 1.0
     """The lead ``remind_paths`` asks for (in reward units)."""
     path_margin_weight: float = 1.0
-    """The gradient of each step still behind in a large-margin step on a way, times the
-    way's length (1: the loss averaged over the way's steps). Adam scales every step by the
-    TD updates' larger gradients, so at 1 the margin steps move the networks little."""
+    """Every large-margin step's gradient is multiplied by this (1: the loss averaged over
+    the way's steps, as before the switch). Adam scales every step by the TD updates'
+    larger gradients, so at 1 the margin steps move the networks little."""
     path_source: str = 'greedy'
     """Which episode ``remind_paths`` records for an old task: 'greedy' (its greedy episode,
     if it solves the task) or 'best_stored' (the best way to the goal through the
