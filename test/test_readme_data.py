@@ -1413,3 +1413,126 @@ def test_the_settled_open_house_run_is_quoted_from_its_records():
     assert f"seed 2's greedy policy takes the way {sooner:,} steps sooner, before its" in text
     assert now[2]['greedy_steps'] < now[2]['threshold_steps']
     assert [now[s]['greedy_steps'] for s in (0, 1)] == [before[s]['greedy_steps'] for s in (0, 1)]
+
+
+def settle_chain_rows() -> list:
+    """The README's seed-0 chains per settling set: each stage's threshold / greedy-solved."""
+    job = json.loads(GOAL_WALK_JOB.read_text())['stages']
+    rows = []
+    for name in SETTLE_SETS:
+        folder = REPO / 'results/lifelong/main_chain' / name / 'seed0'
+        cells = [f'`{name}`']
+        for stage in ('4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6'):
+            path = folder / f'{stage}.json'
+            if not path.exists():  # the goal-walk set's 4.1.3: its main job's summary
+                assert (name, stage) == ('hrl_fast_guarded_goal_walk', '4.1.3')
+                found = job[stage]['hrl']
+                assert not found['steps'] and found['accuracy'][0] < 100
+                cells.append('- / -')
+                continue
+            result = json.loads(path.read_text())
+            assert (result['seed'], result['stage']) == (0, stage)
+            cells.append(' / '.join('-' if v is None else f'{v:,}' for v in (
+                result['steps_to_threshold'], result['greedy_solved_steps'])))
+        lifelong = [json.loads((folder / f'{s}.json').read_text())
+                    for s in ('4.1.4', '4.1.5', '4.1.6')]
+        cells.append(f"{sum(r['retention'][0] for r in lifelong)}/9")
+        final = lifelong[-1]['evaluation'].values()
+        cells.append(f"{sum(e['accuracy'] >= 100 for e in final)}/{len(final)}")
+        rows.append(cells)
+    return rows
+
+
+def test_the_settling_chains_on_seed_0_are_quoted_from_their_result_files():
+    assert table_after('<!-- settle chains seed 0: results/lifelong/main_chain -->') == \
+        settle_chain_rows()
+
+
+def test_the_settling_sentences_are_quoted_from_their_files():
+    import csv
+    text = ' '.join(README.split())
+
+    def rounds(name):
+        with open(REPO / f'results/settle/{name}.progress.csv', newline='') as handle:
+            return [int(row['settle_rounds']) for row in csv.DictReader(handle)]
+    settle = {stage: {name: json.loads((REPO / f'results/settle/{stage}_{name}.json')
+                                       .read_text()) for name in SETTLE_SETS}
+              for stage in ('4.1.4', '4.1.6')}
+    alone, before = (settle['4.1.4'][n]['greedy_solved_steps'] for n in (
+        'hrl_fast_settled_ways_unweighted', 'hrl_fast_guarded_goal_walk'))
+    assert f'greedy-solved at {alone:,} steps, not {before:,}' in text
+    capped = rounds('4.1.4_hrl_fast_settled_ways_unweighted')
+    assert capped[-3:] == [500] * 3 and 'its rounds run into the cap (500 in each of its last ' \
+        'three cycles' in text
+    assert rounds('4.1.4_hrl_fast_settled_ways') == [0, 25, 1] and '(0, 25 and 1 in its three ' \
+        'cycles)' in text
+    assert settle['4.1.4']['hrl_fast_margin_weight_10']['greedy_solved_steps'] == \
+        settle['4.1.4']['hrl_fast_settled_ways']['greedy_solved_steps']
+    assert all(settle['4.1.6'][n]['retention'] == [4, 4] for n in SETTLE_SETS[1:])
+    chains = REPO / 'results/lifelong/main_chain'
+
+    def progress(name, stage):
+        lines = (chains / name / 'seed0' / f'{stage}.progress.jsonl').read_text().splitlines()
+        return [json.loads(line) for line in lines]
+    late = progress('hrl_fast_settled_ways_unweighted', '4.1.3')[-1]['success_rate']
+    assert f"({late['make_pasta']:.0%} of its episodes so far)" in text
+    assert all(row['success_rate']['make_omelette'] == 0
+               for row in progress('hrl_fast_margin_weight_10', '4.1.3'))
+    firsts = [json.loads((chains / name / 'seed0' / '4.1.2.json').read_text())[
+        'steps_to_threshold'] for name in SETTLE_SETS]
+    assert f'(4.1.2: {min(firsts):,}-{max(firsts):,} steps over the four sets)' in text
+    most = max(row['settle_rounds'] for stage in ('4.1.2', '4.1.3')
+               for row in progress('hrl_fast_settled_ways', stage))
+    assert f'The settling takes up to {most} rounds in a cycle' in text
+
+
+def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
+    import glob
+    folder = REPO / 'results/lifelong/main_chain/hrl_fast_settled_ways'
+
+    def never(seed, stage, task):
+        lines = (folder / f'seed{seed}' / f'{stage}.progress.jsonl').read_text().splitlines()
+        return all(json.loads(line)['success_rate'][task] == 0 for line in lines)
+    rows = from_scratch_rows('hrl_fast_settled_ways')
+    met = {stage: [int(row[0]) for row in rows if not row[column].startswith('-')]
+           for stage, column in (('4.1.2', 1), ('4.1.3', 3))}
+    assert met == {'4.1.2': [0, 1, 2, 3], '4.1.3': [0, 2]}
+    assert all(never(seed, '4.1.2', 'make_pasta') for seed in (4, 5))
+    assert all(never(seed, '4.1.3', 'make_omelette') for seed in (1, 3, 4, 5))
+    assert never(5, '4.1.3', 'make_pasta') and not never(4, '4.1.3', 'make_pasta')
+    text = ' '.join(README.split())
+    assert 'and now seed 1, at 19,672 steps' in text and rows[1][1].startswith('19,672 /')
+    assert 'met before in a committed main job or chain, is met on two seeds (0 and 2, at ' \
+        f"{rows[0][3].split(' / ')[0]} and {rows[2][3].split(' / ')[0]} steps, greedy-solved " \
+        f"at {rows[0][3].split(' / ')[1]} and {rows[2][3].split(' / ')[1]})" in text
+    for path in glob.glob(str(REPO / 'results/lifelong/main_chain/*/seed*/4.1.3.json')):
+        if 'hrl_fast_settled_ways' not in path:  # no other neural chain met 4.1.3
+            assert json.loads(pathlib.Path(path).read_text())['steps_to_threshold'] is None
+    for path in (REPO / 'results/main_job').glob('*summary.json'):
+        if path.name != 'summary.json':  # nor any earlier main job's neural agent
+            stage = json.loads(path.read_text())['stages']['4.1.3']
+            assert all(not stage[agent]['steps'] for agent in ('hrl', 'dqn') if agent in stage)
+
+
+def test_the_settled_lifelong_sentences_are_quoted_from_their_files():
+    before, now = (chain_row(name, range(6)) for name in ('hrl_fast_guarded_goal_walk',
+                                                          'hrl_fast_settled_ways'))
+    text = ' '.join(README.split())
+    kept, solved, within = (now[i].split('/') for i in (3, 4, 6))
+    assert f'the chains keep {kept[0]} of {kept[1]} old-task checks ' \
+        f"({before[3].split('/')[0]} before) and end with {solved[0]} of {solved[1]} tasks " \
+        f"solved greedily ({before[4].split('/')[0]})" in text
+    assert f'The ways are {within[0]} of {within[1]} within 1.1x the optimum ' \
+        f"({before[6].replace('/', ' of ')}), {now[5]}." in text
+    folder = REPO / 'results/lifelong/main_chain/hrl_fast_settled_ways'
+    lost = []
+    for seed in range(6):
+        for stage in ('4.1.4', '4.1.5', '4.1.6'):
+            result = json.loads((folder / f'seed{seed}' / f'{stage}.json').read_text())
+            unsolved = [t for t, e in result['evaluation'].items() if e['accuracy'] < 100]
+            assert result['retention'][1] - result['retention'][0] == len(unsolved)
+            lost += [(seed, stage, task) for task in unsolved]
+    assert lost == [(4, '4.1.4', 'make_pasta'), (4, '4.1.5', 'make_pasta'),
+                    (4, '4.1.6', 'make_pasta'), (5, '4.1.4', 'make_pasta'),
+                    (5, '4.1.5', 'make_pasta')]
+    assert 'the five checks missed are make_pasta on seeds 4 and 5' in text
