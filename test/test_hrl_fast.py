@@ -178,12 +178,14 @@ def planned_path(trainer, task) -> ReplayBuffer:
     return path
 
 
-def test_a_lifelong_stage_with_remembered_paths_resumes_bit_identically(tmp_path):
+@pytest.mark.parametrize('remind_masters', [True, False])  # the paths train old masters
+def test_a_lifelong_stage_with_remembered_paths_resumes_bit_identically(tmp_path,
+                                                                        remind_masters):
     short = {'collect_steps': 100, 'env': {'max_episode_steps': 100}}  # cycles end on time
     first = build_trainer('hrl', fast(**short), ['make_soup'], seed=1,
                           out_dir=tmp_path / 'first')
     first.run(max_steps=400)
-    config = fast(remind_paths=True, remind_masters=True, **short)
+    config = fast(remind_paths=True, remind_masters=remind_masters, **short)
 
     def stage(name, resume=False):
         trainer = build_trainer('hrl', config, ['make_soup'], new_task='make_tea', seed=1,

@@ -567,9 +567,11 @@ class HRLTrainer(Trainer):
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()
         cfg = self.config
-        # reminded old masters are trained across cycles: their targets and optimisers count
+        # masters trained outside their own cycles (reminded, or kept on their paths and
+        # guarded ways by margin steps) carry their targets and optimisers across cycles
         state.update(self.agent.state_dict(
-            full_masters=not cfg.reset_master_each_cycle or cfg.remind_masters))
+            full_masters=not cfg.reset_master_each_cycle or cfg.remind_masters
+            or cfg.remind_paths or cfg.guard_stage_ways))
         state.update(master_remind_rng=json.dumps(self.master_remind_rng.bit_generator.state),
                      polish_rng=json.dumps(self.polish_rng.bit_generator.state),
                      old_paths={str(t): path.state_dict() for t, path in self.old_paths.items()},
