@@ -12,8 +12,9 @@
 # hrl_fast_settled_ways);
 # dqn_main_goal_walk: dqn_main imprinting its best stored ways, shortened the same way, with
 # the same cap, cells and both walks), each neural stage capped so that the job stays within
-# about ten minutes on two cores: the hierarchy at 20,000 environment steps, the flat agent,
-# whose steps cost about a quarter of the hierarchy's, at 15,000.
+# ten minutes on two cores: the hierarchy at 20,000 environment steps, the flat agent, whose
+# steps cost about a quarter of the hierarchy's and whose make_pasta takes longer to find,
+# at 60,000.
 name: main
 description: 'Whole curriculum, tabular references and efficient neural sets, one seed.'
 seeds: [0]
@@ -24,7 +25,7 @@ hparams:
   dqn_table: dqn_table
   hrl: hrl_fast_settled_ways
   dqn: dqn_main_goal_walk
-max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2e4, dqn: 1.5e4}
+max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2e4, dqn: 6e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
 threshold: 75
