@@ -116,7 +116,8 @@ def test_detour_table_matches_its_file():
                                   'fast_sets_alone', 'fast_omelette_seed1_long',
                                   'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound',
                                   'pasta_alone_pair_ways', 'world_open_house',
-                                  'goal_walk_open_house', 'settled_open_house'])
+                                  'goal_walk_open_house', 'settled_open_house',
+                                  'settled_alone'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -1536,3 +1537,32 @@ def test_the_settled_lifelong_sentences_are_quoted_from_their_files():
                     (4, '4.1.6', 'make_pasta'), (5, '4.1.4', 'make_pasta'),
                     (5, '4.1.5', 'make_pasta')]
     assert 'the five checks missed are make_pasta on seeds 4 and 5' in text
+
+
+def test_the_settled_tasks_alone_are_quoted_from_their_records():
+    def records(name):
+        found = json.loads((REPO / f'results/competence/{name}.json').read_text())['records']
+        return {(r['task'], r['seed']): r for r in found}
+    now, before = records('settled_alone'), records('pasta_alone_goal_walk_fixed')
+    text = ' '.join(README.split())
+    pasta = [now['make_pasta', seed] for seed in (0, 2)]
+    assert [r['threshold_steps'] for r in pasta] == [
+        before['make_pasta', seed]['threshold_steps'] for seed in (0, 2)]
+    earlier = [before['make_pasta', seed]['greedy_steps'] for seed in (0, 2)]
+    assert pasta[0]['greedy_steps'] == earlier[0] and pasta[1]['greedy_steps'] < earlier[1]
+    assert '(seed 0 at {:,}, seed 2 at {:,}) and is greedy-solved at {:,} and {:,} steps ' \
+        '({:.2f}x and {:.2f}x the optimum; seed 0 as before, seed 2 sooner than its {:,})'.format(
+            *(r['threshold_steps'] for r in pasta), *(r['greedy_steps'] for r in pasta),
+            *(r['greedy_length_ratio'] for r in pasta), earlier[1]) in text
+    omelette = now['make_omelette', 0]
+    assert '(threshold {:,}, greedy-solved at {:,}, {:.2f}x)'.format(
+        omelette['threshold_steps'], omelette['greedy_steps'],
+        omelette['greedy_length_ratio']) in text
+    fast = [r['threshold_steps'] for name in ('fast_sets_alone', 'fast_omelette_seed1_long')
+            for (task, _), r in records(name).items()
+            if task == 'make_omelette' and r['threshold_steps'] is not None]
+    assert len(fast) == 3 and f'met it at {min(fast):,}-{max(fast):,} steps on the three ' \
+        'seeds' in text
+    for task, seed in (('make_pasta', 1), ('make_omelette', 1), ('make_omelette', 2)):
+        assert now[task, seed]['threshold_steps'] is None
+        assert all(rate == 0 for _, rate in now[task, seed]['success_curve'])
