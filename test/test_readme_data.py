@@ -808,7 +808,7 @@ def test_the_flat_chain_table_and_counts_match_the_result_files():
         '27 old-task checks and ends 4.1.6 with 12 of 15 tasks at 100%, level with' in text
     for name, file in (('dqn_main_world_cells', 'flat_cells_2026-12-22T12-31_summary.json'),
                        ('dqn_main_world_ways', 'world_frontier_2026-12-22T12-16_summary.json'),
-                       ('dqn_main_goal_walk', 'summary.json'),
+                       ('dqn_main_goal_walk', GOAL_WALK_JOB.name),
                        ('dqn_main_pair_ways', 'pair_ways_2026-12-22T07-33_summary.json'),
                        ('dqn_main_short_ways', 'short_ways_2026-12-22T05-44_summary.json'),
                        ('dqn_main_imprint_cap', 'imprint_ways_cap_2026-12-22T03-06_summary.json'),
@@ -1331,10 +1331,35 @@ def test_the_settled_main_job_is_quoted_from_its_summary():
     assert f'its 4.1.2 takes {more:,.0f} more steps' in text
     seconds = before['run_time']['since_launch_s']
     assert f'`hrl_fast_guarded_goal_walk`), {seconds:.0f} s ({seconds / 600:.2f}x; [its' in text
-    for stage, agents in before['stages'].items():  # the other learners trained alike
-        for agent in ('hrl_table', 'dqn_table', 'dqn'):
-            assert [agents[agent][k] for k in ('steps', 'accuracy', 'retention')] == [
-                stages[stage][agent][k] for k in ('steps', 'accuracy', 'retention')]
+    flat_15k = json.loads((REPO / 'results/main_job/'
+                           'settled_flat_15k_2026-12-23T13-10_summary.json').read_text())
+    assert flat_15k['profile']['max_steps']['dqn'] == 15000
+    assert summary['profile']['max_steps']['dqn'] == 60000
+    fields = ('steps', 'accuracy', 'retention')
+    for stage in stages:  # the flat cap alone changed: the hierarchy trained alike
+        for agent in ('hrl_table', 'dqn_table', 'hrl'):
+            assert [flat_15k['stages'][stage][agent][k] for k in fields] == [
+                stages[stage][agent][k] for k in fields]
+        for agent in ('hrl_table', 'dqn_table', 'dqn'):  # and the goal-walk job's others
+            assert [before['stages'][stage][agent][k] for k in fields] == [
+                flat_15k['stages'][stage][agent][k] for k in fields]
+    seconds = flat_15k['run_time']['since_launch_s']
+    assert f'whose hierarchy trained exactly as in this one (a test checks it), {seconds:.0f} ' \
+        f's ({seconds / 600:.2f}x; [its' in text
+    for stage, wording in (('4.1.1', "4.1.1 at {:,.0f} steps (0.67x the Q table's {:,.0f})"),
+                           ('4.1.2', "4.1.2 at {:,.0f} ({:.2f}x the table's {:,.0f})"),
+                           ('4.1.3', "4.1.3 at {:,.0f} ({:.2f}x the table's {:,.0f})"),
+                           ('4.1.4', "4.1.4 at {:,.0f} ({:.2f}x the table's {:,.0f})"),
+                           ('4.1.5', "4.1.5 at {:,.0f} ({:.2f}x the table's {:,.0f})"),
+                           ('4.1.6', "4.1.6 at {:,.0f} ({:.2f}x the table's {:,.0f})")):
+        steps, table = stages[stage]['dqn']['steps'][0], stages[stage]['dqn_table']['steps'][0]
+        args = (steps, table) if stage == '4.1.1' else (steps, steps / table, table)
+        assert wording.format(*args) in text, stage
+    assert all(stages[s]['dqn']['accuracy'] == [100.0] for s in stages)
+    assert [stages[s]['dqn']['retention'][0] for s in ('4.1.4', '4.1.5', '4.1.6')] == \
+        [[2, 2], [3, 3], [4, 4]]
+    inside = 60000 - stages['4.1.2']['dqn']['steps'][0]
+    assert f'Its 4.1.2 comes {inside:,.0f} steps inside the cap' in text
 
 
 SETTLE_SETS = ('hrl_fast_guarded_goal_walk', 'hrl_fast_margin_weight_10',
@@ -1510,8 +1535,9 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
         if 'hrl_fast_settled_ways' not in path:  # no other neural chain met 4.1.3
             assert json.loads(pathlib.Path(path).read_text())['steps_to_threshold'] is None
     for path in (REPO / 'results/main_job').glob('*summary.json'):
-        if path.name != 'summary.json':  # nor any earlier main job's neural agent
-            stage = json.loads(path.read_text())['stages']['4.1.3']
+        job = json.loads(path.read_text())
+        if job['profile']['hparams'].get('hrl') != 'hrl_fast_settled_ways':
+            stage = job['stages']['4.1.3']  # nor any earlier main job's neural agent
             assert all(not stage[agent]['steps'] for agent in ('hrl', 'dqn') if agent in stage)
 
 
