@@ -178,14 +178,15 @@ def planned_path(trainer, task) -> ReplayBuffer:
     return path
 
 
-@pytest.mark.parametrize('remind_masters', [True, False])  # the paths train old masters
-def test_a_lifelong_stage_with_remembered_paths_resumes_bit_identically(tmp_path,
-                                                                        remind_masters):
+@pytest.mark.parametrize('changes', [
+    {'remind_masters': True}, {'remind_masters': False},  # the paths train old masters
+    {'settle_ways': True, 'path_margin_weight': 10.0}])
+def test_a_lifelong_stage_with_remembered_paths_resumes_bit_identically(tmp_path, changes):
     short = {'collect_steps': 100, 'env': {'max_episode_steps': 100}}  # cycles end on time
     first = build_trainer('hrl', fast(**short), ['make_soup'], seed=1,
                           out_dir=tmp_path / 'first')
     first.run(max_steps=400)
-    config = fast(remind_paths=True, remind_masters=remind_masters, **short)
+    config = fast(remind_paths=True, **changes, **short)
 
     def stage(name, resume=False):
         trainer = build_trainer('hrl', config, ['make_soup'], new_task='make_tea', seed=1,
@@ -197,7 +198,10 @@ def test_a_lifelong_stage_with_remembered_paths_resumes_bit_identically(tmp_path
             trainer.old_paths[soup.id] = planned_path(trainer, soup)
         return trainer
     whole = stage('whole')
-    whole.run(max_steps=300)
+    progress = []
+    whole.run(max_steps=300, on_progress=progress.append)
+    if config['settle_ways']:  # the planned path's choices had to be settled
+        assert any(p['settle_rounds'] for p in progress)
     part = stage('part')
     part.run(max_steps=100)
     part.save()

@@ -4,10 +4,6 @@ import numpy as np
 import pytest
 from test_dqn import learner
 from test_goal_walk import goal_set, know_the_way
-from test_hrl_fast import fast, planned_path
-import torch
-
-from hrl_agent.learn import checkpoint
 
 from hrl_agent.learn.config import load_hparams
 from hrl_agent.learn.metrics import greedy_episode
@@ -86,38 +82,3 @@ def test_settling_stops_at_its_cap_and_is_off_without_the_switch(world, planner,
     assert trainer._settle_ways(task) == 3  # never leading: the cap ends it
     _, _, (progress,) = walked_trainer(world, planner, settle_set(settle_ways=False))
     assert 'settle_rounds' not in progress
-
-
-def test_a_settling_lifelong_stage_resumes_bit_identically(tmp_path):
-    short = {'collect_steps': 100, 'env': {'max_episode_steps': 100}}  # cycles end on time
-    first = build_trainer('hrl', fast(**short), ['make_soup'], seed=1,
-                          out_dir=tmp_path / 'first')
-    first.run(max_steps=400)
-    config = fast(remind_paths=True, settle_ways=True, path_margin_weight=10.0, **short)
-
-    def stage(name, resume=False):
-        trainer = build_trainer('hrl', config, ['make_soup'], new_task='make_tea', seed=1,
-                                init_checkpoint=tmp_path / 'first', out_dir=tmp_path / name,
-                                resume=resume)
-        if not resume:  # so short a first stage leaves make_soup unsolved: give it a path
-            soup = trainer.old_tasks[0]
-            trainer.old_paths[soup.id] = planned_path(trainer, soup)
-        return trainer
-    rounds = []
-    whole = stage('whole')
-    whole.run(max_steps=300, on_progress=lambda p: rounds.append(p['settle_rounds']))
-    assert any(rounds)  # the planned path's choices had to be settled
-    part = stage('part')
-    part.run(max_steps=100)
-    part.save()
-    resumed = stage('part', resume=True)
-    resumed.run(max_steps=300)
-    a = checkpoint.load(whole.save(tmp_path / 'a.pt'))
-    b = checkpoint.load(resumed.save(tmp_path / 'b.pt'))
-    assert a['steps'] == b['steps']
-    soup = str(whole.old_tasks[0].id)
-    for net_a, net_b in [(x['online'], y['online']) for x, y in
-                         zip(a['subpolicies'], b['subpolicies'])] + \
-            [(a['masters'][soup]['online'], b['masters'][soup]['online'])]:
-        for name, tensor in net_a.items():
-            assert torch.equal(tensor, net_b[name]), name
