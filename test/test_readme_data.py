@@ -745,24 +745,30 @@ def flat_chain(name: str, seed: int) -> dict:
     return {stage: json.loads((folder / f'{stage}.json').read_text()) for stage in FLAT_STAGES}
 
 
+def flat_chain_rows(name: str, label: str) -> tuple:
+    """A flat chain table's rows for seeds 0-2 of ``name``, and (thresholds, kept, solved)."""
+    rows, met, kept, final = [], 0, 0, 0
+    for seed in range(3):
+        results = flat_chain(name, seed)
+        assert {r['seed'] for r in results.values()} == {seed}
+        reached = [stage for stage, r in results.items() if r['steps_to_threshold']]
+        retained = [results[stage]['retention'] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+        solved = sum(e['accuracy'] >= 100 for e in results['4.1.6']['evaluation'].values())
+        rows.append([label, str(seed), ', '.join(reached),
+                     ' / '.join(f"{r['accuracy']:.0f}" for r in results.values()),
+                     ', '.join('{}/{}'.format(*r) for r in retained), f'{solved}/5'])
+        met, kept, final = met + len(reached), kept + sum(r[0] for r in retained), \
+            final + solved
+    return rows, (met, kept, final)
+
+
 def test_the_flat_chain_table_and_counts_match_the_result_files():
     expected, totals = [], {}
     for name in ('dqn_main_imprint', 'dqn_main_imprint_cap', 'dqn_main_short_ways',
                  'dqn_main_pair_ways', 'dqn_main_world_ways', 'dqn_main_world_cells',
                  'dqn_main_goal_walk'):
-        met = kept = final = 0
-        for seed in range(3):
-            results = flat_chain(name, seed)
-            assert {r['seed'] for r in results.values()} == {seed}
-            reached = [stage for stage, r in results.items() if r['steps_to_threshold']]
-            retained = [results[stage]['retention'] for stage in ('4.1.4', '4.1.5', '4.1.6')]
-            solved = sum(e['accuracy'] >= 100 for e in results['4.1.6']['evaluation'].values())
-            expected.append([f'`{name}`', str(seed), ', '.join(reached),
-                             ' / '.join(f"{r['accuracy']:.0f}" for r in results.values()),
-                             ', '.join('{}/{}'.format(*r) for r in retained), f'{solved}/5'])
-            met, kept, final = met + len(reached), kept + sum(r[0] for r in retained), \
-                final + solved
-        totals[name] = (met, kept, final)
+        rows, totals[name] = flat_chain_rows(name, f'`{name}`')
+        expected += rows
     assert table_after('<!-- flat chain: results/lifelong/main_chain -->') == expected
     assert totals == {'dqn_main_imprint': (3, 10, 7), 'dqn_main_imprint_cap': (6, 13, 7),
                       'dqn_main_short_ways': (6, 20, 10), 'dqn_main_pair_ways': (7, 21, 11),
