@@ -1538,7 +1538,8 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
         f"{rows[0][3].split(' / ')[0]} and {rows[2][3].split(' / ')[0]} steps, greedy-solved " \
         f"at {rows[0][3].split(' / ')[1]} and {rows[2][3].split(' / ')[1]})" in text
     for path in glob.glob(str(REPO / 'results/lifelong/main_chain/*/seed*/4.1.3.json')):
-        if 'hrl_fast_settled_ways' not in path:  # no other neural chain met 4.1.3
+        if not any(name in path for name in ('hrl_fast_settled_ways', 'dqn_main_goal_walk_60k')):
+            # no earlier neural chain met 4.1.3
             assert json.loads(pathlib.Path(path).read_text())['steps_to_threshold'] is None
     for path in (REPO / 'results/main_job').glob('*summary.json'):
         job = json.loads(path.read_text())
@@ -1598,3 +1599,23 @@ def test_the_settled_tasks_alone_are_quoted_from_their_records():
     for task, seed in (('make_pasta', 1), ('make_omelette', 1), ('make_omelette', 2)):
         assert now[task, seed]['threshold_steps'] is None
         assert all(rate == 0 for _, rate in now[task, seed]['success_curve'])
+
+
+def test_the_flat_chains_at_the_main_cap_are_quoted_from_their_result_files():
+    rows, totals = flat_chain_rows('dqn_main_goal_walk_60k', '`dqn_main_goal_walk`, 60,000 steps')
+    assert table_after('<!-- flat chain 60k: results/lifelong/main_chain -->') == rows
+    _, before = flat_chain_rows('dqn_main_goal_walk', '')
+    text = ' '.join(README.split())
+    assert 'The three chains meet {} of 18 thresholds, keep {} of 27 old-task checks and end ' \
+        'with {} of 15 tasks at 100% (the same set at 15,000 steps, run before the `best_way` ' \
+        'fix: {}, {} and {})'.format(*totals, *before) in text
+    job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    chains = [flat_chain('dqn_main_goal_walk_60k', seed) for seed in range(3)]
+    assert [chains[0][s]['steps_to_threshold'] for s in FLAT_STAGES] == [
+        job[s]['dqn']['steps'][0] for s in FLAT_STAGES]  # seed 0: the main job's own
+    assert all(r['profile'] == 'main' for r in chains[0].values())
+    assert f"Seed 1 meets 4.1.2 at {chains[1]['4.1.2']['steps_to_threshold']:,} steps" in text
+    assert [s for s in FLAT_STAGES if not chains[1][s]['steps_to_threshold']] == ['4.1.3']
+    assert [s for s in FLAT_STAGES if not chains[2][s]['steps_to_threshold']] == [
+        '4.1.2', '4.1.3', '4.1.4', '4.1.5']
+    assert chains[2]['4.1.6']['evaluation']['make_pasta']['accuracy'] == 100
