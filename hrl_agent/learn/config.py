@@ -287,6 +287,11 @@ class HRLConfig:
     read from every task's stored transitions, not the task's own only (the world is the
     same for all tasks; a new task's few episodes may not show the shortest route); the
     goal's flags still come from the task's own."""
+    shorten_near_cells: bool = False
+    """With ``shorten_ways``: an edit may also take a fact step from a cell one known move
+    from those its action was seen working at (``shortcuts.StoredModel.near_cells``: an
+    appliance usually has more than one side, and a way found by exploring seldom shows
+    the nearest); a guess that failed in the world is not planned again."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take; one cut by it
     while it still found shorter ways is taken up again at the next recording."""
@@ -441,6 +446,8 @@ class HRLConfig:
                  self.shorten_pairs, 'false without shorten_ways (it widens its edits)')
         _require(not self.shorten_all_tasks or self.shorten_ways, 'shorten_all_tasks',
                  self.shorten_all_tasks, 'false without shorten_ways (it widens its model)')
+        _require(not self.shorten_near_cells or self.shorten_ways, 'shorten_near_cells',
+                 self.shorten_near_cells, 'false without shorten_ways (it widens its model)')
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
                  'reset_old_masters', self.reset_old_masters,
                  "false with master_init 'random' (the old tasks would get random masters)")
@@ -540,6 +547,9 @@ class DQNConfig:
     shorten_all_tasks: bool = False
     """With ``shorten_ways``: moves and action cells read from every task's rows of the
     buffer (``HRLConfig.shorten_all_tasks``)."""
+    shorten_near_cells: bool = False
+    """With ``shorten_ways``: fact steps also tried one known move from where their action
+    was seen working (``HRLConfig.shorten_near_cells``)."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take
     (``HRLConfig.shorten_budget``)."""
@@ -584,6 +594,8 @@ class DQNConfig:
                  self.shorten_pairs, 'false without shorten_ways (it widens its edits)')
         _require(not self.shorten_all_tasks or self.shorten_ways, 'shorten_all_tasks',
                  self.shorten_all_tasks, 'false without shorten_ways (it widens its model)')
+        _require(not self.shorten_near_cells or self.shorten_ways, 'shorten_near_cells',
+                 self.shorten_near_cells, 'false without shorten_ways (it widens its model)')
         _require(not self.cap_unsolved or self.q.count_optimism, 'cap_unsolved',
                  self.cap_unsolved, 'false without q.count_optimism (it caps tried actions '
                  'below the untried ones)')

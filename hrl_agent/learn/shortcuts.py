@@ -10,7 +10,9 @@ fact step dropped; one moved elsewhere in the order. An edit is only a guess: it
 in the world from the start, every step counted, and kept only where it reaches the goal in
 fewer steps than the best way so far. On the way a fact step that leaves the state as it
 was is passed over (the edit made it needless, or impossible), a move that does ends the
-try (the move graph was wrong).
+try (the move graph was wrong). With ``near_cells`` an action may also be tried one known
+move away from where it was seen working (an appliance is usually reachable from more than
+one cell); a failed guess is not guessed again.
 """
 
 import collections
@@ -33,9 +35,12 @@ class StoredModel:
     :param world_rows: rows of the same form that the moves and the actions' cells are
         read from instead (every task's, since the world is one); the goal's flags still
         come from ``rows``
+    :param near_cells: ``likely_cells`` also names the cells one known move from those an
+        action was seen working at
     """
 
-    def __init__(self, rows: dict, world_rows: dict | None = None):
+    def __init__(self, rows: dict, world_rows: dict | None = None, near_cells: bool = False):
+        self.near_cells = near_cells
         world = rows if world_rows is None else world_rows
         obs, next_obs = np.asarray(world['obs']), np.asarray(world['next_obs'])
         actions = np.asarray(world['action'], np.int64)
@@ -58,30 +63,51 @@ class StoredModel:
         reached = np.asarray(rows['next_obs'])[np.asarray(rows['terminated'], bool)][:, FACTS]
         self.goal_flags = tuple((int(i), int(reached[0, i])) for i in range(reached.shape[1])
                                 if len(reached) and (reached[:, i] == reached[0, i]).all())
-        self._trees = {}
+        self._neighbours = collections.defaultdict(set)  # cell -> cells one move either way
+        for source, moves in self.moves.items():
+            for after in moves.values():
+                self._neighbours[source].add(after)
+                self._neighbours[after].add(source)
+        self._trees, self._depths = {}, {}
 
     def _tree(self, source) -> dict:
         """Breadth-first predecessors from ``source``: cell -> (previous cell, action)."""
         tree = self._trees.get(source)
         if tree is None:
             tree, frontier = {source: None}, collections.deque([source])
+            depths = {source: 0}
             while frontier:
                 cell = frontier.popleft()
                 for action, after in sorted(self.moves.get(cell, {}).items()):
                     if after not in tree:
                         tree[after] = (cell, action)
+                        depths[after] = depths[cell] + 1
                         frontier.append(after)
-            self._trees[source] = tree
+            self._trees[source], self._depths[source] = tree, depths
         return tree
+
+    def distance(self, source, target) -> int | None:
+        """The number of moves of a shortest known route, or None if the graph has none."""
+        if source not in self._depths:
+            self._tree(source)
+        return self._depths[source].get(target)
+
+    def neighbours(self, cell) -> set:
+        """The cells one known move from ``cell``, either way."""
+        return self._neighbours.get(cell, set())
 
     def likely_cells(self, action) -> set:
         """Cells ``action`` was seen to change a fact at, and those it may.
 
         Those it may: the cells where any action seen working at one of its cells was seen
-        working too (the same appliance's other sides, most likely).
+        working too (the same appliance's other sides, most likely), and with
+        ``near_cells`` those one known move from its own.
         """
         own = self.action_cells.get(action, set())
-        return own.union(*(cells for cells in self.action_cells.values() if cells & own))
+        likely = own.union(*(cells for cells in self.action_cells.values() if cells & own))
+        if self.near_cells:
+            likely = likely.union(*(self.neighbours(cell) for cell in own))
+        return likely
 
     def route(self, source, target) -> list | None:
         """The move actions of a shortest known route, or None if the graph has none."""
@@ -111,6 +137,7 @@ class WayShortener:
         self.budget, self.move_pairs = budget, move_pairs
         self.used = 0
         self.refuted = set()  # (cell, action): a likely cell where the action did nothing
+        self._option_cache = {}  # (cell, action) -> plan's options; cleared as the model learns
 
     def cell_of(self, state) -> tuple:
         obs = self.observe(state)
@@ -156,20 +183,28 @@ class WayShortener:
         best = {start_cell: (0, ())}  # layer by layer: chosen cell -> (length, steps so far)
         for cell, action, flags in steps:
             layer = {}
-            options = {cell} | {option for option in model.likely_cells(action)
-                                if (option, action) not in self.refuted}
-            for option in sorted(options):
+            for option in self._options(cell, action):
                 for before, (length, chosen) in best.items():
-                    route = model.route(before, option)
-                    if route is None:
+                    moves = model.distance(before, option)
+                    if moves is None:
                         continue
-                    total = length + len(route) + 1
+                    total = length + moves + 1
                     if option not in layer or total < layer[option][0]:
                         layer[option] = (total, chosen + ((option, action, flags),))
             if not layer:
                 return np.inf, None
             best = layer
         return min(best.values())
+
+    def _options(self, cell, action) -> list:
+        """The cells ``plan`` may take ``action`` from, in order: its own and the likely."""
+        key = (cell, action)
+        options = self._option_cache.get(key)
+        if options is None:
+            options = self._option_cache[key] = sorted(
+                {cell} | {option for option in self.model.likely_cells(action)
+                          if (option, action) not in self.refuted})
+        return options
 
     def execute(self, start, steps) -> tuple | None:
         """Take ``steps`` in the world: (states, actions) of the way if it reached the goal.
@@ -189,13 +224,18 @@ class WayShortener:
                 if after == state:
                     if move != action:
                         return None
-                    if cell not in self.model.action_cells.get(action, ()) and \
-                            self.facts_of(state) in self.model.worked.get(action, ()):
-                        self.refuted.add((cell, action))  # it worked from these facts
+                    if cell not in self.model.action_cells.get(action, ()) and (
+                            self.model.near_cells or
+                            self.facts_of(state) in self.model.worked.get(action, ())):
+                        # it worked from these facts (or, guessing near cells, may have)
+                        self.refuted.add((cell, action))
+                        self._option_cache.clear()
                         return None
                     break
-                if move == action:
+                if move == action and cell not in self.model.action_cells[action]:
                     self.model.action_cells[action].add(cell)
+                    self._option_cache.clear()
+                if move == action:
                     self.model.worked[action].add(self.facts_of(state))
                 states.append(after)
                 actions.append(move)

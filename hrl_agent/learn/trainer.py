@@ -232,7 +232,8 @@ class Trainer:
             return next_state, done
         budget = self.config.shorten_budget
         world_rows = all_rows() if self.config.shorten_all_tasks else None
-        shortener = WayShortener(StoredModel(stored_rows(), world_rows), step,
+        model = StoredModel(stored_rows(), world_rows, near_cells=self.config.shorten_near_cells)
+        shortener = WayShortener(model, step,
                                  lambda state: self._observe(state, task.id)[1], budget,
                                  move_pairs=self.config.shorten_pairs)
         states, shorter = shortener.shorten(states, list(actions))
