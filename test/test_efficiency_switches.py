@@ -518,12 +518,24 @@ def test_shorten_all_tasks_reads_the_model_from_the_whole_buffer(monkeypatch, al
     assert seen == [(lengths[0], whole), (lengths[1], whole)]
 
 
+@pytest.mark.parametrize('near_cells', [False, True])
+def test_shorten_near_cells_reaches_the_shorteners_model(monkeypatch, near_cells):
+    seen = record_stored_models(monkeypatch, near_cells=True)
+    config = imprinting_dqn(shorten_ways=True, shorten_near_cells=near_cells)
+    trainer = build_trainer('dqn', config, ['clean_stove'], seed=0)
+    length = store_padded_plan(trainer, 'clean_stove')
+    trainer._record_ways()
+    assert len(trainer.ways[trainer.train_tasks[0].id]) < length
+    assert [entry[-1] for entry in seen] == [near_cells]
+
+
 def test_shorten_ways_without_imprint_way_is_refused():
     with pytest.raises(ValueError, match='shorten_ways'):
         dataclasses.replace(load_hparams('dqn_main', 'dqn'), shorten_ways=True)
 
 
-@pytest.mark.parametrize('key', ['shorten_pairs', 'shorten_all_tasks'])
+@pytest.mark.parametrize('key', ['shorten_pairs', 'shorten_all_tasks',
+                                 'shorten_near_cells'])
 def test_a_shortening_switch_without_shorten_ways_is_refused(key):
     with pytest.raises(ValueError, match=key):
         dataclasses.replace(load_hparams('dqn_main_short_ways', 'dqn'), shorten_ways=False,

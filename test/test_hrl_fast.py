@@ -516,7 +516,19 @@ def test_shorten_all_tasks_reads_the_model_from_every_tasks_buffer(monkeypatch, 
     assert seen == [(sizes[stove.id], sum(sizes.values()) if all_tasks else None)]
 
 
-@pytest.mark.parametrize('key', ['shorten_pairs', 'shorten_all_tasks'])
+@pytest.mark.parametrize('near_cells', [False, True])
+def test_shorten_near_cells_reaches_the_shorteners_model(monkeypatch, near_cells):
+    seen = record_stored_models(monkeypatch, near_cells=True)
+    config = fast(imprint_new_way=True, shorten_ways=True, shorten_near_cells=near_cells)
+    trainer = build_trainer('hrl', config, ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    padded = store_padded_episode(trainer, stove)
+    assert len(trainer._known_way(stove, trainer.world.initial_state())) < padded
+    assert [entry[-1] for entry in seen] == [near_cells]
+
+
+@pytest.mark.parametrize('key', ['shorten_pairs', 'shorten_all_tasks',
+                                 'shorten_near_cells'])
 def test_a_shortening_switch_without_shorten_ways_is_refused(key):
     with pytest.raises(ValueError, match=key):
         load_hparams(fast(**{key: True}), 'hrl')

@@ -276,3 +276,89 @@ def test_a_likely_cell_is_tried_and_refuted_where_the_action_worked_from_those_f
     assert planned[0] == cabinet
     found = shortener.execute(start, [planned])
     assert found is None and shortener.used == distance[near] + 1 + distance[cabinet] + 1
+
+
+def way_rows(world, task, actions) -> tuple:
+    """(states, rows) of ``actions`` from the start, which reach ``task``'s goal."""
+    states = [world.initial_state()]
+    for action in actions:
+        states.append(world.step(states[-1], action)[0])
+    assert task.holds(world.facts(states[-1]))
+    return states, rows_of(world, [(s, a, n, i == len(actions) - 1) for i, (s, a, n) in
+                                   enumerate(zip(states, actions, states[1:]))], task.id)
+
+
+def with_every_move(world, rows, task) -> dict:
+    """``rows`` and the four moves from every floor cell (no other action's cells)."""
+    moves = rows_of(world, [(world.encode(cell), a, world.step(world.encode(cell), a)[0], False)
+                            for cell in sorted(world.layout.reachable) for a in range(4)],
+                    task.id)
+    return {name: np.concatenate([rows[name], moves[name]]) for name in rows}
+
+
+def test_near_cells_add_the_cells_one_known_move_from_an_actions_own(world):
+    task = world.recipes.task('clean_stove')
+    start = world.initial_state()
+    door = world.cell(start)
+    rows = rows_of(world, [(start, Action.OPEN_DOOR, start | 1, False)], task.id)
+    every = with_every_move(world, rows, task)
+    plain, near = StoredModel(rows, every), StoredModel(rows, every, near_cells=True)
+    assert plain.likely_cells(Action.OPEN_DOOR) == {door}
+    x, y = door
+    expected = {door} | {c for c in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1))
+                         if c in world.layout.reachable}
+    assert near.likely_cells(Action.OPEN_DOOR) == expected != {door}
+    assert near.neighbours(door) == expected - {door}
+
+
+def test_steps_taken_from_far_sides_are_moved_to_near_ones_only_with_near_cells(world):
+    task = world.recipes.task('make_pancakes')
+    names = {name: action for action, name in enumerate(ACTION_NAMES)}
+    # a 20-step way a run found (16 is the optimum): the frying pan and the eggs fetched one
+    # cell further along their cupboards than needed
+    actions = [names[name] for name in (
+        'move_up', 'move_right', 'get_frying_pan', 'move_left', 'move_left', 'open_door',
+        'get_milk', 'get_pancake_mix', 'move_left', 'get_eggs', 'move_right', 'close_door',
+        'move_right', 'whisk', 'move_down', 'add_and_mix', 'turn_on_fire', 'heat_up', 'flip',
+        'turn_off_fire')]
+    states, own = way_rows(world, task, actions)
+    every = with_every_move(world, own, task)
+    lengths = []
+    for near_cells in (False, True):
+        step, calls = counted_step(world, task)
+        shortener = WayShortener(StoredModel(own, every, near_cells=near_cells), step,
+                                 observer(world, task), 10_000, move_pairs=True)
+        found = shortener.shorten(states, actions)
+        assert replayed(world, task, *found) and shortener.used == len(calls)
+        lengths.append(len(found[1]))
+    optimal = Planner(world).distance(world.initial_state(), task.id)
+    assert lengths == [len(actions), optimal] and optimal < len(actions)
+    assert shortener.refuted  # guesses failed on the way, and were dropped
+
+
+def test_a_near_guess_that_fails_is_refuted_and_the_actions_own_cell_planned(world):
+    task = world.recipes.task('clean_stove')
+    start = world.initial_state()
+    walk = Planner(world).walk
+    distance = {c: len(walk(world.cell(start), c)) for c in world.layout.reachable}
+
+    def opens(cell):
+        state = world.encode(cell)
+        return world.step(state, Action.OPEN_DOOR)[0] != state
+    cabinet = min((c for c in distance if opens(c)), key=distance.get)
+    door = world.encode(cabinet)
+    rows = rows_of(world, [(door, Action.OPEN_DOOR, world.encode(cabinet, 1), False)], task.id)
+    model = StoredModel(rows, with_every_move(world, rows, task), near_cells=True)
+    guesses = {c for c in model.neighbours(cabinet)
+               if not opens(c) and distance[c] < distance[cabinet]}
+    assert guesses  # nearer cells where the door does not open
+    step, _ = counted_step(world, task)
+    shortener = WayShortener(model, step, observer(world, task), budget=10_000)
+    wanted = [(cabinet, Action.OPEN_DOOR, ((0, 1),))]
+    for _ in guesses:
+        _, (planned,) = shortener.plan(world.cell(start), wanted)
+        assert planned[0] in guesses
+        assert shortener.execute(start, [planned]) is None
+    assert shortener.refuted == {(cell, Action.OPEN_DOOR) for cell in guesses}
+    _, (planned,) = shortener.plan(world.cell(start), wanted)
+    assert planned[0] == cabinet
