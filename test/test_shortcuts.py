@@ -336,7 +336,7 @@ def test_steps_taken_from_far_sides_are_moved_to_near_ones_only_with_near_cells(
     assert shortener.refuted  # guesses failed on the way, and were dropped
 
 
-def test_a_near_guess_that_fails_is_refuted_and_the_actions_own_cell_planned(world):
+def test_a_near_guess_that_fails_is_refuted_and_taken_from_the_actions_own_cell(world):
     task = world.recipes.task('clean_stove')
     start = world.initial_state()
     walk = Planner(world).walk
@@ -358,7 +358,11 @@ def test_a_near_guess_that_fails_is_refuted_and_the_actions_own_cell_planned(wor
     for _ in guesses:
         _, (planned,) = shortener.plan(world.cell(start), wanted)
         assert planned[0] in guesses
-        assert shortener.execute(start, [planned]) is None
+        used = shortener.used
+        assert shortener.execute(start, [planned]) is None  # the door opened: not the goal
+        # and the step was taken from the cabinet's own cell after the guess failed
+        assert shortener.used - used == distance[planned[0]] + 1 + len(
+            walk(planned[0], cabinet)) + 1
     assert shortener.refuted == {(cell, Action.OPEN_DOOR) for cell in guesses}
     _, (planned,) = shortener.plan(world.cell(start), wanted)
     assert planned[0] == cabinet

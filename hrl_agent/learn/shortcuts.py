@@ -211,38 +211,61 @@ class WayShortener:
 
         A fact step that changes nothing is skipped (the edit made it needless or
         impossible; the way leaves it out, as it left the state as it was); a move that
-        changes nothing ends the try, as does running out of budget.
+        changes nothing ends the try, as does running out of budget, and so does a likely
+        cell refuted, except with ``near_cells``, where the step is then taken from the
+        nearest cell its action was seen working at.
         """
-        states, actions, state = [start], [], start
+        states, actions = [start], []
         for cell, action, _ in steps:
-            route = self.model.route(self.cell_of(state), cell)
-            for move in route + [action]:
-                if self.used >= self.budget:
-                    return None
-                self.used += 1
-                after, done = self.step(state, move)
-                if after == state:
-                    if move != action:
-                        return None
-                    if cell not in self.model.action_cells.get(action, ()) and (
-                            self.model.near_cells or
-                            self.facts_of(state) in self.model.worked.get(action, ())):
-                        # it worked from these facts (or, guessing near cells, may have)
-                        self.refuted.add((cell, action))
-                        self._option_cache.clear()
-                        return None
-                    break
-                if move == action and cell not in self.model.action_cells[action]:
-                    self.model.action_cells[action].add(cell)
-                    self._option_cache.clear()
-                if move == action:
-                    self.model.worked[action].add(self.facts_of(state))
-                states.append(after)
-                actions.append(move)
-                state = after
-                if done:
-                    return states, actions
+            outcome = self._walk_and_act(cell, action, states, actions)
+            if outcome == 'refuted' and self.model.near_cells:
+                here = self.cell_of(states[-1])
+                known = [(self.model.distance(here, own), own)
+                         for own in self.model.action_cells.get(action, ())]
+                known = sorted(pair for pair in known if pair[0] is not None)
+                if known:
+                    outcome = self._walk_and_act(known[0][1], action, states, actions)
+            if outcome == 'done':
+                return states, actions
+            if outcome not in ('acted', 'skipped'):
+                return None
         return None
+
+    def _walk_and_act(self, cell, action, states: list, actions: list) -> str:
+        """Walk to ``cell`` and take ``action``, appending to the way's states and actions.
+
+        'done' (the goal reached), 'acted', 'skipped' (the action changed nothing),
+        'refuted' (nor will it from this likely cell), 'lost' (a move changed nothing) or
+        'spent' (the budget).
+        """
+        state = states[-1]
+        for move in self.model.route(self.cell_of(state), cell) + [action]:
+            if self.used >= self.budget:
+                return 'spent'
+            self.used += 1
+            after, done = self.step(state, move)
+            if after == state:
+                if move != action:
+                    return 'lost'
+                if cell not in self.model.action_cells.get(action, ()) and (
+                        self.model.near_cells or
+                        self.facts_of(state) in self.model.worked.get(action, ())):
+                    # it worked from these facts (or, guessing near cells, may have)
+                    self.refuted.add((cell, action))
+                    self._option_cache.clear()
+                    return 'refuted'
+                return 'skipped'
+            if move == action and cell not in self.model.action_cells[action]:
+                self.model.action_cells[action].add(cell)
+                self._option_cache.clear()
+            if move == action:
+                self.model.worked[action].add(self.facts_of(state))
+            states.append(after)
+            actions.append(move)
+            state = after
+            if done:
+                return 'done'
+        return 'acted'
 
     def edits(self, steps: list) -> list:
         """(dropped, fact steps) of every candidate: the way's own, one step dropped or moved.
