@@ -485,6 +485,28 @@ def test_shorten_ways_stores_a_shorter_way_counts_its_steps_and_keeps_it(tmp_pat
     assert (later.shortened, later.shortening_steps) == (trainer.shortened, 0)
 
 
+def test_near_cell_guesses_refuted_are_kept_across_shortenings_resumes_and_stages(tmp_path):
+    config = fast(imprint_new_way=True, shorten_ways=True, shorten_near_cells=True)
+    trainer = build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run')
+    stove = trainer.train_tasks[0]
+    padded = store_padded_episode(trainer, stove)
+    start = trainer.world.initial_state()
+    assert len(trainer._known_way(stove, start)) < padded
+    refuted = set(trainer.refuted_cells)
+    assert refuted  # guesses near the cabinet and the stove that failed
+    trainer.save()
+    resumed = build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run',
+                            resume=True)
+    later = build_trainer('hrl', config, ['clean_stove'], new_task='make_soup', seed=0,
+                          init_checkpoint=tmp_path / 'run', out_dir=tmp_path / 'later')
+    assert resumed.refuted_cells == later.refuted_cells == refuted
+    plain = build_trainer('hrl', fast(imprint_new_way=True, shorten_ways=True),
+                          ['clean_stove'], seed=0)
+    store_padded_episode(plain, plain.train_tasks[0])
+    plain._known_way(plain.train_tasks[0], start)
+    assert plain.refuted_cells == set()  # without near cells each shortening has its own
+
+
 @pytest.mark.parametrize('pairs', [False, True])
 def test_shorten_pairs_lets_the_shortener_move_pairs_of_steps(monkeypatch, pairs):
     from hrl_agent.learn import trainer as trainer_module

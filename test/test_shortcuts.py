@@ -366,3 +366,28 @@ def test_a_near_guess_that_fails_is_refuted_and_taken_from_the_actions_own_cell(
     assert shortener.refuted == {(cell, Action.OPEN_DOOR) for cell in guesses}
     _, (planned,) = shortener.plan(world.cell(start), wanted)
     assert planned[0] == cabinet
+
+
+def test_a_near_guess_is_not_refuted_where_the_actions_own_cell_fails_too(world):
+    task = world.recipes.task('clean_stove')
+    start = world.initial_state()
+    walk = Planner(world).walk
+    distance = {c: len(walk(world.cell(start), c)) for c in world.layout.reachable}
+
+    def opens(cell):
+        state = world.encode(cell)
+        return world.step(state, Action.OPEN_DOOR)[0] != state
+    cabinet = min((c for c in distance if opens(c)), key=distance.get)
+    opened = world.step(world.encode(cabinet), Action.OPEN_DOOR)[0]
+    cloth = world.step(opened, Action.GET_CLEANING_CLOTH)[0]
+    assert cloth != opened  # the cloth is taken from the open cabinet
+    rows = rows_of(world, [(opened, Action.GET_CLEANING_CLOTH, cloth, False)], task.id)
+    model = StoredModel(rows, with_every_move(world, rows, task), near_cells=True)
+    refuted = {((0, 0), Action.FLIP)}  # the caller's, kept across shortenings
+    step, _ = counted_step(world, task)
+    shortener = WayShortener(model, step, observer(world, task), 10_000, refuted=refuted)
+    wanted = [(cabinet, Action.GET_CLEANING_CLOTH, ())]
+    _, (planned,) = shortener.plan(world.cell(start), wanted)
+    assert planned[0] != cabinet  # a nearer guess
+    assert shortener.execute(start, [planned]) is None  # the door is shut: fails at both
+    assert shortener.refuted is refuted and refuted == {((0, 0), Action.FLIP)}

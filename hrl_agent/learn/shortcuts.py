@@ -130,13 +130,17 @@ class WayShortener:
     :param observe: state -> its uint8 observation
     :param budget: the most environment steps ``shorten`` may take
     :param move_pairs: whether the edits also move two consecutive fact steps as one
+    :param refuted: (cell, action) pairs known not to work, added to as guesses fail (a
+        set the caller keeps across shortenings; a new one if None)
     """
 
-    def __init__(self, model: StoredModel, step, observe, budget: int, move_pairs=False):
+    def __init__(self, model: StoredModel, step, observe, budget: int, move_pairs=False,
+                 refuted: set | None = None):
         self.model, self.step, self.observe = model, step, observe
         self.budget, self.move_pairs = budget, move_pairs
         self.used = 0
-        self.refuted = set()  # (cell, action): a likely cell where the action did nothing
+        # (cell, action): a likely cell where the action did nothing
+        self.refuted = set() if refuted is None else refuted
         self._option_cache = {}  # (cell, action) -> plan's options; cleared as the model learns
 
     def cell_of(self, state) -> tuple:
@@ -213,7 +217,8 @@ class WayShortener:
         impossible; the way leaves it out, as it left the state as it was); a move that
         changes nothing ends the try, as does running out of budget, and so does a likely
         cell refuted, except with ``near_cells``, where the step is then taken from the
-        nearest cell its action was seen working at.
+        nearest cell its action was seen working at; if it changes nothing there either, the
+        guess is not refuted (the facts it was tried from were the reason).
         """
         states, actions = [start], []
         for cell, action, _ in steps:
@@ -225,6 +230,9 @@ class WayShortener:
                 known = sorted(pair for pair in known if pair[0] is not None)
                 if known:
                     outcome = self._walk_and_act(known[0][1], action, states, actions)
+                    if outcome == 'skipped':  # nor there: the facts, not the cell, were wrong
+                        self.refuted.discard((cell, action))
+                        self._option_cache.clear()
             if outcome == 'done':
                 return states, actions
             if outcome not in ('acted', 'skipped'):

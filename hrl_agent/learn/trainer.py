@@ -78,6 +78,8 @@ class Trainer:
         self.elapsed_s = 0.0
         self.shortened = {}  # shorten_ways: task id -> length of its last shortened way
         self.shortening_steps = 0  # of self.steps, those shorten_ways took
+        # shorten_near_cells: (cell, action) guesses that failed, kept across shortenings
+        self.refuted_cells = set()
         self.greedy_solved_steps = None  # stop_at_greedy: steps when greedy first solved all
         self._greedy_checked_at = None
         self.known_moves = KnownMoves()  # frontier_walk: every state-changing step taken
@@ -233,9 +235,10 @@ class Trainer:
         budget = self.config.shorten_budget
         world_rows = all_rows() if self.config.shorten_all_tasks else None
         model = StoredModel(stored_rows(), world_rows, near_cells=self.config.shorten_near_cells)
-        shortener = WayShortener(model, step,
-                                 lambda state: self._observe(state, task.id)[1], budget,
-                                 move_pairs=self.config.shorten_pairs)
+        shortener = WayShortener(
+            model, step, lambda state: self._observe(state, task.id)[1], budget,
+            move_pairs=self.config.shorten_pairs,
+            refuted=self.refuted_cells if self.config.shorten_near_cells else None)
         states, shorter = shortener.shorten(states, list(actions))
         self.steps += shortener.used
         self.shortening_steps += shortener.used
@@ -405,6 +408,7 @@ class Trainer:
             'tracker': self.tracker.state_dict(),
             'shortened': {str(t): n for t, n in self.shortened.items()},
             'shortening_steps': self.shortening_steps,
+            'refuted_cells': sorted([x, y, action] for (x, y), action in self.refuted_cells),
             'numpy_rng': json.dumps(self.rng.bit_generator.state),
             'torch_rng': torch.get_rng_state(),
             **({'known_moves': self.known_moves.state_dict()}
@@ -458,6 +462,8 @@ class Trainer:
         try:
             # the tasks' ways stay shortened into later stages (older checkpoints: none)
             self.shortened = {int(t): int(n) for t, n in (state.get('shortened') or {}).items()}
+            self.refuted_cells = {((int(x), int(y)), int(action))
+                                  for x, y, action in state.get('refuted_cells') or ()}
             if 'known_moves' in state:  # the world is one: the moves carry into later stages
                 self.known_moves = KnownMoves.from_state_dict(state['known_moves'])
             self._restore_agent(state, path, resume)
