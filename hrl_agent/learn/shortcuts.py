@@ -183,22 +183,35 @@ class WayShortener:
         and ``StoredModel.likely_cells`` not refuted) gives the shortest routes in all;
         (inf, None) without a route.
         """
-        model = self.model
-        best = {start_cell: (0, ())}  # layer by layer: chosen cell -> (length, steps so far)
+        return self._finish(self._layers({start_cell: (0, ())}, steps)[-1])
+
+    def _layers(self, best: dict, steps: list) -> list:
+        """The layers of ``plan``'s search, ``best`` first, one after each step.
+
+        A layer: chosen cell -> (length, steps so far); an empty one ends the list (no
+        route).
+        """
+        distance = self.model.distance
+        layers = [best]
         for cell, action, flags in steps:
             layer = {}
             for option in self._options(cell, action):
+                winner = None
                 for before, (length, chosen) in best.items():
-                    moves = model.distance(before, option)
-                    if moves is None:
-                        continue
-                    total = length + moves + 1
-                    if option not in layer or total < layer[option][0]:
-                        layer[option] = (total, chosen + ((option, action, flags),))
+                    moves = distance(before, option)
+                    if moves is not None and (winner is None or length + moves < winner[0]):
+                        winner = (length + moves, chosen)
+                if winner is not None:
+                    layer[option] = (winner[0] + 1, winner[1] + ((option, action, flags),))
+            layers.append(layer)
             if not layer:
-                return np.inf, None
+                break
             best = layer
-        return min(best.values())
+        return layers
+
+    @staticmethod
+    def _finish(layer: dict) -> tuple:
+        return min(layer.values()) if layer else (np.inf, None)
 
     def _options(self, cell, action) -> list:
         """The cells ``plan`` may take ``action`` from, in order: its own and the likely."""
@@ -307,10 +320,18 @@ class WayShortener:
         needed = set()  # (action, flags set) of the steps whose drop failed
         while self.used < self.budget:
             planned = []
-            for dropped, candidate in self.edits(self.fact_steps(*best)):
+            steps = self.fact_steps(*best)
+            # an edit's search starts from the layer of the longest prefix it shares
+            prefix = self._layers({start_cell: (0, ())}, steps)
+            for dropped, candidate in self.edits(steps):
                 if dropped in needed:
                     continue
-                length, chosen = self.plan(start_cell, candidate)
+                shared = 0
+                while shared < min(len(candidate), len(prefix) - 1) and \
+                        candidate[shared] == steps[shared]:
+                    shared += 1
+                length, chosen = self._finish(
+                    self._layers(prefix[shared], candidate[shared:])[-1])
                 if length < len(best[1]) and chosen not in tried:
                     planned.append((self.looks_failing(start, chosen), length, chosen, dropped))
             for _, _, chosen, dropped in sorted(set(planned)):
