@@ -247,8 +247,12 @@ def test_a_fact_step_made_needless_is_skipped_and_a_broken_route_ends_the_try(wo
     assert lost.used == 1
 
 
-def test_a_likely_cell_is_tried_and_refuted_where_the_action_worked_from_those_facts(world):
-    task = world.recipes.task('clean_stove')
+def cabinet_cells(world) -> tuple:
+    """The cabinet's cells: (distance, opens, nearest).
+
+    The walking distance from the start per floor cell, whether the cabinet door opens from
+    a cell, and the nearest cell it opens from.
+    """
     start = world.initial_state()
     walk = Planner(world).walk
     distance = {c: len(walk(world.cell(start), c)) for c in world.layout.reachable}
@@ -256,7 +260,13 @@ def test_a_likely_cell_is_tried_and_refuted_where_the_action_worked_from_those_f
     def opens(cell):
         state = world.encode(cell)
         return world.step(state, Action.OPEN_DOOR)[0] != state
-    cabinet = min((c for c in distance if opens(c)), key=distance.get)
+    return distance, opens, min((c for c in distance if opens(c)), key=distance.get)
+
+
+def test_a_likely_cell_is_tried_and_refuted_where_the_action_worked_from_those_facts(world):
+    task = world.recipes.task('clean_stove')
+    start = world.initial_state()
+    distance, opens, cabinet = cabinet_cells(world)
     near = min((c for c in distance if not opens(c)), key=distance.get)
     assert distance[near] < distance[cabinet]
     door, open_bits = world.encode(cabinet), 1  # cabinet_door_open is fact 0
@@ -339,13 +349,7 @@ def test_steps_taken_from_far_sides_are_moved_to_near_ones_only_with_near_cells(
 def test_a_near_guess_that_fails_is_refuted_and_taken_from_the_actions_own_cell(world):
     task = world.recipes.task('clean_stove')
     start = world.initial_state()
-    walk = Planner(world).walk
-    distance = {c: len(walk(world.cell(start), c)) for c in world.layout.reachable}
-
-    def opens(cell):
-        state = world.encode(cell)
-        return world.step(state, Action.OPEN_DOOR)[0] != state
-    cabinet = min((c for c in distance if opens(c)), key=distance.get)
+    distance, opens, cabinet = cabinet_cells(world)
     door = world.encode(cabinet)
     rows = rows_of(world, [(door, Action.OPEN_DOOR, world.encode(cabinet, 1), False)], task.id)
     model = StoredModel(rows, with_every_move(world, rows, task), near_cells=True)
@@ -362,7 +366,7 @@ def test_a_near_guess_that_fails_is_refuted_and_taken_from_the_actions_own_cell(
         assert shortener.execute(start, [planned]) is None  # the door opened: not the goal
         # and the step was taken from the cabinet's own cell after the guess failed
         assert shortener.used - used == distance[planned[0]] + 1 + len(
-            walk(planned[0], cabinet)) + 1
+            Planner(world).walk(planned[0], cabinet)) + 1
     assert shortener.refuted == {(cell, Action.OPEN_DOOR) for cell in guesses}
     _, (planned,) = shortener.plan(world.cell(start), wanted)
     assert planned[0] == cabinet
@@ -371,13 +375,7 @@ def test_a_near_guess_that_fails_is_refuted_and_taken_from_the_actions_own_cell(
 def test_a_near_guess_is_not_refuted_where_the_actions_own_cell_fails_too(world):
     task = world.recipes.task('clean_stove')
     start = world.initial_state()
-    walk = Planner(world).walk
-    distance = {c: len(walk(world.cell(start), c)) for c in world.layout.reachable}
-
-    def opens(cell):
-        state = world.encode(cell)
-        return world.step(state, Action.OPEN_DOOR)[0] != state
-    cabinet = min((c for c in distance if opens(c)), key=distance.get)
+    distance, opens, cabinet = cabinet_cells(world)
     opened = world.step(world.encode(cabinet), Action.OPEN_DOOR)[0]
     cloth = world.step(opened, Action.GET_CLEANING_CLOTH)[0]
     assert cloth != opened  # the cloth is taken from the open cabinet
