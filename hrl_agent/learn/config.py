@@ -291,7 +291,10 @@ class HRLConfig:
     """With ``shorten_ways``: an edit may also take a fact step from a cell one known move
     from those its action was seen working at (``shortcuts.StoredModel.near_cells``: an
     appliance usually has more than one side, and a way found by exploring seldom shows
-    the nearest); a guess that failed in the world is not planned again."""
+    the nearest). A guess that does nothing in the world is refuted, and the step taken
+    from the nearest cell the action was seen working at, unless it does nothing there
+    either (then the facts were the reason); refuted guesses are kept across shortenings,
+    in checkpoints and into later stages."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take; one cut by it
     while it still found shorter ways is taken up again at the next recording."""

@@ -12,7 +12,7 @@ fewer steps than the best way so far. On the way a fact step that leaves the sta
 was is passed over (the edit made it needless, or impossible), a move that does ends the
 try (the move graph was wrong). With ``near_cells`` an action may also be tried one known
 move away from where it was seen working (an appliance is usually reachable from more than
-one cell); a failed guess is not guessed again.
+one cell); a guess refuted in the world is not planned again.
 """
 
 import collections
