@@ -1538,7 +1538,8 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
         f"{rows[0][3].split(' / ')[0]} and {rows[2][3].split(' / ')[0]} steps, greedy-solved " \
         f"at {rows[0][3].split(' / ')[1]} and {rows[2][3].split(' / ')[1]})" in text
     for path in glob.glob(str(REPO / 'results/lifelong/main_chain/*/seed*/4.1.3.json')):
-        if not any(name in path for name in ('hrl_fast_settled_ways', 'dqn_main_goal_walk_60k')):
+        if not any(name in path for name in ('hrl_fast_settled_ways', 'dqn_main_goal_walk_60k',
+                                             'near_cells')):  # the near-cell chains came later
             # no earlier neural chain met 4.1.3
             assert json.loads(pathlib.Path(path).read_text())['steps_to_threshold'] is None
     for path in (REPO / 'results/main_job').glob('*summary.json'):
@@ -1619,3 +1620,163 @@ def test_the_flat_chains_at_the_main_cap_are_quoted_from_their_result_files():
     assert [s for s in FLAT_STAGES if not chains[2][s]['steps_to_threshold']] == [
         '4.1.2', '4.1.3', '4.1.4', '4.1.5']
     assert chains[2]['4.1.6']['evaluation']['make_pasta']['accuracy'] == 100
+
+
+NEAR_SETS = (('hrl', 'hrl_fast_settled_ways', 'hrl_fast_near_cells'),
+             ('dqn', 'dqn_main_goal_walk', 'dqn_main_near_cells'))
+# the seed-0 chains of the sets before near cells are their main job's own stages
+NEAR_CHAIN_FOLDERS = {'hrl_fast_settled_ways': 'hrl_fast_settled_ways',
+                      'dqn_main_goal_walk': 'dqn_main_goal_walk_60k'}
+
+
+def near_first_stage_rows() -> list:
+    """The README's make_pancakes (4.1.1) table with and without near cells."""
+    rows = []
+    for agent, *names in NEAR_SETS:
+        for name in names:
+            run = json.loads((REPO / f'results/near_cells/4.1.1_{name}.json').read_text())
+            assert (run['agent'], run['tasks']) == (agent, ['make_pancakes'])
+            rows.append([f'`{name}`', f"{run['steps_to_threshold']:,}",
+                         f"{run['greedy_solved_steps']:,}",
+                         '{:.0f} / {:.0f}'.format(run['mean_length']['make_pancakes'],
+                                                  run['optimal_length']['make_pancakes'])])
+    return rows
+
+
+def near_chain_rows(seeds=range(3)) -> list:
+    """Per set and seed: each stage's threshold, old-task checks kept, the ways after 4.1.6."""
+    rows = []
+    for _, *names in NEAR_SETS:
+        for name in names:
+            for seed in seeds:
+                folder = REPO / 'results/lifelong/main_chain' / NEAR_CHAIN_FOLDERS.get(
+                    name, name) / f'seed{seed}'
+                results = {stage: json.loads((folder / f'{stage}.json').read_text())
+                           for stage in ('4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6')}
+                assert {r['seed'] for r in results.values()} == {seed}
+                final = [e for e in results['4.1.6']['evaluation'].values()
+                         if e['accuracy'] >= 100]
+                ratios = [e['mean_length'] / e['optimal_length'] for e in final]
+                rows.append([f'`{name}`', str(seed)] + [
+                    '-' if r['steps_to_threshold'] is None else f"{r['steps_to_threshold']:,}"
+                    for r in results.values()] + [
+                    f"{sum(results[s]['retention'][0] for s in ('4.1.4', '4.1.5', '4.1.6'))}/9",
+                    f'{len(final)}/5', f'{sum(r <= 1.1 for r in ratios)}/{len(final)}',
+                    f'{min(ratios):.2f}-{max(ratios):.2f}x'])
+    return rows
+
+
+def test_the_near_cell_tables_are_quoted_from_their_files():
+    assert table_after('<!-- near cells 4.1.1: results/near_cells -->') == \
+        near_first_stage_rows()
+    assert table_after('<!-- near cells chains: results/lifelong/main_chain -->') == \
+        near_chain_rows()
+
+
+def test_the_near_cell_main_profile_run_is_quoted_from_its_summary():
+    summary = json.loads((REPO / 'results/near_cells/main_profile_summary.json').read_text())
+    assert (summary['profile']['hparams']['hrl'], summary['profile']['hparams']['dqn']) == \
+        ('hrl_fast_near_cells', 'dqn_main_near_cells')
+    assert summary['profile']['max_steps']['hrl'] == 25_000
+    text = ' '.join(README.split())
+    run = summary['run_time']
+    assert f"{run['since_launch_s']:.0f} s from launch (runner {run['wall_s']:.0f} s)" in text
+    missed = sorted(f'{agent} {stage}' for stage, by in summary['stages'].items()
+                    for agent, found in by.items() if not found['steps'])
+    assert missed == ['dqn 4.1.3', 'hrl 4.1.3']
+
+
+def test_the_near_cell_sentences_are_quoted_from_their_files():
+    def run(name):
+        return json.loads((REPO / f'results/near_cells/4.1.1_{name}.json').read_text())
+    sooner = run('hrl_fast_settled_ways')['steps_to_threshold'] - \
+        run('hrl_fast_near_cells')['steps_to_threshold']
+    text = ' '.join(README.split())
+    assert f'the hierarchy meets the threshold {sooner:,} steps sooner' in text
+    assert run('hrl_fast_settled_ways')['mean_length']['make_pancakes'] == 20
+
+
+def test_the_near_cell_main_profile_sentences_are_quoted_from_their_files():
+    text = ' '.join(README.split())
+    short = json.loads((REPO / 'results/near_cells/4.1.2_hrl_fast_near_cells_20k.json')
+                       .read_text())
+    assert short['steps_to_threshold'] is None and short['seed'] == 0
+    last = [json.loads(line) for line in (
+        REPO / 'results/near_cells/4.1.2_hrl_fast_near_cells_20k.progress.jsonl')
+        .read_text().splitlines()][-1]
+    assert f"ends at {short['total_steps']:,} steps, make_pasta at " \
+        f"{100 * last['success_rate']['make_pasta']:.0f}% of its" in text
+    folder = REPO / 'results/lifelong/main_chain'
+    near = json.loads((folder / 'hrl_fast_near_cells/seed0/4.1.3.json').read_text())
+    flat = json.loads((folder / 'dqn_main_near_cells/seed0/4.1.3.json').read_text())
+    before = json.loads((folder / 'hrl_fast_settled_ways/seed0/4.1.3.json').read_text())
+    assert f"the hierarchy's in {near['total_steps']:,} steps " \
+        f"({near['shortening_steps']:,} of them the shortener's), the flat agent's in " \
+        f"{flat['total_steps']:,}" in text
+    assert f"({near['shortening_steps']:,} of {near['total_steps']:,} steps, against " \
+        f"{before['shortening_steps']:,} of {before['total_steps']:,})" in text
+    detours = json.loads((REPO / 'results/near_cells/main_profile_detours.json').read_text())
+    solved = [t for runs in detours['runs'].values() for t in runs if t['solved']]
+    assert all(t['length'] <= 1.1 * t['optimal'] for t in solved)
+    assert [(t['task'], t['length'], t['optimal']) for t in solved
+            if t['length'] > t['optimal']] == [('make_tea', 19, 18)] * 3
+    met = {seed: json.loads((folder / f'{name}/seed{seed}/4.1.3.json').read_text())[
+        'steps_to_threshold'] is not None for name in ('hrl_fast_settled_ways',)
+        for seed in range(3)}
+    assert sum(met.values()) == 2 and not any(
+        json.loads((folder / f'hrl_fast_near_cells/seed{seed}/4.1.3.json').read_text())[
+            'steps_to_threshold'] for seed in range(3))
+
+
+def test_the_ways_over_1_1x_in_the_main_job_are_at_the_optimum_with_near_cells():
+    def lengths(path):
+        runs = json.loads((REPO / path).read_text())['runs']
+        return {(run.split('/')[-4], run.split('/')[-2], t['task']): (t['length'], t['optimal'])
+                for run, found in runs.items() for t in found if t['solved']}
+    job = lengths('results/optimality/main_job.json')
+    near = lengths('results/near_cells/main_profile_detours.json')
+    over = [key for key, (length, optimal) in job.items()
+            if key[0] in ('hrl', 'dqn') and length > 1.1 * optimal]
+    assert len(over) == 7 and all(near[key][0] == near[key][1] for key in over)
+
+
+def test_the_near_cell_chain_sentences_are_quoted_from_their_files():
+    def chains(name):
+        folder = REPO / 'results/lifelong/main_chain' / NEAR_CHAIN_FOLDERS.get(name, name)
+        return [{stage: json.loads((folder / f'seed{seed}' / f'{stage}.json').read_text())
+                 for stage in ('4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6')}
+                for seed in range(3)]
+
+    def ways(name):
+        final = [e for run in chains(name) for e in run['4.1.6']['evaluation'].values()
+                 if e['accuracy'] >= 100]
+        ratios = [e['mean_length'] / e['optimal_length'] for e in final]
+        return sum(r <= 1.1 for r in ratios), len(ratios), max(ratios)
+    text = ' '.join(README.split())
+    (near, near_n, near_max), (before, before_n, before_max) = (
+        ways('hrl_fast_near_cells'), ways('hrl_fast_settled_ways'))
+    (flat, flat_n, flat_max), (old, old_n, old_max) = (
+        ways('dqn_main_near_cells'), ways('dqn_main_goal_walk'))
+    assert f'within 1.1x the optimum on {near} of {near_n} solved tasks for the hierarchy ' \
+        f'({before} of {before_n} before) and {flat} of {flat_n} for the flat agent ' \
+        f'({old} of {old_n}), at most {near_max:.2f}x and {flat_max:.2f}x ' \
+        f'({before_max:.2f}x and {old_max:.2f}x before)' in text
+    for name in ('hrl_fast_near_cells', 'hrl_fast_settled_ways'):
+        assert all(run[s]['retention'][0] == run[s]['retention'][1] for run in chains(name)
+                   for s in ('4.1.4', '4.1.5', '4.1.6'))
+    flat_near, flat_before = chains('dqn_main_near_cells'), chains('dqn_main_goal_walk')
+    assert flat_near[1]['4.1.2']['steps_to_threshold'] is None
+    assert [flat_near[1][s]['steps_to_threshold'] for s in ('4.1.4', '4.1.5')] == [None] * 2
+    assert sum(flat_near[1][s]['retention'][0] for s in ('4.1.4', '4.1.5', '4.1.6')) == 6
+    unsolved = {stage: [t for t, e in flat_near[1][stage]['evaluation'].items()
+                        if e['accuracy'] < 100] for stage in ('4.1.4', '4.1.5', '4.1.6')}
+    assert unsolved == {'4.1.4': ['make_pasta'], '4.1.5': ['make_tea'], '4.1.6': ['make_tea']}
+    assert f"(the set before did, at {flat_before[1]['4.1.2']['steps_to_threshold']:,}" \
+        in text
+    assert flat_near[2]['4.1.2']['steps_to_threshold'] and \
+        not flat_before[2]['4.1.2']['steps_to_threshold']
+
+    def met(name):
+        return sum(run['4.1.3']['steps_to_threshold'] is not None for run in chains(name))
+    assert (met('dqn_main_near_cells'), met('dqn_main_goal_walk'),
+            met('hrl_fast_near_cells'), met('hrl_fast_settled_ways')) == (1, 1, 0, 2)
