@@ -117,7 +117,7 @@ def test_detour_table_matches_its_file():
                                   'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound',
                                   'pasta_alone_pair_ways', 'world_open_house',
                                   'goal_walk_open_house', 'settled_open_house',
-                                  'settled_alone'])
+                                  'settled_alone', 'near_alone'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -1780,3 +1780,19 @@ def test_the_near_cell_chain_sentences_are_quoted_from_their_files():
         return sum(run['4.1.3']['steps_to_threshold'] is not None for run in chains(name))
     assert (met('dqn_main_near_cells'), met('dqn_main_goal_walk'),
             met('hrl_fast_near_cells'), met('hrl_fast_settled_ways')) == (1, 1, 0, 2)
+
+
+def test_the_near_cell_tasks_alone_are_quoted_from_their_records():
+    found = json.loads((REPO / 'results/competence/near_alone.json').read_text())['records']
+    runs = {(r['task'], r['seed']): r for r in found}
+    assert {r['hparams'] for r in found} == {'hrl_fast_near_cells'} and len(runs) == 6
+    text = ' '.join(README.split())
+    for task in ('make_pasta', 'make_omelette'):
+        met = [runs[task, seed]['threshold_steps'] for seed in (0, 2)]
+        assert f'{task} on seeds 0 and 2 ({met[0]:,} and {met[1]:,} steps' in text or \
+            f'{task} meets the threshold on seeds 0 and 2 ({met[0]:,} and {met[1]:,} steps)' \
+            in text
+        assert runs[task, 1]['threshold_steps'] is None and runs[task, 1]['steps'] == 200_000
+    before = json.loads((REPO / 'results/competence/settled_alone.json').read_text())['records']
+    assert [r['threshold_steps'] for r in before if (r['task'], r['seed']) ==
+            ('make_omelette', 2)] == [None]
