@@ -500,6 +500,14 @@ def test_near_cell_guesses_refuted_are_kept_across_shortenings_resumes_and_stage
     later = build_trainer('hrl', config, ['clean_stove'], new_task='make_soup', seed=0,
                           init_checkpoint=tmp_path / 'run', out_dir=tmp_path / 'later')
     assert resumed.refuted_cells == later.refuted_cells == refuted
+    from hrl_agent.learn import checkpoint
+    path = tmp_path / 'run' / 'checkpoint.pt'
+    state = checkpoint.load(path, 'hrl')
+    state['refuted_cells'] = [[1, 2]]  # a row without its action
+    checkpoint.save(path, 'hrl', state)
+    with pytest.raises(ValueError, match='refuted_cells'):
+        build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run',
+                      resume=True)
     plain = build_trainer('hrl', fast(imprint_new_way=True, shorten_ways=True),
                           ['clean_stove'], seed=0)
     store_padded_episode(plain, plain.train_tasks[0])

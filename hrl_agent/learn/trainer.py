@@ -462,8 +462,7 @@ class Trainer:
         try:
             # the tasks' ways stay shortened into later stages (older checkpoints: none)
             self.shortened = {int(t): int(n) for t, n in (state.get('shortened') or {}).items()}
-            self.refuted_cells = {((int(x), int(y)), int(action))
-                                  for x, y, action in state.get('refuted_cells') or ()}
+            self.refuted_cells = _refuted_cells(state.get('refuted_cells'), where)
             if 'known_moves' in state:  # the world is one: the moves carry into later stages
                 self.known_moves = KnownMoves.from_state_dict(state['known_moves'])
             self._restore_agent(state, path, resume)
@@ -471,6 +470,14 @@ class Trainer:
                 self._restore_common(state)
         except KeyError as error:
             raise ValueError(f'{where}: missing key {error}') from None
+
+
+def _refuted_cells(rows, where) -> set:
+    """A checkpoint's ``refuted_cells`` ([x, y, action] rows) as a set (older ones: none)."""
+    try:
+        return {((int(x), int(y)), int(action)) for x, y, action in rows or ()}
+    except (TypeError, ValueError):
+        raise ValueError(f'{where}: refuted_cells must be [x, y, action] rows') from None
 
 
 def remove_unlisted(folder, keep):
