@@ -295,6 +295,12 @@ class HRLConfig:
     from the nearest cell the action was seen working at, unless it does nothing there
     either (then the facts were the reason); refuted guesses are kept across shortenings,
     in checkpoints and into later stages."""
+    near_cells_once_met: bool = False
+    """With ``shorten_near_cells``: its guesses are made only once every task of the run has
+    met the threshold (before, the shortener is as without them, so the search for goals
+    keeps its steps). A run stopped at the threshold first gives one finishing pass
+    (``HRLTrainer._finish_ways``): every kept way shortened again with the guesses, then
+    settled, and greedy episodes checked again after it."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take; one cut by it
     while it still found shorter ways is taken up again at the next recording."""
@@ -451,6 +457,9 @@ class HRLConfig:
                  self.shorten_all_tasks, 'false without shorten_ways (it widens its model)')
         _require(not self.shorten_near_cells or self.shorten_ways, 'shorten_near_cells',
                  self.shorten_near_cells, 'false without shorten_ways (it widens its model)')
+        _require(not self.near_cells_once_met or self.shorten_near_cells,
+                 'near_cells_once_met', self.near_cells_once_met,
+                 'false without shorten_near_cells (it delays its guesses)')
         _require(self.master_init == 'subpolicies' or not self.reset_old_masters,
                  'reset_old_masters', self.reset_old_masters,
                  "false with master_init 'random' (the old tasks would get random masters)")

@@ -48,6 +48,7 @@ class HRLTrainer(Trainer):
         # every cycle's start (so a resume, which starts at a cycle, records it again)
         self.imprinted_way = None
         self.guarded_ways = {}  # guard_stage_ways: other task id -> (task, its best stored way)
+        self.ways_finished_at = None  # near_cells_once_met: steps when the finishing pass ran
         self.goal_known = set()  # task ids whose buffers got a transition reaching the goal
 
     @property
@@ -153,7 +154,11 @@ class HRLTrainer(Trainer):
 
     def _settle_ways(self, task) -> int:
         """``settle_ways``: margin rounds until every kept way leads; returns the rounds run."""
-        jobs = [job for other, way in self._kept_ways(task) for job in self._path_jobs(other, way)]
+        return self._settle(self._kept_ways(task))
+
+    def _settle(self, ways) -> int:
+        """Margin rounds on (task, way) pairs until every way leads; returns the rounds run."""
+        jobs = [job for other, way in ways for job in self._path_jobs(other, way)]
         rounds = 0
         while jobs and rounds < self.config.settle_max_updates:
             if not any(self._updates.run(jobs)):
@@ -483,6 +488,41 @@ class HRLTrainer(Trainer):
                                    in zip(states, options, actions, states[1:])])
         return self._best_stored_way(task, start)
 
+    def _near_cells_now(self) -> bool:
+        cfg = self.config
+        return cfg.shorten_near_cells and (not cfg.near_cells_once_met or self.tracker.reached)
+
+    def _finishing_due(self) -> bool:
+        return self.config.near_cells_once_met and self.tracker.reached and \
+            self.ways_finished_at is None
+
+    def _finish_ways(self) -> dict:
+        """``near_cells_once_met``'s finishing pass, once every task has met the threshold.
+
+        The best stored way of every task the run trains (algorithm 2) or of the new task
+        (algorithm 3, whose old tasks' paths are recorded again with ``remind_paths``) is
+        shortened again, now with near-cell guesses (the last lengths forgotten, so that
+        every way is tried again), then with ``settle_ways`` settled; greedy episodes are
+        checked again after it (``greedy_solves``), its steps counted as the run's.
+        """
+        self.shortened.clear()
+        start = self.world.initial_state()
+        ways = []
+        if self.algorithm == 3 and self.config.remind_paths:
+            self._record_old_paths()
+            ways = [(old, self.old_paths[old.id]) for old in self.old_tasks
+                    if old.id in self.old_paths]
+        for task in self.old_tasks if self.algorithm == 2 else [self.new_task]:
+            way = self._known_way(task, start) if task.id in self.agent.masters else None
+            if way is not None:
+                ways.append((task, path_buffer(way)))
+        rounds = self._settle(ways) if self.config.settle_ways else 0
+        self.ways_finished_at = self.steps
+        self.greedy_solved_steps = self._greedy_checked_at = None
+        return {'cycles': self.cycle, 'algorithm': self.algorithm, 'finishing_pass': True,
+                'way_lengths': {task.name: len(way) for task, way in ways},
+                'settle_rounds': rounds, **self._progress_common()}
+
     def _every_tasks_rows(self) -> dict:
         """Every task's sub-policy buffer, concatenated as ``recent`` gives one."""
         replay = self.agent.subpolicy_replay
@@ -575,7 +615,7 @@ class HRLTrainer(Trainer):
         state.update(master_remind_rng=json.dumps(self.master_remind_rng.bit_generator.state),
                      polish_rng=json.dumps(self.polish_rng.bit_generator.state),
                      old_paths={str(t): path.state_dict() for t, path in self.old_paths.items()},
-                     goal_known=sorted(self.goal_known))
+                     goal_known=sorted(self.goal_known), ways_finished_at=self.ways_finished_at)
         state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
                      added_subpolicies=self.added_subpolicies,
                      master_reset_step={str(t): s for t, s in self.master_reset_step.items()})
@@ -649,6 +689,7 @@ class HRLTrainer(Trainer):
                                                                 OBS_SIZE)
                 path.load_state_dict(path_state)
             self.cycle = int(state['cycle'])
+            self.ways_finished_at = state.get('ways_finished_at')  # older checkpoints: none
             self.master_reset_step = {int(t): s for t, s in state['master_reset_step'].items()}
         else:
             missing = [t.name for t in self.old_tasks if t.id not in self.agent.subpolicy_replay]

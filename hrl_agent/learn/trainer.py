@@ -234,17 +234,29 @@ class Trainer:
             return next_state, done
         budget = self.config.shorten_budget
         world_rows = all_rows() if self.config.shorten_all_tasks else None
-        model = StoredModel(stored_rows(), world_rows, near_cells=self.config.shorten_near_cells)
+        near = self._near_cells_now()
+        model = StoredModel(stored_rows(), world_rows, near_cells=near)
         shortener = WayShortener(
             model, step, lambda state: self._observe(state, task.id)[1], budget,
-            move_pairs=self.config.shorten_pairs,
-            refuted=self.refuted_cells if self.config.shorten_near_cells else None)
+            move_pairs=self.config.shorten_pairs, refuted=self.refuted_cells if near else None)
         states, shorter = shortener.shorten(states, list(actions))
         self.steps += shortener.used
         self.shortening_steps += shortener.used
         if len(shorter) == len(actions) or shortener.used < budget:
             self.shortened[task.id] = len(shorter)
         return None if len(shorter) == len(actions) else (states, shorter)
+
+    def _near_cells_now(self) -> bool:
+        """Whether the shortener guesses near cells now (``shorten_near_cells``)."""
+        return self.config.shorten_near_cells
+
+    def _finishing_due(self) -> bool:
+        """Whether the next unit is a finishing pass (none here).
+
+        A trainer that gives one runs its ``_finish_ways`` instead of ``_run_unit`` then;
+        a run stopped at the threshold waits for it.
+        """
+        return False
 
     def _finish_episode(self, task, solved):
         self.episodes += 1
@@ -260,7 +272,8 @@ class Trainer:
         environment steps of the run, resumes included) may be overshot by one of them.
         With ``stop_at_greedy`` as well, the threshold stops the run only once greedy
         episodes also solve every task it counts (``greedy_solves``): the training episodes'
-        successes may come from the exploring policy alone.
+        successes may come from the exploring policy alone. A finishing pass that is due
+        (``_finishing_due``) runs before the threshold may stop the run.
         ``on_progress`` gets a metrics dict after every cycle or episode (with
         ``stop_at_greedy``, ``awaiting_greedy``: met in training, not yet greedily). Saves a
         checkpoint every ``checkpoint.save_every`` units and at the end (with ``out_dir``).
@@ -272,14 +285,15 @@ class Trainer:
                 break
             if stop_event is not None and stop_event.is_set():
                 break
-            if stop_at_threshold and self.tracker.reached and (
+            finishing = self._finishing_due()
+            if stop_at_threshold and self.tracker.reached and not finishing and (
                     not stop_at_greedy or self.greedy_solves()):
                 break
             with self.lock:
                 self._set_float_mode()
                 self._unit_started = time.perf_counter()
                 done = self._units_done()
-                progress = self._run_unit()
+                progress = self._finish_ways() if finishing else self._run_unit()
                 self.elapsed_s += time.perf_counter() - self._unit_started
                 progress['elapsed_s'] = self.elapsed_s
                 if stop_at_threshold and stop_at_greedy:
