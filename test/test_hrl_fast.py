@@ -612,3 +612,73 @@ def test_a_tasks_first_way_is_imprinted_when_its_first_success_is_stored(monkeyp
     first = next(i for i, (_, solved, _) in enumerate(seen) if solved)
     assert not any(imprinted for _, _, imprinted in seen[:first])
     assert all(cycle == 0 and imprinted for cycle, _, imprinted in seen[first:])
+
+
+def near_once_met(**changes):
+    return fast(imprint_new_way=True, shorten_ways=True, shorten_near_cells=True,
+                near_cells_once_met=True, **changes)
+
+
+def meet_threshold(trainer, task):
+    for _ in range(100):
+        trainer.tracker.record(task.id, True, trainer.steps, 0.0)
+    assert trainer.tracker.reached
+
+
+def test_near_cell_guesses_wait_for_the_threshold_then_one_pass_shortens_with_them(
+        monkeypatch):
+    seen = record_stored_models(monkeypatch, near_cells=True)
+    trainer = build_trainer('hrl', near_once_met(settle_ways=True), ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    trainer.agent.reset_master(stove.id, 0)
+    padded = store_padded_episode(trainer, stove)
+    start = trainer.world.initial_state()
+    before = trainer._known_way(stove, start)
+    assert len(before) < padded and [entry[-1] for entry in seen] == [False]
+    assert not trainer._finishing_due() and trainer.refuted_cells == set()
+    meet_threshold(trainer, stove)
+    trainer.greedy_solved_steps = trainer._greedy_checked_at = trainer.steps
+    assert trainer._finishing_due()
+    progress = trainer._finish_ways()
+    assert [entry[-1] for entry in seen] == [False, True]  # shortened again, with guesses
+    assert progress['finishing_pass'] and progress['way_lengths'] == {
+        stove.name: trainer.shortened[stove.id]}
+    assert trainer.shortened[stove.id] <= len(before)
+    assert trainer.ways_finished_at == trainer.steps and not trainer._finishing_due()
+    assert trainer.greedy_solved_steps is None and trainer._greedy_checked_at is None
+    optimal = Planner(trainer.world).distance(start, stove.id)
+    assert len(trainer._best_stored_way(stove, start)) >= optimal
+
+
+@pytest.mark.parametrize('once_met', [False, True])
+def test_a_run_stopped_at_the_threshold_waits_for_the_finishing_pass(once_met):
+    config = near_once_met() if once_met else fast(
+        imprint_new_way=True, shorten_ways=True, shorten_near_cells=True)
+    trainer = build_trainer('hrl', config, ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    meet_threshold(trainer, stove)
+    progress = []
+    trainer.run(max_steps=10 ** 6, on_progress=progress.append, stop_at_threshold=True)
+    assert [p.get('finishing_pass', False) for p in progress] == ([True] if once_met else [])
+    assert trainer.cycle == 0  # stopped at the threshold, after the pass where one is due
+
+
+def test_the_finishing_pass_is_kept_on_resume_and_not_carried_to_a_later_stage(tmp_path):
+    config = near_once_met()
+    trainer = build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run')
+    meet_threshold(trainer, trainer.train_tasks[0])
+    trainer.run(max_steps=10 ** 6, stop_at_threshold=True)
+    assert trainer.ways_finished_at == trainer.steps
+    resumed = build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run',
+                            resume=True)
+    assert resumed.ways_finished_at == trainer.ways_finished_at
+    assert not resumed._finishing_due()
+    later = build_trainer('hrl', config, [], new_task='make_soup', seed=0,
+                          init_checkpoint=tmp_path / 'run')
+    assert later.ways_finished_at is None
+
+
+def test_near_cells_once_met_without_near_cells_is_refused():
+    with pytest.raises(ValueError, match='near_cells_once_met'):
+        load_hparams(fast(imprint_new_way=True, shorten_ways=True, near_cells_once_met=True),
+                     'hrl')

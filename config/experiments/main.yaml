@@ -8,11 +8,14 @@
 # over the observations of their cell, whose collection walks to the nearest action left to
 # try while a goal is unknown and the shortest known way to it once it is known, and whose
 # joint stages give their cycles to the tasks still below the threshold, and whose cycles
-# end by settling every way they keep, with margin steps ten times as strong:
-# hrl_fast_settled_ways);
+# end by settling every way they keep, with margin steps ten times as strong, and which,
+# once a stage's tasks meet the threshold, shortens every kept way once more, now also
+# trying an action from cells one known move from where it was seen working, and settles
+# them: hrl_fast_near_once_met);
 # dqn_main_goal_walk: dqn_main imprinting its best stored ways, shortened the same way, with
 # the same cap, cells and both walks), each neural stage capped so that the job stays within
-# ten minutes on two cores: the hierarchy at 20,000 environment steps, the flat agent, whose
+# ten minutes on two cores: the hierarchy at 25,000 environment steps (its 4.1.2 meets the
+# threshold past 20,000, and its finishing pass comes after that), the flat agent, whose
 # steps cost about a quarter of the hierarchy's and whose make_pasta takes longer to find,
 # at 60,000.
 name: main
@@ -23,9 +26,9 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
-  hrl: hrl_fast_settled_ways
+  hrl: hrl_fast_near_once_met
   dqn: dqn_main_goal_walk
-max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2e4, dqn: 6e4}
+max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2.5e4, dqn: 6e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
 threshold: 75
