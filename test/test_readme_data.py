@@ -9,13 +9,16 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_settled_ways)': 'hrl',
+          'HRL (hrl_fast_near_once_met)': 'hrl',
           'Q-learning (dqn_main_goal_walk)': 'dqn'}
 
 
 # the main job's run on the goal-walk set, before the settled ways (its figures are quoted)
 GOAL_WALK_JOB = REPO / 'results/main_job/guarded_goal_walk_2026-12-22T15-06_summary.json'
 GOAL_WALK_DETOURS = REPO / 'results/optimality/guarded_goal_walk_2026-12-22T15-06.json'
+# the main job's run on the settled ways, before the near-cell finishing pass
+SETTLED_JOB = REPO / 'results/main_job/settled_ways_2026-12-23T14-18_summary.json'
+SETTLED_DETOURS = REPO / 'results/optimality/settled_ways_2026-12-23T14-18.json'
 
 
 def table_after(marker: str) -> list:
@@ -1286,7 +1289,7 @@ def test_the_goal_walk_open_house_run_is_quoted_from_its_records():
 
 
 def test_the_settled_main_job_is_quoted_from_its_summary():
-    summary = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    summary = json.loads(SETTLED_JOB.read_text())
     assert summary['profile']['hparams']['hrl'] == 'hrl_fast_settled_ways'
     stages, text = summary['stages'], ' '.join(README.split())
     thesis = {'4.1.1': 4.88e6, '4.1.2': 6.05e6, '4.1.3': 6.77e6, '4.1.4': 1.10e6,
@@ -1539,12 +1542,13 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
         f"at {rows[0][3].split(' / ')[1]} and {rows[2][3].split(' / ')[1]})" in text
     for path in glob.glob(str(REPO / 'results/lifelong/main_chain/*/seed*/4.1.3.json')):
         if not any(name in path for name in ('hrl_fast_settled_ways', 'dqn_main_goal_walk_60k',
-                                             'near_cells')):  # the near-cell chains came later
+                                             'near_cells', 'near_once_met')):  # these came later
             # no earlier neural chain met 4.1.3
             assert json.loads(pathlib.Path(path).read_text())['steps_to_threshold'] is None
     for path in (REPO / 'results/main_job').glob('*summary.json'):
         job = json.loads(path.read_text())
-        if job['profile']['hparams'].get('hrl') != 'hrl_fast_settled_ways':
+        hierarchy = job['profile']['hparams'].get('hrl')
+        if hierarchy not in ('hrl_fast_settled_ways', 'hrl_fast_near_once_met'):
             stage = job['stages']['4.1.3']  # nor any earlier main job's neural agent
             assert all(not stage[agent]['steps'] for agent in ('hrl', 'dqn') if agent in stage)
 
@@ -1643,10 +1647,10 @@ def near_first_stage_rows() -> list:
     return rows
 
 
-def near_chain_rows(seeds=range(3)) -> list:
+def near_chain_rows(seeds=range(3), sets=NEAR_SETS) -> list:
     """Per set and seed: each stage's threshold, old-task checks kept, the ways after 4.1.6."""
     rows = []
-    for _, *names in NEAR_SETS:
+    for _, *names in sets:
         for name in names:
             for seed in seeds:
                 folder = REPO / 'results/lifelong/main_chain' / NEAR_CHAIN_FOLDERS.get(
@@ -1733,7 +1737,7 @@ def test_the_ways_over_1_1x_in_the_main_job_are_at_the_optimum_with_near_cells()
         runs = json.loads((REPO / path).read_text())['runs']
         return {(run.split('/')[-4], run.split('/')[-2], t['task']): (t['length'], t['optimal'])
                 for run, found in runs.items() for t in found if t['solved']}
-    job = lengths('results/optimality/main_job.json')
+    job = lengths(SETTLED_DETOURS.relative_to(REPO))
     near = lengths('results/near_cells/main_profile_detours.json')
     over = [key for key, (length, optimal) in job.items()
             if key[0] in ('hrl', 'dqn') and length > 1.1 * optimal]
@@ -1796,3 +1800,55 @@ def test_the_near_cell_tasks_alone_are_quoted_from_their_records():
     before = json.loads((REPO / 'results/competence/settled_alone.json').read_text())['records']
     assert [r['threshold_steps'] for r in before if (r['task'], r['seed']) ==
             ('make_omelette', 2)] == [None]
+
+
+ONCE_MET_SETS = (('hrl', 'hrl_fast_near_once_met'),)
+
+
+def test_the_once_met_chains_are_quoted_from_their_files():
+    assert table_after('<!-- once met chains: results/lifelong/main_chain -->') == \
+        near_chain_rows(sets=ONCE_MET_SETS)
+    folder = REPO / 'results/lifelong/main_chain/hrl_fast_near_once_met/seed0'
+    job = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    assert job['profile']['hparams']['hrl'] == 'hrl_fast_near_once_met'
+    for stage, found in job['stages'].items():  # seed 0: the main job's own stages
+        result = json.loads((folder / f'{stage}.json').read_text())
+        assert result['steps_to_threshold'] == found['hrl']['steps'][0]
+
+
+def test_every_stage_end_of_the_once_met_main_job_is_within_1_1x():
+    runs = json.loads((REPO / 'results/near_cells/once_met_stage_ends.json').read_text())['runs']
+    assert sorted(run.split('/')[-2] for run in runs) == [
+        '4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
+    ratios = [t['length'] / t['optimal'] for found in runs.values() for t in found]
+    assert all(t['solved'] for found in runs.values() for t in found)
+    assert len(ratios) == 1 + 2 + 3 + 3 + 4 + 5
+    text = ' '.join(README.split())
+    assert f'{len(ratios)} greedy ways, every one within {max(ratios):.2f}x' in text
+    assert max(ratios) <= 1.1
+
+
+def test_the_once_met_main_jobs_two_runs_train_alike_and_are_quoted():
+    folder = REPO / 'results/main_job'
+    first = json.loads((folder / 'near_once_met_2026-12-23T18-03_summary.json').read_text())
+    job = json.loads((folder / 'summary.json').read_text())
+    assert first['metrics'] == job['metrics'] and first['profile'] == job['profile']
+    for stage, agents in first['stages'].items():
+        for agent, result in agents.items():
+            for name in ('steps', 'accuracy', 'retention', 'reached'):
+                assert job['stages'][stage][agent][name] == result[name]
+    text = ' '.join(README.split())
+    run = first['run_time']
+    assert f"took {run['since_launch_s']:.0f} s ({run['since_launch_s'] / 600:.2f}x, the " \
+        f"runner {run['wall_s']:.0f} s;" in text
+    seconds = [summary['stages']['4.1.2']['hrl']['time_s'][0] for summary in (first, job)]
+    assert "the hierarchy's 4.1.2 to the threshold in {:.0f} s against {:.0f} s".format(
+        *seconds) in text
+    settled = json.loads(SETTLED_JOB.read_text())
+    seconds = settled['run_time']['since_launch_s']
+    assert f'took {seconds:.0f} s ({seconds / 600:.2f}x; [its summary]' \
+        '(results/main_job/settled_ways_2026-12-23T14-18_summary.json))' in text
+    soup = [summary['stages']['4.1.4']['hrl'] for summary in (job, settled)]
+    assert '({:,.0f} steps to the threshold against {:,.0f}, {:.0f} s of training against ' \
+        '{:.0f})'.format(soup[0]['steps'][0], soup[1]['steps'][0], soup[0]['time_s'][0],
+                         soup[1]['time_s'][0]) in text
