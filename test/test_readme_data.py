@@ -120,7 +120,7 @@ def test_detour_table_matches_its_file():
                                   'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound',
                                   'pasta_alone_pair_ways', 'world_open_house',
                                   'goal_walk_open_house', 'settled_open_house',
-                                  'settled_alone', 'near_alone'])
+                                  'settled_alone', 'near_alone', 'once_met_open_house'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -1852,3 +1852,18 @@ def test_the_once_met_main_jobs_two_runs_train_alike_and_are_quoted():
     assert '({:,.0f} steps to the threshold against {:,.0f}, {:.0f} s of training against ' \
         '{:.0f})'.format(soup[0]['steps'][0], soup[1]['steps'][0], soup[0]['time_s'][0],
                          soup[1]['time_s'][0]) in text
+
+
+def test_the_once_met_open_house_run_is_quoted_from_its_records():
+    def records(name):
+        found = json.loads((REPO / f'results/competence/{name}.json').read_text())['records']
+        return {r['seed']: r for r in found}
+    now, before = records('once_met_open_house'), records('settled_open_house')
+    assert {r['hparams'] for r in now.values()} == {'hrl_fast_near_once_met'}
+    assert all(now[s]['threshold_steps'] == before[s]['threshold_steps'] for s in range(3))
+    text = ' '.join(README.split())
+    greedy = [now[s]['greedy_steps'] for s in range(3)]
+    ratios = [now[s]['greedy_length_ratio'] for s in range(3)]
+    assert 'solved greedily from {:,}, {:,} and {:,} steps (seed 1 {:,} steps later'.format(
+        *greedy, greedy[1] - before[1]['greedy_steps']) in text
+    assert f'{min(ratios):.2f}-{max(ratios):.2f}x the optimum when first solved' in text
