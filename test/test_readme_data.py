@@ -1429,11 +1429,15 @@ def test_the_settled_chains_are_quoted_from_their_result_files():
                                                'hrl_fast_settled_ways')]
 
 
+def competence_records(name) -> dict:
+    """A committed competence file's records by seed."""
+    found = json.loads((REPO / f'results/competence/{name}.json').read_text())['records']
+    return {r['seed']: r for r in found}
+
+
 def test_the_settled_open_house_run_is_quoted_from_its_records():
-    def records(name):
-        found = json.loads((REPO / f'results/competence/{name}.json').read_text())['records']
-        return {r['seed']: r for r in found}
-    now, before = records('settled_open_house'), records('goal_walk_open_house')
+    now, before = competence_records('settled_open_house'), competence_records(
+        'goal_walk_open_house')
     assert {r['hparams'] for r in now.values()} == {'hrl_fast_settled_ways'}
     assert [now[s]['threshold_steps'] for s in range(3)] == [
         before[s]['threshold_steps'] for s in range(3)]
@@ -1855,10 +1859,8 @@ def test_the_once_met_main_jobs_two_runs_train_alike_and_are_quoted():
 
 
 def test_the_once_met_open_house_run_is_quoted_from_its_records():
-    def records(name):
-        found = json.loads((REPO / f'results/competence/{name}.json').read_text())['records']
-        return {r['seed']: r for r in found}
-    now, before = records('once_met_open_house'), records('settled_open_house')
+    now, before = competence_records('once_met_open_house'), competence_records(
+        'settled_open_house')
     assert {r['hparams'] for r in now.values()} == {'hrl_fast_near_once_met'}
     assert all(now[s]['threshold_steps'] == before[s]['threshold_steps'] for s in range(3))
     text = ' '.join(README.split())

@@ -298,9 +298,10 @@ class HRLConfig:
     near_cells_once_met: bool = False
     """With ``shorten_near_cells``: its guesses are made only once every task of the run has
     met the threshold (before, the shortener is as without them, so the search for goals
-    keeps its steps). A run stopped at the threshold first gives one finishing pass
+    keeps its steps). Then, at the next cycle boundary, one finishing pass
     (``HRLTrainer._finish_ways``): every kept way shortened again with the guesses, then
-    settled, and greedy episodes checked again after it."""
+    settled; a run stopped at the threshold waits for it and checks greedy episodes again
+    after it."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take; one cut by it
     while it still found shorter ways is taken up again at the next recording."""
