@@ -529,6 +529,49 @@ def test_shorten_near_cells_reaches_the_shorteners_model(monkeypatch, near_cells
     assert [entry[-1] for entry in seen] == [near_cells]
 
 
+def test_a_flat_agents_near_guesses_wait_then_one_pass_makes_its_ways_lead(monkeypatch):
+    seen = record_stored_models(monkeypatch, near_cells=True)
+    config = imprinting_dqn(shorten_ways=True, shorten_near_cells=True,
+                            near_cells_once_met=True)
+    trainer = build_trainer('dqn', config, ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    length = store_padded_plan(trainer, 'clean_stove')
+    trainer._record_ways()
+    assert len(trainer.ways[stove.id]) < length and [e[-1] for e in seen] == [False]
+    assert not trainer._finishing_due()
+    for _ in range(100):
+        trainer.tracker.record(stove.id, True, trainer.steps, 0.0)
+    progress = []
+    trainer.run(max_steps=10 ** 6, on_progress=progress.append, stop_at_threshold=True)
+    assert [p.get('finishing_pass') for p in progress] == [True]  # then stopped
+    assert [e[-1] for e in seen] == [False, True]  # recorded again, with the guesses
+    way = trainer.ways[stove.id]
+    assert progress[0]['way_lengths'] == {stove.name: len(way)}
+    assert trainer.ways_finished_at == trainer.steps and trainer.episodes == 0
+
+
+@pytest.mark.parametrize('cap', [2, 500])
+def test_the_flat_agents_finishing_pass_steps_on_its_ways_until_they_lead(monkeypatch, cap):
+    behind = iter([1.0, 1.0, 1.0])  # three rounds with a way behind, then none
+
+    def fit_margin(self, batch, wanted, margin):
+        return next(behind, 0.0)
+    monkeypatch.setattr(QLearner, 'fit_margin', fit_margin)
+    config = imprinting_dqn(shorten_ways=True, shorten_near_cells=True,
+                            near_cells_once_met=True, settle_max_updates=cap)
+    trainer = build_trainer('dqn', config, ['clean_stove'], seed=0)
+    store_padded_plan(trainer, 'clean_stove')
+    for _ in range(100):
+        trainer.tracker.record(trainer.train_tasks[0].id, True, trainer.steps, 0.0)
+    assert trainer._finish_ways()['settle_rounds'] == min(cap, 3)
+
+
+def test_the_flat_agents_finishing_pass_needs_near_cells():
+    with pytest.raises(ValueError, match='near_cells_once_met'):
+        dataclasses.replace(load_hparams('dqn_main_short_ways', 'dqn'),
+                            near_cells_once_met=True)
+
+
 def test_shorten_ways_without_imprint_way_is_refused():
     with pytest.raises(ValueError, match='shorten_ways'):
         dataclasses.replace(load_hparams('dqn_main', 'dqn'), shorten_ways=True)

@@ -563,6 +563,12 @@ class DQNConfig:
     shorten_near_cells: bool = False
     """With ``shorten_ways``: fact steps also tried one known move from where their action
     was seen working (``HRLConfig.shorten_near_cells``)."""
+    near_cells_once_met: bool = False
+    """With ``shorten_near_cells``: its guesses only once every task has met the threshold,
+    then one finishing pass records every way again with them and takes large-margin steps
+    on each until it leads (``HRLConfig.near_cells_once_met``)."""
+    settle_max_updates: int = 500
+    """The most rounds of margin steps the finishing pass takes (``near_cells_once_met``)."""
     shorten_budget: int = 2000
     """The most environment steps one shortening of a task's way may take
     (``HRLConfig.shorten_budget``)."""
@@ -609,6 +615,11 @@ class DQNConfig:
                  self.shorten_all_tasks, 'false without shorten_ways (it widens its model)')
         _require(not self.shorten_near_cells or self.shorten_ways, 'shorten_near_cells',
                  self.shorten_near_cells, 'false without shorten_ways (it widens its model)')
+        _require(not self.near_cells_once_met or self.shorten_near_cells,
+                 'near_cells_once_met', self.near_cells_once_met,
+                 'false without shorten_near_cells (it delays its guesses)')
+        _require(self.settle_max_updates >= 0, 'settle_max_updates', self.settle_max_updates,
+                 '>= 0')
         _require(not self.cap_unsolved or self.q.count_optimism, 'cap_unsolved',
                  self.cap_unsolved, 'false without q.count_optimism (it caps tried actions '
                  'below the untried ones)')

@@ -132,6 +132,33 @@ class DQNTrainer(Trainer):
     def _frontier_learner(self):
         return self.agent.q
 
+    def _finish_ways(self) -> dict:
+        """``near_cells_once_met``'s finishing pass, once every task has met the threshold.
+
+        Every training task's way is recorded again (``_record_ways``), shortened now with
+        near-cell guesses (the last lengths forgotten), then large-margin steps on all the
+        ways, round after round, until each leads (at most ``settle_max_updates`` rounds);
+        greedy episodes are checked again after it, its steps counted as the run's.
+        """
+        cfg = self.config
+        self.shortened.clear()
+        self._record_ways()
+        margins = [(way.gather(np.arange(len(way))), way.action[:len(way)].astype(np.int64))
+                   for way in self.ways.values()]
+        rounds = 0
+        while margins and rounds < cfg.settle_max_updates:
+            behind = [self.agent.q.fit_margin(batch, wanted, cfg.path_margin)
+                      for batch, wanted in margins]  # a step on every way, each round
+            if not any(behind):
+                break  # every way leads by the margin
+            rounds += 1
+        ways = [(self.world.recipes.task(task_id), way) for task_id, way in self.ways.items()]
+        return {'episodes': self.episodes, 'steps': self.steps,
+                **self._after_finishing_pass(ways, rounds),
+                'success_rate': {t.name: self.tracker.success_rate(t.id)
+                                 for t in self.train_tasks},
+                'threshold_reached': self.tracker.reached}
+
     def _record_ways(self):
         """``imprint_way``: each training task's best way from the start the buffer holds.
 

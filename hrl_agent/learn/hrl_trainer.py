@@ -48,7 +48,6 @@ class HRLTrainer(Trainer):
         # every cycle's start (so a resume, which starts at a cycle, records it again)
         self.imprinted_way = None
         self.guarded_ways = {}  # guard_stage_ways: other task id -> (task, its best stored way)
-        self.ways_finished_at = None  # near_cells_once_met: steps when the finishing pass ran
         self.goal_known = set()  # task ids whose buffers got a transition reaching the goal
 
     @property
@@ -488,14 +487,6 @@ class HRLTrainer(Trainer):
                                    in zip(states, options, actions, states[1:])])
         return self._best_stored_way(task, start)
 
-    def _near_cells_now(self) -> bool:
-        cfg = self.config
-        return cfg.shorten_near_cells and (not cfg.near_cells_once_met or self.tracker.reached)
-
-    def _finishing_due(self) -> bool:
-        return self.config.near_cells_once_met and self.tracker.reached and \
-            self.ways_finished_at is None
-
     def _finish_ways(self) -> dict:
         """``near_cells_once_met``'s finishing pass, once every task has met the threshold.
 
@@ -517,11 +508,8 @@ class HRLTrainer(Trainer):
             if way is not None:
                 ways.append((task, path_buffer(way)))
         rounds = self._settle(ways) if self.config.settle_ways else 0
-        self.ways_finished_at = self.steps
-        self.greedy_solved_steps = self._greedy_checked_at = None
-        return {'cycles': self.cycle, 'algorithm': self.algorithm, 'finishing_pass': True,
-                'way_lengths': {task.name: len(way) for task, way in ways},
-                'settle_rounds': rounds, **self._progress_common()}
+        return {'cycles': self.cycle, 'algorithm': self.algorithm,
+                **self._after_finishing_pass(ways, rounds), **self._progress_common()}
 
     def _every_tasks_rows(self) -> dict:
         """Every task's sub-policy buffer, concatenated as ``recent`` gives one."""
@@ -615,7 +603,7 @@ class HRLTrainer(Trainer):
         state.update(master_remind_rng=json.dumps(self.master_remind_rng.bit_generator.state),
                      polish_rng=json.dumps(self.polish_rng.bit_generator.state),
                      old_paths={str(t): path.state_dict() for t, path in self.old_paths.items()},
-                     goal_known=sorted(self.goal_known), ways_finished_at=self.ways_finished_at)
+                     goal_known=sorted(self.goal_known))
         state.update(cycle=self.cycle, num_subpolicies=self.agent.num_subpolicies,
                      added_subpolicies=self.added_subpolicies,
                      master_reset_step={str(t): s for t, s in self.master_reset_step.items()})
@@ -689,7 +677,6 @@ class HRLTrainer(Trainer):
                                                                 OBS_SIZE)
                 path.load_state_dict(path_state)
             self.cycle = int(state['cycle'])
-            self.ways_finished_at = state.get('ways_finished_at')  # older checkpoints: none
             self.master_reset_step = {int(t): s for t, s in state['master_reset_step'].items()}
         else:
             missing = [t.name for t in self.old_tasks if t.id not in self.agent.subpolicy_replay]

@@ -80,6 +80,7 @@ class Trainer:
         self.shortening_steps = 0  # of self.steps, those shorten_ways took
         # shorten_near_cells: (cell, action) guesses that failed, kept across shortenings
         self.refuted_cells = set()
+        self.ways_finished_at = None  # near_cells_once_met: steps when the finishing pass ran
         self.greedy_solved_steps = None  # stop_at_greedy: steps when greedy first solved all
         self._greedy_checked_at = None
         self.known_moves = KnownMoves()  # frontier_walk: every state-changing step taken
@@ -247,16 +248,29 @@ class Trainer:
         return None if len(shorter) == len(actions) else (states, shorter)
 
     def _near_cells_now(self) -> bool:
-        """Whether the shortener guesses near cells now (``shorten_near_cells``)."""
-        return self.config.shorten_near_cells
+        """Whether the shortener guesses near cells now.
+
+        With ``shorten_near_cells``; with ``near_cells_once_met`` too, only once every task
+        of the run has met the threshold.
+        """
+        cfg = self.config
+        return cfg.shorten_near_cells and (not cfg.near_cells_once_met or self.tracker.reached)
 
     def _finishing_due(self) -> bool:
-        """Whether the next unit is a finishing pass (none here).
+        """Whether the next unit is ``near_cells_once_met``'s finishing pass.
 
-        A trainer that gives one runs its ``_finish_ways`` instead of ``_run_unit`` then;
-        a run stopped at the threshold waits for it.
+        The trainer's ``_finish_ways`` then runs instead of ``_run_unit``, once a run's
+        tasks have met the threshold; a run stopped at the threshold waits for it.
         """
-        return False
+        return getattr(self.config, 'near_cells_once_met', False) and self.tracker.reached \
+            and self.ways_finished_at is None
+
+    def _after_finishing_pass(self, ways, rounds) -> dict:
+        """Mark the pass done, have greedy episodes checked again; its progress fields."""
+        self.ways_finished_at = self.steps
+        self.greedy_solved_steps = self._greedy_checked_at = None
+        return {'finishing_pass': True, 'settle_rounds': rounds,
+                'way_lengths': {task.name: len(way) for task, way in ways}}
 
     def _finish_episode(self, task, solved):
         self.episodes += 1
@@ -423,6 +437,7 @@ class Trainer:
             'shortened': {str(t): n for t, n in self.shortened.items()},
             'shortening_steps': self.shortening_steps,
             'refuted_cells': sorted([x, y, action] for (x, y), action in self.refuted_cells),
+            'ways_finished_at': self.ways_finished_at,
             'numpy_rng': json.dumps(self.rng.bit_generator.state),
             'torch_rng': torch.get_rng_state(),
             **({'known_moves': self.known_moves.state_dict()}
@@ -467,6 +482,7 @@ class Trainer:
         self.elapsed_s = float(state['elapsed_s'])
         self.tracker.load_state_dict(state['tracker'])
         self.shortening_steps = int(state.get('shortening_steps', 0))  # older: none
+        self.ways_finished_at = state.get('ways_finished_at')  # older checkpoints: none
         self.rng.bit_generator.state = json.loads(state['numpy_rng'])
         torch.set_rng_state(state['torch_rng'])
 
