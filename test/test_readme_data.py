@@ -10,7 +10,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
           'HRL (hrl_fast_near_once_met)': 'hrl',
-          'Q-learning (dqn_main_goal_walk)': 'dqn'}
+          'Q-learning (dqn_main_near_once_met)': 'dqn'}
 
 
 # the main job's run on the goal-walk set, before the settled ways (its figures are quoted)
@@ -1353,7 +1353,7 @@ def test_the_settled_main_job_is_quoted_from_its_summary():
             assert [before['stages'][stage][agent][k] for k in fields] == [
                 flat_15k['stages'][stage][agent][k] for k in fields]
     seconds = flat_15k['run_time']['since_launch_s']
-    assert f'whose hierarchy trained exactly as in this one (a test checks it), {seconds:.0f} ' \
+    assert f'whose hierarchy trained exactly as in that one (a test checks it), {seconds:.0f} ' \
         f's ({seconds / 600:.2f}x; [its' in text
     for stage, wording in (('4.1.1', "4.1.1 at {:,.0f} steps (0.67x the Q table's {:,.0f})"),
                            ('4.1.2', "4.1.2 at {:,.0f} ({:.2f}x the table's {:,.0f})"),
@@ -1618,7 +1618,7 @@ def test_the_flat_chains_at_the_main_cap_are_quoted_from_their_result_files():
     assert 'The three chains meet {} of 18 thresholds, keep {} of 27 old-task checks and end ' \
         'with {} of 15 tasks at 100% (the same set at 15,000 steps, run before the `best_way` ' \
         'fix: {}, {} and {})'.format(*totals, *before) in text
-    job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    job = json.loads(SETTLED_JOB.read_text())['stages']
     chains = [flat_chain('dqn_main_goal_walk_60k', seed) for seed in range(3)]
     assert [chains[0][s]['steps_to_threshold'] for s in FLAT_STAGES] == [
         job[s]['dqn']['steps'][0] for s in FLAT_STAGES]  # seed 0: the main job's own
@@ -1832,16 +1832,38 @@ def test_every_stage_end_of_the_once_met_main_job_is_within_1_1x():
     assert max(ratios) <= 1.1
 
 
-def test_the_once_met_main_jobs_two_runs_train_alike_and_are_quoted():
+def test_the_once_met_main_jobs_runs_train_alike_and_are_quoted():
     folder = REPO / 'results/main_job'
     first = json.loads((folder / 'near_once_met_2026-12-23T18-03_summary.json').read_text())
-    job = json.loads((folder / 'summary.json').read_text())
+    job = json.loads((folder / 'near_once_met_2026-12-23T18-17_summary.json').read_text())
     assert first['metrics'] == job['metrics'] and first['profile'] == job['profile']
+    now = json.loads((folder / 'summary.json').read_text())
+    assert now['profile']['hparams'] == {**job['profile']['hparams'],
+                                         'dqn': 'dqn_main_near_once_met'}
+    for stage, agents in now['stages'].items():  # the flat agent alone changed
+        for agent in ('hrl', 'hrl_table', 'dqn_table'):
+            assert agents[agent]['steps'] == job['stages'][stage][agent]['steps']
+    text = ' '.join(README.split())
+    run = now['run_time']
+    assert f"it took {run['since_launch_s']:.0f} s from the start" in text
+
+    def seconds(summary, agent):
+        return round(sum(s[agent]['time_s'][0] for s in summary['stages'].values()))
+    spent = {name: {agent: seconds(summary, agent) for agent in ('hrl', 'hrl_table', 'dqn')}
+             for name, summary in (('now', now), ('before', job))}
+    assert ('took {} s of training to its six thresholds against {} s in the run before (the '
+            'table HRL {} s against {} s), while the flat agent, now with its finishing pass, '
+            'took {} s against {} s').format(
+                spent['now']['hrl'], spent['before']['hrl'], spent['now']['hrl_table'],
+                spent['before']['hrl_table'], spent['now']['dqn'],
+                spent['before']['dqn']) in text
+    job_run = job['run_time']
+    assert f"took {job_run['since_launch_s']:.0f} s ({job_run['since_launch_s'] / 600:.2f}x, " \
+        f"the runner {job_run['wall_s']:.0f} s;" in text
     for stage, agents in first['stages'].items():
         for agent, result in agents.items():
             for name in ('steps', 'accuracy', 'retention', 'reached'):
                 assert job['stages'][stage][agent][name] == result[name]
-    text = ' '.join(README.split())
     run = first['run_time']
     assert f"took {run['since_launch_s']:.0f} s ({run['since_launch_s'] / 600:.2f}x, the " \
         f"runner {run['wall_s']:.0f} s;" in text
@@ -1853,9 +1875,9 @@ def test_the_once_met_main_jobs_two_runs_train_alike_and_are_quoted():
     assert f'took {seconds:.0f} s ({seconds / 600:.2f}x; [its summary]' \
         '(results/main_job/settled_ways_2026-12-23T14-18_summary.json))' in text
     soup = [summary['stages']['4.1.4']['hrl'] for summary in (job, settled)]
-    assert '({:,.0f} steps to the threshold against {:,.0f}, {:.0f} s of training against ' \
-        '{:.0f})'.format(soup[0]['steps'][0], soup[1]['steps'][0], soup[0]['time_s'][0],
-                         soup[1]['time_s'][0]) in text
+    assert '({:,.0f} steps to the threshold against {:,.0f}; in the run before, {:.0f} s of ' \
+        'training against {:.0f})'.format(soup[0]['steps'][0], soup[1]['steps'][0],
+                                          soup[0]['time_s'][0], soup[1]['time_s'][0]) in text
 
 
 def test_the_once_met_open_house_run_is_quoted_from_its_records():
@@ -1869,3 +1891,21 @@ def test_the_once_met_open_house_run_is_quoted_from_its_records():
     assert 'solved greedily from {:,}, {:,} and {:,} steps (seed 1 {:,} steps later'.format(
         *greedy, greedy[1] - before[1]['greedy_steps']) in text
     assert f'{min(ratios):.2f}-{max(ratios):.2f}x the optimum when first solved' in text
+
+
+def test_the_flat_once_met_main_job_is_quoted_from_its_summary():
+    stages = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    before = json.loads(SETTLED_JOB.read_text())['stages']
+    text = ' '.join(README.split())
+    for stage in ('4.1.1', '4.1.2', '4.1.3'):  # the passes' guesses wait: the same steps
+        assert stages[stage]['dqn']['steps'] == before[stage]['dqn']['steps']
+    for stage in ('4.1.4', '4.1.5', '4.1.6'):
+        steps, table = stages[stage]['dqn']['steps'][0], stages[stage]['dqn_table']['steps'][0]
+        assert f"{stage} at {steps:,.0f} ({steps / table:.2f}x the table's {table:,.0f})" in text
+        assert steps < before[stage]['dqn']['steps'][0]
+    assert [stages[s]['dqn']['retention'][0] for s in ('4.1.4', '4.1.5', '4.1.6')] == \
+        [[2, 2], [3, 3], [4, 4]]
+    runs = json.loads((REPO / 'results/near_cells/once_met_flat_stage_ends.json').read_text())[
+        'runs']
+    assert len(runs) == 6 and all(t['solved'] and t['length'] == t['optimal']
+                                  for found in runs.values() for t in found)
