@@ -566,10 +566,13 @@ def test_the_flat_agents_finishing_pass_steps_on_its_ways_until_they_lead(monkey
     assert trainer._finish_ways()['settle_rounds'] == min(cap, 3)
 
 
-def test_the_flat_agents_finishing_pass_needs_near_cells():
+def test_the_flat_agents_finishing_pass_needs_near_cells_and_a_round_count():
     with pytest.raises(ValueError, match='near_cells_once_met'):
         dataclasses.replace(load_hparams('dqn_main_short_ways', 'dqn'),
                             near_cells_once_met=True)
+    with pytest.raises(ValueError, match='settle_max_updates'):
+        dataclasses.replace(load_hparams('dqn_main_near_once_met', 'dqn'),
+                            settle_max_updates=-1)
 
 
 def test_shorten_ways_without_imprint_way_is_refused():

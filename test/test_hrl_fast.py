@@ -676,6 +676,13 @@ def test_the_finishing_pass_is_kept_on_resume_and_not_carried_to_a_later_stage(t
     later = build_trainer('hrl', config, [], new_task='make_soup', seed=0,
                           init_checkpoint=tmp_path / 'run')
     assert later.ways_finished_at is None
+    path = tmp_path / 'run' / 'checkpoint.pt'
+    state = checkpoint.load(path, 'hrl')
+    state['ways_finished_at'] = 'soon'
+    checkpoint.save(path, 'hrl', state)
+    with pytest.raises(ValueError, match='ways_finished_at'):
+        build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run',
+                      resume=True)
 
 
 def test_near_cells_once_met_without_near_cells_is_refused():

@@ -482,7 +482,10 @@ class Trainer:
         self.elapsed_s = float(state['elapsed_s'])
         self.tracker.load_state_dict(state['tracker'])
         self.shortening_steps = int(state.get('shortening_steps', 0))  # older: none
-        self.ways_finished_at = state.get('ways_finished_at')  # older checkpoints: none
+        finished = state.get('ways_finished_at')  # older checkpoints: none
+        if finished is not None and (isinstance(finished, bool) or not isinstance(finished, int)):
+            raise ValueError(f'ways_finished_at must be a step count or null, got {finished!r}')
+        self.ways_finished_at = finished
         self.rng.bit_generator.state = json.loads(state['numpy_rng'])
         torch.set_rng_state(state['torch_rng'])
 
