@@ -1806,7 +1806,7 @@ def test_the_near_cell_tasks_alone_are_quoted_from_their_records():
             ('make_omelette', 2)] == [None]
 
 
-ONCE_MET_SETS = (('hrl', 'hrl_fast_near_once_met'),)
+ONCE_MET_SETS = (('hrl', 'hrl_fast_near_once_met'), ('dqn', 'dqn_main_near_once_met'))
 
 
 def test_the_once_met_chains_are_quoted_from_their_files():
