@@ -482,10 +482,6 @@ class Trainer:
         self.elapsed_s = float(state['elapsed_s'])
         self.tracker.load_state_dict(state['tracker'])
         self.shortening_steps = int(state.get('shortening_steps', 0))  # older: none
-        finished = state.get('ways_finished_at')  # older checkpoints: none
-        if finished is not None and (isinstance(finished, bool) or not isinstance(finished, int)):
-            raise ValueError(f'ways_finished_at must be a step count or null, got {finished!r}')
-        self.ways_finished_at = finished
         self.rng.bit_generator.state = json.loads(state['numpy_rng'])
         torch.set_rng_state(state['torch_rng'])
 
@@ -496,6 +492,8 @@ class Trainer:
             # the tasks' ways stay shortened into later stages (older checkpoints: none)
             self.shortened = {int(t): int(n) for t, n in (state.get('shortened') or {}).items()}
             self.refuted_cells = _refuted_cells(state.get('refuted_cells'), where)
+            if resume:  # a finishing pass belongs to its run, not to later stages
+                self.ways_finished_at = _ways_finished_at(state.get('ways_finished_at'), where)
             if 'known_moves' in state:  # the world is one: the moves carry into later stages
                 self.known_moves = KnownMoves.from_state_dict(state['known_moves'])
             self._restore_agent(state, path, resume)
@@ -511,6 +509,14 @@ def _refuted_cells(rows, where) -> set:
         return {((int(x), int(y)), int(action)) for x, y, action in rows or ()}
     except (TypeError, ValueError):
         raise ValueError(f'{where}: refuted_cells must be [x, y, action] rows') from None
+
+
+def _ways_finished_at(finished, where):
+    """A checkpoint's ``ways_finished_at``: a step count, or None (older ones: none)."""
+    if finished is not None and (isinstance(finished, bool) or not isinstance(finished, int)):
+        raise ValueError(f'{where}: ways_finished_at must be a step count or null, got '
+                         f'{finished!r}')
+    return finished
 
 
 def remove_unlisted(folder, keep):
