@@ -138,3 +138,94 @@ def test_the_flat_agent_takes_the_walks_steps_and_keeps_its_moves(
                             ['make_tea'], world=world, out_dir=tmp_path / 'r', resume=True)
     assert resumed.known_moves.state_dict()['next_state'].tolist() == \
         trainer.known_moves.state_dict()['next_state'].tolist()
+
+
+def test_ending_at_a_dead_end_needs_the_walk():
+    with pytest.raises(ValueError, match='end_at_dead_end'):
+        load_hparams(changed_set('smoke', 'hrl', end_at_dead_end=True), 'hrl')
+    with pytest.raises(ValueError, match='end_at_dead_end'):
+        load_hparams(changed_set('smoke', 'dqn', end_at_dead_end=True), 'dqn')
+
+
+def leave_nothing_to_try_at_the_start(trainer, world, task):
+    """Every action tried at the start's observation, and no known move out of it."""
+    obs = trainer._observe(world.initial_state(), task.id)[1]
+    for action in range(NUM_ACTIONS):
+        trainer._frontier_learner().mark_tried(obs, action)
+
+
+@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
+@pytest.mark.parametrize('ends', [True, False])
+def test_an_episode_ends_where_no_known_way_leads_to_anything_left_to_try(
+        world, monkeypatch, agent, ends):
+    config = frontier_set(end_at_dead_end=ends, cycles=1, collect_steps=1,
+                          finish_episode=True) if agent == 'hrl' \
+        else dqn_frontier_set(end_at_dead_end=ends, episodes=1)
+    trainer = build_trainer(agent, config, ['make_tea'], world=world)
+    task = world.recipes.task('make_tea')
+    if agent == 'hrl':
+        trainer.agent.master(task.id)
+    here = world.initial_state()
+    leave_nothing_to_try_at_the_start(trainer, world, task)
+    assert trainer._walk_step(here, task, False) is None and trainer.at_dead_end
+    trainer.known_moves.add(here, Action.MOVE_RIGHT, world.encode((4, 3)))
+    assert trainer._walk_step(here, task, False) == Action.MOVE_RIGHT
+    assert not trainer.at_dead_end
+    trainer.known_moves = KnownMoves()
+    lengths = []
+    finish = trainer._finish_episode
+    monkeypatch.setattr(trainer, '_finish_episode', lambda task, done: lengths.append(
+        trainer.steps) or finish(task, done))
+    trainer.run()
+    assert lengths[0] == 1 if ends else lengths[0] > 1  # the first step: from the dead end
+
+
+def test_the_fact_history_counts_states_and_falls():
+    from hrl_agent.learn.graph import FactHistory
+    history = FactHistory(3)
+    history.add(0b000, 0b001)  # fact 0 rises
+    history.add(0b001, 0b011)  # fact 1 rises
+    history.add(0b011, 0b001)  # fact 1 falls
+    history.add(0b011, 0b111)
+    assert history.held == [3, 2, 1]  # in the distinct states 0b001, 0b011 and 0b111
+    assert history.fell == 0b010
+    assert history.permanent(3) == 0b001 and history.permanent(1) == 0b101
+    moves = KnownMoves()
+    for action, (state, next_state) in enumerate(
+            ((0b000, 0b001), (0b001, 0b011), (0b011, 0b001), (0b011, 0b111))):
+        moves.add(state, action, next_state)
+    rebuilt = FactHistory.of_moves(moves, 3)
+    assert (rebuilt.held, rebuilt.fell) == (history.held, history.fell)
+
+
+def test_lost_goals_need_the_dead_end_and_a_count():
+    with pytest.raises(ValueError, match='lost_goals_after'):
+        load_hparams(frontier_set(lost_goals_after=5), 'hrl')
+    with pytest.raises(ValueError, match='lost_goals_after'):
+        load_hparams(frontier_set(end_at_dead_end=True, lost_goals_after=-1), 'hrl')
+    with pytest.raises(ValueError, match='lost_goals_after'):
+        load_hparams(dqn_frontier_set(lost_goals_after=5), 'dqn')
+
+
+@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
+def test_a_state_holding_a_permanent_fact_the_goal_needs_false_has_nothing_to_try(
+        world, agent):
+    config = frontier_set(end_at_dead_end=True, lost_goals_after=2) if agent == 'hrl' \
+        else dqn_frontier_set(end_at_dead_end=True, lost_goals_after=2)
+    trainer = build_trainer(agent, config, ['make_omelette'], world=world)
+    omelette, pancakes = (world.recipes.task(n) for n in ('make_omelette', 'make_pancakes'))
+    if agent == 'hrl':
+        trainer.agent.master(omelette.id)
+    milk = 1 << world.recipes.facts.index('has_milk')
+    assert omelette.goal_mask & milk and not omelette.goal_value & milk
+    start = world.initial_state()
+    with_milk = [start | milk, world.encode((4, 3)) | milk]
+    assert trainer._has_untried(with_milk, omelette).all()  # not seen in two states yet
+    trainer._record_move(start, 0, with_milk[0])  # the history is read from the moves here
+    assert trainer._has_untried(with_milk, omelette).all()
+    trainer._record_move(with_milk[0], Action.MOVE_RIGHT, with_milk[1])  # kept up: two now
+    assert not trainer._has_untried(with_milk, omelette).any()
+    assert trainer._has_untried(with_milk, pancakes).all()  # pancakes need the milk
+    assert trainer._walk_step(with_milk[0], omelette, False) is None and trainer.at_dead_end
+    trainer._record_move(with_milk[1], 0, world.encode((4, 3)))  # seen falling: not lost
+    assert trainer._has_untried(with_milk, omelette).all()

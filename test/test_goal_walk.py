@@ -125,3 +125,61 @@ def test_cycles_go_to_the_tasks_below_the_threshold(world, monkeypatch, unmet):
     for _ in range(100):
         trainer.tracker.record(soup.id, True, 0, 0.0)
     assert {trainer._draw_cycle_task().name for _ in range(30)} == {'make_tea', 'make_soup'}
+
+
+def known_goal_set(**changes):
+    return goal_set(goal_from_known_moves=True, **changes)
+
+
+def test_goals_from_known_moves_need_the_goal_walk():
+    with pytest.raises(ValueError, match='goal_from_known_moves'):
+        load_hparams(frontier_set(goal_from_known_moves=True), 'hrl')
+    with pytest.raises(ValueError, match='goal_from_known_moves'):
+        load_hparams(dqn_frontier_set(goal_from_known_moves=True), 'dqn')
+
+
+def test_a_goal_is_seen_in_the_moves_known_before_and_in_each_step_recorded(world, planner):
+    trainer = build_trainer('hrl', known_goal_set(), ['make_tea'], world=world)
+    tea, soup = (world.recipes.task(name) for name in ('make_tea', 'make_soup'))
+    start = world.initial_state()
+    assert not trainer._goal_in_known_moves(soup)
+    assert trainer._walk_step(start, soup, False) == trainer._frontier_step(start, soup)
+    know_the_way(trainer, planner, tea)  # known before the task is first asked about
+    state = start
+    for action in planner.plan(start, soup).actions:  # steps the run takes from now on
+        next_state = world.step(state, action)[0]
+        trainer._record_move(state, action, next_state)
+        state = next_state
+    assert trainer._goal_in_known_moves(tea) and trainer._goal_in_known_moves(soup)
+    way = planner.plan(start, soup).actions
+    assert trainer._walk_step(start, soup, False) == way[0]
+    off_the_moves = world.step(start, Action.MOVE_LEFT)[0]  # no known way from here
+    assert trainer._walk_step(off_the_moves, soup, False) == \
+        trainer._frontier_step(off_the_moves, soup)
+
+
+@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
+@pytest.mark.parametrize('from_moves', [True, False])
+def test_a_new_task_whose_goal_the_last_stage_reached_is_walked_there_first(
+        world, planner, tmp_path, monkeypatch, agent, from_moves):
+    """The 4.1.4 case: an earlier stage's moves passed through make_soup's goal."""
+    switches = {'goal_from_known_moves': from_moves}
+    config = goal_set(**switches) if agent == 'hrl' else \
+        dqn_frontier_set(goal_walk=True, episodes=1, **switches)
+    first = build_trainer(agent, config, ['make_tea'], world=world, out_dir=tmp_path / 'first')
+    first.run(max_steps=50)  # its buffers
+    soup = world.recipes.task('make_soup')
+    way = know_the_way(first, planner, soup)
+    first.save()
+    trainer = build_trainer(agent, config, ['make_tea'], new_task='make_soup', world=world,
+                            init_checkpoint=tmp_path / 'first')
+    ends = []
+    finish = trainer._finish_episode
+    monkeypatch.setattr(trainer, '_finish_episode', lambda task, done: ends.append(
+        (task.name, done, trainer.steps)) or finish(task, done))
+    trainer.run(max_steps=len(way))
+    soup_ends = [end for end in ends if end[0] == 'make_soup']
+    if from_moves:
+        assert soup_ends[0] == ('make_soup', True, len(way))  # the first episode, the way
+    else:
+        assert not any(done for _, done, _ in soup_ends)

@@ -355,6 +355,27 @@ class HRLConfig:
     training episodes go the known way, whose steps the buffers and the margin steps of the
     imprinted way fit, instead of leaving it for untried actions the networks value above
     a way they have not fitted yet. Greedy evaluation is the networks' alone."""
+    goal_from_known_moves: bool = False
+    """The walks count a task's goal as known once any step the run has taken (for any
+    task, in this stage or, through the checkpoint, an earlier one) reached a state where
+    the goal holds, not only once a transition stored for the task did: while the task has
+    no success of its own, collection takes the goal walk's step where a known way leads
+    from the state to such a state, and the frontier walk's elsewhere. The world is one and
+    the goal is the task's rule, so a new task whose goal earlier exploration passed
+    through is walked there in its first episode (needs ``goal_walk``)."""
+    end_at_dead_end: bool = False
+    """While the collected task's goal is unknown, an episode ends (cut, counted a failure)
+    at a state with no action left to try from which no known move leads to one: every
+    state the known moves reach from it has had every action tried (the counts' view), so
+    the world being deterministic, the rest of the episode would walk what is known (needs
+    ``frontier_walk``)."""
+    lost_goals_after: int = 0
+    """Above 0: a state where a fact the collected task's goal needs false is true, and that
+    fact has held in at least this many distinct known states without any known step turning
+    it false (permanent, as far as the run knows: an item taken is not put back), counts as
+    having nothing left to try; the frontier walk never heads there, and an episode that
+    lands there ends (needs ``end_at_dead_end``). The goal's facts are the task's rule, as
+    for the goal walk."""
     shared_counts: bool = False
     """The sub-policies share one table of tried actions and of costly no-ops: an action is
     untried at an observation until some sub-policy has tried it (with ``count_optimism``,
@@ -433,6 +454,14 @@ class HRLConfig:
                  "shared_counts (it walks to the shared table's untried actions)")
         _require(not self.goal_walk or self.frontier_walk, 'goal_walk', self.goal_walk,
                  'false without frontier_walk (it walks the moves that one records)')
+        _require(not self.goal_from_known_moves or self.goal_walk, 'goal_from_known_moves',
+                 self.goal_from_known_moves, 'false without goal_walk (it takes that walk)')
+        _require(not self.end_at_dead_end or self.frontier_walk, 'end_at_dead_end',
+                 self.end_at_dead_end, 'false without frontier_walk (it reads that walk)')
+        _require(self.lost_goals_after >= 0 and (not self.lost_goals_after or
+                                                 self.end_at_dead_end), 'lost_goals_after',
+                 self.lost_goals_after, '>= 0, and 0 without end_at_dead_end (it ends the '
+                 'episodes that reach such a state)')
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
         _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')
@@ -539,6 +568,16 @@ class DQNConfig:
     """Once an episode has reached the task's goal, the agent takes the first step of a
     shortest way to it along the transitions the run has taken, where one is known
     (``HRLConfig.goal_walk``; needs ``frontier_walk``, which records them)."""
+    goal_from_known_moves: bool = False
+    """Until an episode has reached the task's goal, the agent takes the goal walk's step
+    where a known way leads to a state, reached by any step the run has taken, where the
+    goal holds (``HRLConfig.goal_from_known_moves``; needs ``goal_walk``)."""
+    end_at_dead_end: bool = False
+    """While the task's goal is unknown, an episode ends at a state from which no known move
+    leads to an action left to try (``HRLConfig.end_at_dead_end``; needs ``frontier_walk``)."""
+    lost_goals_after: int = 0
+    """Above 0, states where the goal needs a permanent fact false count as having nothing
+    left to try (``HRLConfig.lost_goals_after``; needs ``end_at_dead_end``)."""
     imprint_way: bool = False
     """At an episode's start, once every ``imprint_every`` steps, the best way to each
     training task's goal from the fixed start that the buffer holds is recorded
@@ -632,6 +671,14 @@ class DQNConfig:
                  'with num_envs > 1 (it reads the tried table of the episode so far)')
         _require(not self.goal_walk or self.frontier_walk, 'goal_walk', self.goal_walk,
                  'false without frontier_walk (it walks the moves that one records)')
+        _require(not self.goal_from_known_moves or self.goal_walk, 'goal_from_known_moves',
+                 self.goal_from_known_moves, 'false without goal_walk (it takes that walk)')
+        _require(not self.end_at_dead_end or self.frontier_walk, 'end_at_dead_end',
+                 self.end_at_dead_end, 'false without frontier_walk (it reads that walk)')
+        _require(self.lost_goals_after >= 0 and (not self.lost_goals_after or
+                                                 self.end_at_dead_end), 'lost_goals_after',
+                 self.lost_goals_after, '>= 0, and 0 without end_at_dead_end (it ends the '
+                 'episodes that reach such a state)')
         _require(self.num_envs == 1 or not self.imprint_way, 'imprint_way', self.imprint_way,
                  'false with num_envs > 1 (the margin step follows one episode at a time)')
         _require(self.num_envs == 1 or not (self.novelty_bonus or self.table_behaviour or

@@ -77,6 +77,7 @@ class DQNTrainer(Trainer):
             self._record_ways()
         while True:
             eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
+            dead_end = False
             if explore and not (eps > 0 and rng.random() < eps):
                 action = self._explorer_choice(obs, obs_t, rng, novelty_alone)
             else:
@@ -85,12 +86,13 @@ class DQNTrainer(Trainer):
                 if cfg.frontier_walk:
                     step = self._walk_step(state, task, task.id in self.goals_seen)
                     action = action if step is None else step
+                    dead_end = cfg.end_at_dead_end and self.at_dead_end
             if cfg.avoid_repeats:
                 episode_taken.setdefault(obs.tobytes(), np.zeros(NUM_ACTIONS, np.bool_))[
                     action] = True
             next_state, reward, terminated = self._env_step(state, action, task)
             if cfg.frontier_walk:
-                self.known_moves.add(state, action, next_state)
+                self._record_move(state, action, next_state)
             _, next_obs, next_obs_t = self._observe(next_state, task.id)
             if cfg.tried_at_step:
                 agent.q.mark(obs, action, reward, next_obs)
@@ -109,7 +111,7 @@ class DQNTrainer(Trainer):
                     way = self.ways[task.id]
                     agent.q.fit_margin(way.gather(np.arange(len(way))),
                                        way.action[:len(way)].astype(np.int64), cfg.path_margin)
-            if terminated or length >= cfg.env.max_episode_steps:
+            if terminated or length >= cfg.env.max_episode_steps or dead_end:
                 break
             state, obs, obs_t = next_state, next_obs, next_obs_t
         if explore:

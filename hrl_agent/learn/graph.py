@@ -199,6 +199,15 @@ class KnownMoves:
             self.edges += action not in moves
             moves[action] = next_state
 
+    def steps(self):
+        """Every known step as (state, action, next state), in insertion order."""
+        return ((state, action, next_state) for state, moves in self._out.items()
+                for action, next_state in moves.items())
+
+    def reached(self):
+        """Every state some known step leads to (each once)."""
+        return {next_state for _, _, next_state in self.steps()}
+
     def distances_to(self, wanted) -> dict:
         """Known steps from every state with a known way to a wanted one (0 at those).
 
@@ -263,9 +272,7 @@ class KnownMoves:
 
     def state_dict(self) -> dict:
         """The edges as three int64 arrays (state, action, next state), in insertion order."""
-        edges = [(state, action, next_state) for state, moves in self._out.items()
-                 for action, next_state in moves.items()]
-        columns = np.array(edges, np.int64).reshape(-1, 3)
+        columns = np.array(list(self.steps()), np.int64).reshape(-1, 3)
         return {'state': columns[:, 0].copy(), 'action': columns[:, 1].copy(),
                 'next_state': columns[:, 2].copy()}
 
@@ -277,3 +284,45 @@ class KnownMoves:
                          for name in ('state', 'action', 'next_state'))):
             moves.add(*row)
         return moves
+
+
+class FactHistory:
+    """Per fact: how many distinct known states held it, and whether a step turned it false.
+
+    A fact that held in many states and was never seen turning false is, as far as the
+    run knows, permanent (an item taken is not put back).
+    """
+
+    def __init__(self, num_facts: int):
+        self._fact_mask = (1 << num_facts) - 1
+        self._seen = set()
+        self.held = [0] * num_facts  # per fact: distinct known states holding it
+        self.fell = 0  # facts some known step turned false, as a bit mask
+
+    @classmethod
+    def of_moves(cls, moves: 'KnownMoves', num_facts: int) -> 'FactHistory':
+        """The history of every step ``moves`` holds."""
+        history = cls(num_facts)
+        for state, _, next_state in moves.steps():
+            history.add(state, next_state)
+        return history
+
+    def add(self, state: int, next_state: int):
+        """Record a step (its start and end states; facts in the low bits)."""
+        self.fell |= state & ~next_state & self._fact_mask
+        for known in (state, next_state):
+            if known not in self._seen:
+                self._seen.add(known)
+                facts = known & self._fact_mask
+                while facts:
+                    low = facts & -facts
+                    self.held[low.bit_length() - 1] += 1
+                    facts ^= low
+
+    def permanent(self, after: int) -> int:
+        """Facts (a bit mask) that held in at least ``after`` states and never fell."""
+        mask = 0
+        for fact, count in enumerate(self.held):
+            if count >= after and not self.fell >> fact & 1:
+                mask |= 1 << fact
+        return mask

@@ -236,16 +236,18 @@ class HRLTrainer(Trainer):
                 action = sub_greedy[k].get(key)
                 if action is None:
                     action = sub_greedy[k][key] = subpolicies[k].greedy(obs_t)
+            dead_end = False
             if cfg.frontier_walk and not explored:
                 step = self._walk_step(state, task, task.id in self.goal_known)
                 action = action if step is None else step
+                dead_end = cfg.end_at_dead_end and self.at_dead_end
             if cfg.avoid_repeats:
                 if key not in episode_taken:
                     episode_taken[key] = np.zeros(NUM_ACTIONS, np.bool_)
                 episode_taken[key][action] = True
             next_state, reward, terminated = self._env_step(state, action, task)
             if cfg.frontier_walk:
-                self.known_moves.add(state, action, next_state)
+                self._record_move(state, action, next_state)
             next_key, next_obs, next_obs_t = self._observe(next_state, task.id)
             if not self._retraining:
                 subpolicies[k].mark(obs, action, reward, next_obs)
@@ -265,7 +267,7 @@ class HRLTrainer(Trainer):
             total += reward
             if step_updates:
                 self._step_updates(task)
-            if terminated or length >= max_len:
+            if terminated or length >= max_len or dead_end:
                 if by_episode:
                     self._store_episode(task, episode)
                     episode = []

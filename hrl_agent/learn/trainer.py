@@ -19,7 +19,7 @@ import yaml
 from hrl_agent.learn import checkpoint
 from hrl_agent.learn.config import to_dict
 from hrl_agent.learn.float_mode import set_flush_denormal
-from hrl_agent.learn.graph import KnownMoves
+from hrl_agent.learn.graph import FactHistory, KnownMoves
 from hrl_agent.learn.metrics import evaluate_policy, retention, SuccessTracker
 from hrl_agent.learn.shortcuts import StoredModel, WayShortener
 from kitchen_sim.planner import Planner
@@ -85,6 +85,10 @@ class Trainer:
         self._greedy_checked_at = None
         self.known_moves = KnownMoves()  # frontier_walk: every state-changing step taken
         self._goal_distances = {}  # goal_walk: task id -> (known edges, distances_to)
+        # goal_from_known_moves: task id -> (task, whether a known step reached its goal)
+        self._goals_in_moves = {}
+        self.at_dead_end = False  # end_at_dead_end: what the last walk step found
+        self._fact_history = None  # lost_goals_after: FactHistory of the known moves
         self.resumed = False
         self._obs_cache = {}
         self._planner = None
@@ -171,7 +175,21 @@ class Trainer:
         untried, loops = self._frontier_learner().acting_masks(rows)
         if loops is not None:
             untried &= ~loops
-        return untried.any(axis=1)
+        found = untried.any(axis=1)
+        if getattr(self.config, 'lost_goals_after', 0):
+            found &= ~self._goal_lost(states, task)
+        return found
+
+    def _goal_lost(self, states, task) -> np.ndarray:
+        """``lost_goals_after``: per state, whether it holds a permanent fact the goal bars.
+
+        Permanent by ``FactHistory``, rebuilt from the known moves where none is kept yet.
+        """
+        if self._fact_history is None:
+            self._fact_history = FactHistory.of_moves(self.known_moves, self.world.num_facts)
+        lost = self._fact_history.permanent(self.config.lost_goals_after) & \
+            task.goal_mask & ~task.goal_value
+        return np.array([bool(state & lost) for state in states], np.bool_)
 
     def _frontier_step(self, state, task) -> int | None:
         """``frontier_walk``: the first step to the nearest state with an action left to try.
@@ -180,17 +198,47 @@ class Trainer:
         """
         if self._has_untried([state], task)[0]:
             return None
-        return self.known_moves.first_step(state, lambda states: self._has_untried(
+        step = self.known_moves.first_step(state, lambda states: self._has_untried(
             states, task), self.rng)
+        self.at_dead_end = step is None
+        return step
 
     def _walk_step(self, state, task, goal_known: bool) -> int | None:
         """``frontier_walk``'s step while the goal is unknown, ``goal_walk``'s once known.
 
-        None where the learner's own action stands.
+        With ``goal_from_known_moves`` a goal some known step reached counts as known where
+        a known way leads there. None where the learner's own action stands;
+        ``at_dead_end`` then tells whether that is because nothing is left to try along any
+        known way from here (``end_at_dead_end``).
         """
+        self.at_dead_end = False
         if not goal_known:
+            if self.config.goal_from_known_moves and self._goal_in_known_moves(task):
+                step = self._goal_step(state, task)
+                if step is not None:
+                    return step
             return self._frontier_step(state, task)
         return self._goal_step(state, task) if self.config.goal_walk else None
+
+    def _goal_in_known_moves(self, task) -> bool:
+        """``goal_from_known_moves``: whether a known step reached a state where it holds.
+
+        The known states are read once per task; ``_record_move`` keeps the answer after.
+        """
+        if task.id not in self._goals_in_moves:
+            found = any(task.holds(state & self._fact_mask)
+                        for state in self.known_moves.reached())
+            self._goals_in_moves[task.id] = (task, found)
+        return self._goals_in_moves[task.id][1]
+
+    def _record_move(self, state, action, next_state):
+        """A step taken, into ``known_moves`` (and the goals it reached, for the walk)."""
+        self.known_moves.add(state, action, next_state)
+        if self._fact_history is not None and next_state != state:
+            self._fact_history.add(state, next_state)
+        for task_id, (task, found) in self._goals_in_moves.items():
+            if not found and task.holds(next_state & self._fact_mask):
+                self._goals_in_moves[task_id] = (task, True)
 
     def _goal_step(self, state, task) -> int | None:
         """``goal_walk``: the first step of a shortest known way to the task's goal.
@@ -231,7 +279,7 @@ class Trainer:
         def step(state, action):
             next_state, _, done = self._env_step(state, action, task)
             if self.config.goal_walk:  # a step taken like any other: a known move to walk
-                self.known_moves.add(state, action, next_state)
+                self._record_move(state, action, next_state)
             return next_state, done
         budget = self.config.shorten_budget
         world_rows = all_rows() if self.config.shorten_all_tasks else None
@@ -496,6 +544,8 @@ class Trainer:
                 self.ways_finished_at = _ways_finished_at(state.get('ways_finished_at'), where)
             if 'known_moves' in state:  # the world is one: the moves carry into later stages
                 self.known_moves = KnownMoves.from_state_dict(state['known_moves'])
+                self._goals_in_moves = {}
+                self._fact_history = None
             self._restore_agent(state, path, resume)
             if resume:
                 self._restore_common(state)
