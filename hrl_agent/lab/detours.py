@@ -20,10 +20,10 @@ Example::
 
 import argparse
 import collections
-import json
 import pathlib
 import sys
 
+from hrl_agent.lab.records import write_runs
 from hrl_agent.learn.metrics import greedy_episode
 from kitchen_sim.rules import MOVE_ACTIONS
 from kitchen_sim.vocabulary import ACTION_NAMES
@@ -151,10 +151,7 @@ def main(argv=None) -> int:
                 if 'known_length' in record else ''
             print(f'{run} {record["task"]}: {record["length"]} steps, optimum '
                   f'{record["optimal"]}{known} ({split})')
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({'command': 'hrl_detours ' + ' '.join(argv or sys.argv[1:]),
-                               'runs': runs}, indent=1) + '\n', encoding='utf-8')
+    write_runs(args.out, 'hrl_detours', argv, runs)
     return 0
 
 
