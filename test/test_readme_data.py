@@ -9,8 +9,8 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_near_once_met)': 'hrl',
-          'Q-learning (dqn_main_near_once_met)': 'dqn'}
+          'HRL (hrl_fast_known_goals)': 'hrl',
+          'Q-learning (dqn_main_known_goals)': 'dqn'}
 
 
 # the main job's run on the goal-walk set, before the settled ways (its figures are quoted)
@@ -19,6 +19,8 @@ GOAL_WALK_DETOURS = REPO / 'results/optimality/guarded_goal_walk_2026-12-22T15-0
 # the main job's run on the settled ways, before the near-cell finishing pass
 SETTLED_JOB = REPO / 'results/main_job/settled_ways_2026-12-23T14-18_summary.json'
 SETTLED_DETOURS = REPO / 'results/optimality/settled_ways_2026-12-23T14-18.json'
+# the main job's run on the once-met sets, before goals from the known moves
+ONCE_MET_JOB = REPO / 'results/main_job/once_met_2026-12-23T19-40_summary.json'
 
 
 def table_after(marker: str) -> list:
@@ -1546,13 +1548,15 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
         f"at {rows[0][3].split(' / ')[1]} and {rows[2][3].split(' / ')[1]})" in text
     for path in glob.glob(str(REPO / 'results/lifelong/main_chain/*/seed*/4.1.3.json')):
         if not any(name in path for name in ('hrl_fast_settled_ways', 'dqn_main_goal_walk_60k',
-                                             'near_cells', 'near_once_met')):  # these came later
+                                             'near_cells', 'near_once_met',
+                                             'known_goals')):  # these came later
             # no earlier neural chain met 4.1.3
             assert json.loads(pathlib.Path(path).read_text())['steps_to_threshold'] is None
     for path in (REPO / 'results/main_job').glob('*summary.json'):
         job = json.loads(path.read_text())
         hierarchy = job['profile']['hparams'].get('hrl')
-        if hierarchy not in ('hrl_fast_settled_ways', 'hrl_fast_near_once_met'):
+        if hierarchy not in ('hrl_fast_settled_ways', 'hrl_fast_near_once_met',
+                             'hrl_fast_known_goals'):
             stage = job['stages']['4.1.3']  # nor any earlier main job's neural agent
             assert all(not stage[agent]['steps'] for agent in ('hrl', 'dqn') if agent in stage)
 
@@ -1813,7 +1817,7 @@ def test_the_once_met_chains_are_quoted_from_their_files():
     assert table_after('<!-- once met chains: results/lifelong/main_chain -->') == \
         near_chain_rows(sets=ONCE_MET_SETS)
     folder = REPO / 'results/lifelong/main_chain/hrl_fast_near_once_met/seed0'
-    job = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    job = json.loads(ONCE_MET_JOB.read_text())
     assert job['profile']['hparams']['hrl'] == 'hrl_fast_near_once_met'
     for stage, found in job['stages'].items():  # seed 0: the main job's own stages
         result = json.loads((folder / f'{stage}.json').read_text())
@@ -1837,7 +1841,7 @@ def test_the_once_met_main_jobs_runs_train_alike_and_are_quoted():
     first = json.loads((folder / 'near_once_met_2026-12-23T18-03_summary.json').read_text())
     job = json.loads((folder / 'near_once_met_2026-12-23T18-17_summary.json').read_text())
     assert first['metrics'] == job['metrics'] and first['profile'] == job['profile']
-    now = json.loads((folder / 'summary.json').read_text())
+    now = json.loads(ONCE_MET_JOB.read_text())
     assert now['profile']['hparams'] == {**job['profile']['hparams'],
                                          'dqn': 'dqn_main_near_once_met'}
     for stage, agents in now['stages'].items():  # the flat agent alone changed
@@ -1845,7 +1849,9 @@ def test_the_once_met_main_jobs_runs_train_alike_and_are_quoted():
             assert agents[agent]['steps'] == job['stages'][stage][agent]['steps']
     text = ' '.join(README.split())
     run = now['run_time']
-    assert f"it took {run['since_launch_s']:.0f} s from the start" in text
+    assert f"took {run['since_launch_s']:.0f} s from the start to the end of its stages " \
+        f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s; [its " \
+        'summary](results/main_job/once_met_2026-12-23T19-40_summary.json))' in text
 
     def seconds(summary, agent):
         return round(sum(s[agent]['time_s'][0] for s in summary['stages'].values()))
@@ -1894,7 +1900,7 @@ def test_the_once_met_open_house_run_is_quoted_from_its_records():
 
 
 def test_the_flat_once_met_main_job_is_quoted_from_its_summary():
-    stages = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    stages = json.loads(ONCE_MET_JOB.read_text())['stages']
     before = json.loads(SETTLED_JOB.read_text())['stages']
     text = ' '.join(README.split())
     for stage in ('4.1.1', '4.1.2', '4.1.3'):  # the passes' guesses wait: the same steps
@@ -1909,3 +1915,207 @@ def test_the_flat_once_met_main_job_is_quoted_from_its_summary():
         'runs']
     assert len(runs) == 6 and all(t['solved'] and t['length'] == t['optimal']
                                   for found in runs.values() for t in found)
+
+
+KNOWN_GOAL_SETS = (('hrl', 'hrl_fast_known_goals'), ('dqn', 'dqn_main_known_goals'))
+
+
+def lifelong_steps(rows, name) -> list:
+    """The lifelong stages' thresholds (4.1.4-4.1.6) of a set's chain rows, as numbers."""
+    return [number(cell) for row in rows if row[0] == f'`{name}`' for cell in row[4:7]]
+
+
+def test_the_known_goal_chains_are_quoted_from_their_files():
+    rows = near_chain_rows(sets=KNOWN_GOAL_SETS)
+    assert table_after('<!-- known goals chains: results/lifelong/main_chain -->') == rows
+    job = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    for agent, name in KNOWN_GOAL_SETS:  # seed 0: the main job's own stages
+        assert job['profile']['hparams'][agent] == name
+        folder = REPO / 'results/lifelong/main_chain' / name / 'seed0'
+        for stage, found in job['stages'].items():
+            if stage != '4.1.1':
+                result = json.loads((folder / f'{stage}.json').read_text())
+                assert result['steps_to_threshold'] == (found[agent]['steps'] or [None])[0]
+    text = ' '.join(README.split())
+    now = lifelong_steps(rows, 'hrl_fast_known_goals')
+    before = lifelong_steps(near_chain_rows(sets=ONCE_MET_SETS), 'hrl_fast_near_once_met')
+    assert f'meets every lifelong stage on every seed in {min(now):,.0f}-{max(now):,.0f} ' \
+        f'steps' in text and f'(the once-met set: {min(before):,.0f}-{max(before):,.0f})' in text
+    flat = [row for row in rows if row[0] == '`dqn_main_known_goals`']
+    assert [row[3] for row in flat] == ['-'] * 3  # 4.1.3 on no seed
+    assert all(cell != '-' for row in flat for cell in row[2:3] + row[4:7])
+    steps = 0
+    for line in (REPO / 'results/lifelong/main_chain/dqn_main_known_goals/seed1/'
+                 '4.1.3.progress.jsonl').read_text().splitlines():
+        record = json.loads(line)
+        if record.get('task') == 'make_omelette' and 'episode_lengths' in record:
+            steps += sum(record['episode_lengths'])
+            assert all(reward < 0 for reward in record['episode_rewards'])
+    assert f"On seed 1, {steps:,} steps of make_omelette's own episodes found no success" in text
+
+
+def test_the_known_goals_of_the_main_job_are_quoted_from_their_file():
+    runs = json.loads((REPO / 'results/known_goals/main_job_known_goals.json').read_text())[
+        'runs']
+    found = {run: {r['task']: r for r in records['tasks']} for run, records in runs.items()}
+    end = found['runs/experiments/main/hrl/seed0/4.1.2/train']
+    soup = end['make_soup']
+    text = ' '.join(README.split())
+    assert f"{soup['goal_states']} known states hold its goal, with a known way of " \
+        f"{soup['known_way']} steps from the start (the optimum is {soup['optimal']})" in text
+    assert f"clean_stove's goal {end['clean_stove']['goal_states']}, make_pancakes' " \
+        f"{end['make_pancakes']['goal_states']}; only make_omelette's none" in text
+    assert end['make_omelette']['goal_states'] == 0
+    assert found['runs/experiments/main/dqn/seed0/4.1.3/train']['make_omelette'][
+        'goal_states'] == 0
+    for stage in ('4.1.4', '4.1.5'):  # the goals of the next stage's new task were known
+        new_task = {'4.1.4': 'clean_stove', '4.1.5': 'make_pancakes'}[stage]
+        for agent in ('hrl', 'dqn'):
+            assert found[f'runs/experiments/main/{agent}/seed0/{stage}/train'][new_task][
+                'known_way'] is not None
+
+
+def test_the_known_goals_main_job_is_quoted_from_its_summary():
+    stages = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    before = json.loads(ONCE_MET_JOB.read_text())['stages']
+    text = ' '.join(README.split())
+    soup, soup_before = stages['4.1.4']['hrl'], before['4.1.4']['hrl']
+    table = stages['4.1.4']['hrl_table']['steps'][0]
+    assert f"meets the threshold at {soup['steps'][0]:,.0f} steps " \
+        f"({soup['steps'][0] / table:.2f}x the HRL table's {table:,.0f}; " \
+        f"{soup['time_s'][0]:.0f} s of training against {soup_before['time_s'][0]:.0f} s)" in text
+    later = [(stages[s]['hrl']['steps'][0], stages[s]['hrl_table']['steps'][0])
+             for s in ('4.1.5', '4.1.6')]
+    assert '4.1.5 and 4.1.6, whose goals the moves had reached too, at {:,.0f} and {:,.0f} ' \
+        "({:.2f}x and {:.2f}x the table's)".format(
+            later[0][0], later[1][0], later[0][0] / later[0][1], later[1][0] / later[1][1]) in text
+    assert f"The flat agent's 4.1.2 meets it at {stages['4.1.2']['dqn']['steps'][0]:,.0f} steps " \
+        f"({before['4.1.2']['dqn']['steps'][0]:,.0f} before)" in text
+    assert f"met its threshold at {soup['steps'][0]:,.0f} steps in {soup['time_s'][0]:.0f} s " \
+        'of training' in text
+    missed = sorted(f'{agent} {stage}' for stage, by in stages.items()
+                    for agent, result in by.items() if not result['steps'])
+    assert missed == ['dqn 4.1.3']
+    assert "Every stage met its threshold but the flat agent's 4.1.3" in text
+    assert all(result['steps'] for by in before.values() for result in by.values())
+
+
+def test_every_stage_end_of_the_known_goals_main_job_is_quoted_from_its_files():
+    folder = REPO / 'results/known_goals'
+    hierarchy = json.loads((folder / 'stage_ends_hrl.json').read_text())['runs']
+    flat = json.loads((folder / 'stage_ends_dqn.json').read_text())['runs']
+    ways = [t for found in hierarchy.values() for t in found]
+    assert len(hierarchy) == len(flat) == 6 and all(t['solved'] for t in ways)
+    assert max(t['length'] / t['optimal'] for t in ways) <= 1.06
+    for run, found in flat.items():
+        if '/4.1.3/' in run:  # missed: no finishing pass
+            assert {t['task']: (t['solved'], t['length']) for t in found} == {
+                'make_tea': (True, 21), 'make_pasta': (False, 1000),
+                'make_omelette': (False, 1000)}
+        else:
+            assert all(t['solved'] and t['length'] == t['optimal'] for t in found)
+
+
+def test_the_known_goals_main_jobs_stages_are_quoted_against_the_thesis_and_tables():
+    stages = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    text = ' '.join(README.split())
+    thesis = {'4.1.4': 1.10e6, '4.1.5': 1.31e6, '4.1.6': 6.58e6}
+    for (stage, task), steps in zip((('4.1.4', 'make_soup'), ('4.1.5', 'clean_stove'),
+                                     ('4.1.6', 'make_pancakes')),
+                                    [stages[s]['hrl']['steps'][0] for s in thesis]):
+        table = stages[stage]['hrl_table']['steps'][0]
+        assert f'{task} at {steps:,.0f}' in text
+        assert f'({steps / thesis[stage]:.4f} of' in text
+        assert f"{steps / table:.2f}x the table's {table:,.0f})" in text
+    for stage in ('4.1.2', '4.1.4', '4.1.5', '4.1.6'):
+        steps, table = stages[stage]['dqn']['steps'][0], stages[stage]['dqn_table']['steps'][0]
+        assert f"{stage} at {steps:,.0f} ({steps / table:.2f}x the table's {table:,.0f}" in text
+
+
+def test_the_flat_agent_alone_with_known_goals_is_quoted_from_its_records():
+    records = json.loads((REPO / 'results/competence/known_goals_alone.json').read_text())[
+        'records']
+    found = {(r['task'], r['seed']): r for r in records}
+    assert {r['hparams'] for r in records} == {'dqn_main_known_goals'} and len(found) == 6
+    text = ' '.join(README.split())
+    pasta = [found['make_pasta', seed] for seed in range(3)]
+    assert 'learns make_pasta on all three seeds, the threshold at {:,}, {:,} and {:,} steps ' \
+        '(greedy 100% from {:,}, {:,} and {:,})'.format(
+            *[r['threshold_steps'] for r in pasta], *[r['greedy_steps'] for r in pasta]) in text
+    omelette = [found['make_omelette', seed]['threshold_steps'] for seed in range(3)]
+    assert omelette[2] is None and found['make_omelette', 2]['steps'] >= 100_000
+    assert f'make_omelette on two, at {omelette[0]:,} and {omelette[1]:,}' in text
+    assert f'make_omelette alone takes its seed 1 {omelette[1]:,} steps to the threshold' in text
+
+
+def test_the_lost_goal_runs_are_quoted_from_their_files():
+    folder = REPO / 'results/lost_goals'
+
+    def run(name):
+        return json.loads((folder / f'{name}.json').read_text())
+
+    def cell(found, steps='steps', threshold='steps_to_threshold'):
+        return f'{found[threshold]:,}' if found[threshold] else f'- ({found[steps]:,} steps)'
+    alone = {r['seed']: r for r in json.loads((
+        REPO / 'results/competence/known_goals_alone.json').read_text())['records']
+        if r['task'] == 'make_omelette'}
+    chain = json.loads((REPO / 'results/lifelong/main_chain/dqn_main_known_goals/seed1/'
+                        '4.1.3.json').read_text())
+    assert table_after('<!-- lost goals: results/lost_goals -->') == [
+        ['make_omelette alone, seed 2', cell(alone[2], threshold='threshold_steps'),
+         cell(run('flat_omelette_seed2_end_at_dead_end')),
+         cell(run('flat_omelette_seed2_lost_goals'))],
+        ['4.1.3, seed 1', cell(chain, 'total_steps'),
+         cell(run('flat_4.1.3_seed1_end_at_dead_end')),
+         cell(run('flat_4.1.3_seed1_lost_goals'))]]
+    text = ' '.join(README.split())
+    for stage in ('hrl', 'dqn'):  # both agents miss 4.1.2 on seed 0 with the lost goals
+        found = json.loads((folder / f'chain_seed0/{stage}_4.1.2.json').read_text())
+        assert found['steps_to_threshold'] is None and found['seed'] == 0
+        assert found['evaluation']['make_pasta']['accuracy'] == 0
+    permanent = json.loads((folder / 'chain_seed0/permanent_after_200.json').read_text())['runs']
+    held = permanent['hrl/seed0/4.1.2/train']['permanent']['saucepan_in_hand']
+    assert f'saucepan_in_hand, held in {held:,} known states' in text
+    assert 'saucepan_in_hand' not in permanent['dqn/seed0/4.1.2/train']['permanent']
+    omelette, pasta = run('flat_omelette_seed2_lost_goals_1000'), run(
+        'flat_4.1.2_seed0_lost_goals_1000')
+    assert f"make_omelette alone on seed 2 at {omelette['steps_to_threshold']:,} steps, 4.1.2 " \
+        f"on seed 0 missed again in {pasta['steps']:,} steps, make_pasta unsolved" in text
+    assert pasta['steps_to_threshold'] is None and pasta['accuracy']['make_pasta'] == 0
+
+
+def test_the_flat_lost_goal_set_alone_is_quoted_from_its_records():
+    records = json.loads((REPO / 'results/competence/lost_goals_alone.json').read_text())[
+        'records']
+    found = {(r['task'], r['seed']): r for r in records}
+    assert {r['hparams'] for r in records} == {'dqn_main_lost_goals'} and len(found) == 6
+    text = ' '.join(README.split())
+    for task in ('make_omelette', 'make_pasta'):
+        runs = [found[task, seed] for seed in range(3)]
+        assert all(r['threshold_steps'] for r in runs)  # every seed meets it
+        assert '{} at {:,}, {:,} and {:,} steps to the threshold (greedy 100% from {:,}, {:,} ' \
+            'and {:,})'.format(task, *[r['threshold_steps'] for r in runs],
+                               *[r['greedy_steps'] for r in runs]) in text or \
+            '{} at {:,}, {:,} and {:,} (greedy 100% from {:,}, {:,} and {:,})'.format(
+                task, *[r['threshold_steps'] for r in runs],
+                *[r['greedy_steps'] for r in runs]) in text
+
+
+def test_the_hierarchys_lost_goal_set_alone_is_quoted_from_its_records():
+    records = json.loads((REPO / 'results/competence/lost_goals_alone_hrl.json').read_text())[
+        'records']
+    found = {(r['task'], r['seed']): r for r in records}
+    assert {r['hparams'] for r in records} == {'hrl_fast_lost_goals'} and len(found) == 6
+    text = ' '.join(README.split())
+    omelette = [found['make_omelette', seed]['threshold_steps'] for seed in range(3)]
+    pasta = [found['make_pasta', seed]['threshold_steps'] for seed in range(3)]
+    assert f'make_omelette on all three seeds, at {omelette[0]:,}, {omelette[1]:,} and ' \
+        f'{omelette[2]:,} steps' in text
+    assert pasta[1] is None
+    missed = found['make_pasta', 1]['steps']
+    assert f'make_pasta on two, at {pasta[0]:,} and {pasta[2]:,} (seed 1 none in {missed:,}' \
+        in text
+    before = {(r['task'], r['seed']): r for r in json.loads(
+        (REPO / 'results/competence/near_alone.json').read_text())['records']}
+    assert before['make_omelette', 1]['threshold_steps'] is None
+    assert before['make_omelette', 1]['steps'] >= 200_000

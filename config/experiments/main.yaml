@@ -11,14 +11,16 @@
 # end by settling every way they keep, with margin steps ten times as strong, and which,
 # once a stage's tasks meet the threshold, shortens every kept way once more, now also
 # trying an action from cells one known move from where it was seen working, and settles
-# them: hrl_fast_near_once_met);
-# dqn_main_near_once_met: dqn_main imprinting its best stored ways, shortened the same way,
-# with the same cap, cells, both walks and finishing pass, which takes margin steps on the
-# ways until each leads), each neural stage capped so that the job stays within
+# them, and whose walks take a task's goal as known once any step the run has taken, for
+# any task, reached it: hrl_fast_known_goals);
+# dqn_main_known_goals: dqn_main imprinting its best stored ways, shortened the same way,
+# with the same cap, cells, both walks, goals from the known moves and finishing pass, which
+# takes margin steps on the ways until each leads), each neural stage capped so that the
+# job stays within
 # ten minutes on two cores: the hierarchy at 25,000 environment steps (its 4.1.2 meets the
 # threshold past 20,000, and its finishing pass comes after that), the flat agent, whose
-# steps cost about a quarter of the hierarchy's and whose make_pasta takes longer to find,
-# at 60,000.
+# steps cost about a quarter of the hierarchy's and whose make_omelette in 4.1.3 takes
+# longest to find, at 60,000.
 name: main
 description: 'Whole curriculum, tabular references and efficient neural sets, one seed.'
 seeds: [0]
@@ -27,8 +29,8 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
-  hrl: hrl_fast_near_once_met
-  dqn: dqn_main_near_once_met
+  hrl: hrl_fast_known_goals
+  dqn: dqn_main_known_goals
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2.5e4, dqn: 6e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
