@@ -229,3 +229,48 @@ def test_a_state_holding_a_permanent_fact_the_goal_needs_false_has_nothing_to_tr
     assert trainer._walk_step(with_milk[0], omelette, False) is None and trainer.at_dead_end
     trainer._record_move(with_milk[1], 0, world.encode((4, 3)))  # seen falling: not lost
     assert trainer._has_untried(with_milk, omelette).all()
+
+
+def test_lost_goals_last_needs_lost_goals():
+    with pytest.raises(ValueError, match='lost_goals_last'):
+        load_hparams(frontier_set(end_at_dead_end=True, lost_goals_last=True), 'hrl')
+    with pytest.raises(ValueError, match='lost_goals_last'):
+        load_hparams(dqn_frontier_set(end_at_dead_end=True, lost_goals_last=True), 'dqn')
+
+
+@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
+@pytest.mark.parametrize('last', [True, False])
+def test_lost_states_are_explored_once_nothing_else_is_left_from_the_start(
+        world, agent, last):
+    options = {'end_at_dead_end': True, 'lost_goals_after': 2, 'lost_goals_last': last}
+    config = frontier_set(**options) if agent == 'hrl' else dqn_frontier_set(**options)
+    trainer = build_trainer(agent, config, ['make_omelette'], world=world)
+    omelette = world.recipes.task('make_omelette')
+    if agent == 'hrl':
+        trainer.agent.master(omelette.id)
+    milk = 1 << world.recipes.facts.index('has_milk')
+    start = world.initial_state()
+    with_milk = [start | milk, world.encode((4, 3)) | milk]
+    trainer._record_move(start, 0, with_milk[0])
+    trainer._record_move(with_milk[0], Action.MOVE_RIGHT, with_milk[1])
+    assert not trainer._has_untried(with_milk, omelette).any()  # lost: milk held twice
+    # the start still has something left to try: the lost state is a dead end either way
+    assert trainer._walk_step(with_milk[0], omelette, False) is None and trainer.at_dead_end
+    assert trainer._kept_frontier_ran_out(omelette) is False
+    leave_nothing_to_try_at_the_start(trainer, world, omelette)
+    step = trainer._walk_step(with_milk[0], omelette, False)
+    if last:  # nothing left from the start but in lost states: they count like any other
+        assert step is None and not trainer.at_dead_end
+        assert trainer._has_untried(with_milk, omelette).all()
+    else:
+        assert step is None and trainer.at_dead_end
+        assert not trainer._has_untried(with_milk, omelette).any()
+    eggs = 1 << world.recipes.facts.index('has_eggs')  # needed true: never lost
+    pancake_mix = 1 << world.recipes.facts.index('has_pancake_mix')
+    assert omelette.goal_mask & pancake_mix and not omelette.goal_value & pancake_mix
+    trainer._record_move(with_milk[1], 0, with_milk[1] | pancake_mix | eggs)
+    trainer._record_move(with_milk[1] | pancake_mix | eggs, Action.MOVE_RIGHT,
+                         world.encode((5, 3)) | milk | pancake_mix)
+    # another fact counts as lost now: the lost states are kept out again until the start
+    # is checked once more
+    assert not trainer._has_untried([with_milk[1] | pancake_mix], omelette).any()

@@ -376,6 +376,12 @@ class HRLConfig:
     having nothing left to try; the frontier walk never heads there, and an episode that
     lands there ends (needs ``end_at_dead_end``). The goal's facts are the task's rule, as
     for the goal walk."""
+    lost_goals_last: bool = False
+    """The lost states of ``lost_goals_after`` are explored last instead of never: once no
+    known way from the start leads to a state with something left to try that holds no
+    lost fact, the task's lost states count like any other (until another fact counts as
+    lost), so a fact wrongly taken for permanent delays the search instead of ending it
+    (needs ``lost_goals_after``)."""
     shared_counts: bool = False
     """The sub-policies share one table of tried actions and of costly no-ops: an action is
     untried at an observation until some sub-policy has tried it (with ``count_optimism``,
@@ -462,6 +468,8 @@ class HRLConfig:
                                                  self.end_at_dead_end), 'lost_goals_after',
                  self.lost_goals_after, '>= 0, and 0 without end_at_dead_end (it ends the '
                  'episodes that reach such a state)')
+        _require(not self.lost_goals_last or self.lost_goals_after, 'lost_goals_last',
+                 self.lost_goals_last, 'false without lost_goals_after (it orders those states)')
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
         _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')
@@ -578,6 +586,9 @@ class DQNConfig:
     lost_goals_after: int = 0
     """Above 0, states where the goal needs a permanent fact false count as having nothing
     left to try (``HRLConfig.lost_goals_after``; needs ``end_at_dead_end``)."""
+    lost_goals_last: bool = False
+    """Those lost states are explored once nothing else is left to try from the start
+    (``HRLConfig.lost_goals_last``; needs ``lost_goals_after``)."""
     imprint_way: bool = False
     """At an episode's start, once every ``imprint_every`` steps, the best way to each
     training task's goal from the fixed start that the buffer holds is recorded
@@ -679,6 +690,8 @@ class DQNConfig:
                                                  self.end_at_dead_end), 'lost_goals_after',
                  self.lost_goals_after, '>= 0, and 0 without end_at_dead_end (it ends the '
                  'episodes that reach such a state)')
+        _require(not self.lost_goals_last or self.lost_goals_after, 'lost_goals_last',
+                 self.lost_goals_last, 'false without lost_goals_after (it orders those states)')
         _require(self.num_envs == 1 or not self.imprint_way, 'imprint_way', self.imprint_way,
                  'false with num_envs > 1 (the margin step follows one episode at a time)')
         _require(self.num_envs == 1 or not (self.novelty_bonus or self.table_behaviour or

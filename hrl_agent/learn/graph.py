@@ -249,7 +249,23 @@ class KnownMoves:
         ``wanted(states)`` is a boolean array over a list of states; among the nearest
         wanted states one is drawn from ``rng``. None when no known way leads to one.
         """
-        first = {}  # state -> the first action of the way it was reached by
+        found = self._nearest(start, wanted)
+        if found is None:
+            return None
+        first, layer, hits = found
+        return first[layer[hits[int(rng.integers(len(hits)))]]]
+
+    def reaches(self, start: int, wanted) -> bool:
+        """Whether a known way of one step or more leads from ``start`` to a wanted state."""
+        return self._nearest(start, wanted) is not None
+
+    def _nearest(self, start: int, wanted):
+        """Breadth first from ``start``, the nearest layer holding a wanted state, or None.
+
+        Returned as (state -> the first action of its way, that layer, the indices of the
+        wanted states in it).
+        """
+        first = {}
         layer = []
         for action, state in self._out.get(start, {}).items():
             if state not in first:
@@ -259,7 +275,7 @@ class KnownMoves:
         while layer:
             hits = np.flatnonzero(wanted(layer))
             if len(hits):
-                return first[layer[hits[int(rng.integers(len(hits)))]]]
+                return first, layer, hits
             following = []
             for state in layer:
                 for next_state in self._out.get(state, {}).values():

@@ -89,6 +89,8 @@ class Trainer:
         self._goals_in_moves = {}
         self.at_dead_end = False  # end_at_dead_end: what the last walk step found
         self._fact_history = None  # lost_goals_after: FactHistory of the known moves
+        # lost_goals_last: task id -> the lost facts under which its kept frontier ran out
+        self._lost_exhausted = {}
         self.resumed = False
         self._obs_cache = {}
         self._planner = None
@@ -187,19 +189,50 @@ class Trainer:
         """
         if self._fact_history is None:
             self._fact_history = FactHistory.of_moves(self.known_moves, self.world.num_facts)
-        lost = self._fact_history.permanent(self.config.lost_goals_after) & \
-            task.goal_mask & ~task.goal_value
+        lost = self._lost_facts(task)
+        if self._lost_exhausted.get(task.id) == lost:
+            lost = 0
         return np.array([bool(state & lost) for state in states], np.bool_)
+
+    def _lost_facts(self, task) -> int:
+        """``lost_goals_after``: the permanent facts (a bit mask) the task's goal needs false."""
+        return self._fact_history.permanent(self.config.lost_goals_after) & \
+            task.goal_mask & ~task.goal_value
+
+    def _kept_frontier_ran_out(self, task) -> bool:
+        """``lost_goals_last``: whether the start's frontier without lost facts ran out.
+
+        True once no known way from the start leads any more to a state with something
+        left to try that holds no lost fact.
+
+        Noted per task with its lost facts: until another fact counts as lost, the lost
+        states count like any other, explored instead of ending the episode.
+        """
+        if not getattr(self.config, 'lost_goals_last', False) or self._fact_history is None:
+            return False
+        lost = self._lost_facts(task)
+        if not lost or self._lost_exhausted.get(task.id) == lost:
+            return False
+        start = self.world.initial_state()
+        wanted = functools.partial(self._has_untried, task=task)
+        if wanted([start])[0] or self.known_moves.reaches(start, wanted):
+            return False
+        self._lost_exhausted[task.id] = lost
+        return True
 
     def _frontier_step(self, state, task) -> int | None:
         """``frontier_walk``: the first step to the nearest state with an action left to try.
 
         None where this state has one, or where no known way leads to one.
         """
-        if self._has_untried([state], task)[0]:
+        wanted = functools.partial(self._has_untried, task=task)
+        if wanted([state])[0]:
             return None
-        step = self.known_moves.first_step(state, lambda states: self._has_untried(
-            states, task), self.rng)
+        step = self.known_moves.first_step(state, wanted, self.rng)
+        if step is None and self._kept_frontier_ran_out(task):
+            if wanted([state])[0]:  # a lost state, counted like any other now
+                return None
+            step = self.known_moves.first_step(state, wanted, self.rng)
         self.at_dead_end = step is None
         return step
 
