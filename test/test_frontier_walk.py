@@ -274,3 +274,62 @@ def test_lost_states_are_explored_once_nothing_else_is_left_from_the_start(
     # another fact counts as lost now: the lost states are kept out again until the start
     # is checked once more
     assert not trainer._has_untried([with_milk[1] | pancake_mix], omelette).any()
+
+
+def test_known_moves_predict_a_cells_moves_from_every_state_there():
+    facts, cell_a, cell_b = 0b11, 0b100, 0b1000  # the facts' bits, then the cell's
+    moves = KnownMoves()
+    moves.add(cell_a | 0b01, 0, cell_b | 0b01)  # a move (action 0) from cell a
+    moves.add(cell_a | 0b01, 5, cell_a | 0b11)  # not a move: read with the facts
+    rng = np.random.default_rng(0)
+
+    def wanted(names):
+        return lambda states: np.isin(states, names)
+    assert moves.first_step(cell_a | 0b10, wanted([cell_b | 0b10]), rng) is None
+    moves.predict_moves(facts, [0, 1])
+    assert moves.first_step(cell_a | 0b10, wanted([cell_b | 0b10]), rng) == 0
+    assert moves.reaches(cell_a | 0b10, wanted([cell_b | 0b10]))
+    assert not moves.reaches(cell_a | 0b10, wanted([cell_a | 0b11]))  # action 5 is exact
+    moves.add(cell_b | 0b00, 1, cell_a | 0b00)  # recorded after: predicted too
+    assert moves.first_step(cell_b | 0b10, wanted([cell_a | 0b10]), rng) == 1
+    # the goal walk keeps to the steps taken: none of them reached that state
+    assert len(moves) == 3 and moves.distances_to(lambda state: state == cell_b | 0b10) == {}
+    restored = KnownMoves.from_state_dict(moves.state_dict())
+    assert restored.first_step(cell_a | 0b10, wanted([cell_b | 0b10]), rng) is None
+    restored.predict_moves(facts, [0, 1])
+    assert restored.first_step(cell_a | 0b10, wanted([cell_b | 0b10]), rng) == 0
+
+
+def test_moves_by_cell_needs_the_cells():
+    with pytest.raises(ValueError, match='moves_by_cell'):
+        load_hparams(dqn_frontier_set(q={'count_optimism': True, 'mask_self_loops': True,
+                                         'moves_by_cell': True}), 'dqn')
+
+
+@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
+@pytest.mark.parametrize('by_cell', [True, False])
+def test_a_move_seen_at_a_cell_is_tried_there_whatever_the_facts(world, agent, by_cell):
+    cells = {'count_optimism': True, 'mask_self_loops': True, 'mask_foreign_cells': True,
+             'moves_by_cell': by_cell, 'eps_start': 0.0, 'eps_end': 0.0}
+    config = frontier_set(subpolicy=cells) if agent == 'hrl' \
+        else dqn_frontier_set(q={**cells, 'return_bound': True})
+    trainer = build_trainer(agent, config, ['make_omelette'], world=world)
+    task = world.recipes.task('make_omelette')
+    if agent == 'hrl':
+        trainer.agent.master(task.id)
+    learner = trainer._frontier_learner()
+    start, right = world.initial_state(), world.encode((4, 3))
+    milk = 1 << world.recipes.facts.index('has_milk')
+    trainer._record_move(start, Action.MOVE_RIGHT, right)
+    obs, right_obs = (trainer._observe(state, task.id)[1] for state in (start, right))
+    learner.mark(obs, Action.MOVE_RIGHT, -0.1, right_obs)
+    with_milk = trainer._observe(start | milk, task.id)[1]
+    untried, _ = learner.acting_masks(with_milk[None])
+    assert untried[0, Action.MOVE_RIGHT] != by_cell  # never taken with the milk
+    assert untried[0, Action.MOVE_LEFT]  # never seen at this cell
+    for action in range(NUM_ACTIONS):
+        learner.mark_tried(with_milk, action)
+    # nothing left to try here; the move is walked where the facts never were
+    step = trainer._frontier_step(start | milk, task)
+    assert step == (Action.MOVE_RIGHT if by_cell else None)
+    assert trainer.at_dead_end != by_cell

@@ -100,6 +100,12 @@ class QLearnerConfig:
     an action never seen to work anywhere stays untried everywhere, so a rare first success
     is still found. Where the rule is wrong it only hides a second cell an action works
     from; the cell it was seen to work at keeps it."""
+    moves_by_cell: bool = False
+    """With ``mask_foreign_cells``, a move seen at a cell (worked or bumped) counts as tried
+    there in every observation, whatever the facts: in this world a move reads the cell
+    alone. The frontier walk then walks those moves in states it never visited
+    (``KnownMoves.predict_moves``), so a new combination of facts is explored where its
+    other actions are left to try, not cell by cell."""
     unique_replay: bool = False
     """(DQN) the buffer keeps each distinct (observation, action) once: the world is
     deterministic, so a repeat is the same transition; every tried pair is then sampled
@@ -129,6 +135,8 @@ class QLearnerConfig:
                  'false without return_bound (the graph raises the return bound)')
         _require(self.mask_self_loops or not self.mask_foreign_cells, 'mask_foreign_cells',
                  self.mask_foreign_cells, 'false without mask_self_loops (it widens that mask)')
+        _require(self.mask_foreign_cells or not self.moves_by_cell, 'moves_by_cell',
+                 self.moves_by_cell, 'false without mask_foreign_cells (it reads its cells)')
 
     @property
     def replay_graph_gamma(self) -> float | None:

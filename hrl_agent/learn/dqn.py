@@ -27,7 +27,9 @@ from hrl_agent.learn.float_mode import set_flush_denormal
 from hrl_agent.learn.networks import encode, encode_cells, encoded_size, init_network, \
     MLPBackprop, q_network, run_network
 from hrl_agent.learn.replay import Batch, ReplayBuffer
-from kitchen_sim.vocabulary import OBS_X, OBS_Y
+from kitchen_sim.vocabulary import MOVE_DELTAS, OBS_X, OBS_Y
+
+MOVE_ACTIONS = np.array(sorted(int(action) for action in MOVE_DELTAS), np.intp)
 
 
 class TargetMaxCache:
@@ -236,6 +238,11 @@ class CountTables:
             loops |= self.cell_failed[x, y] & ~self.cell_worked[x, y] & self.worked_somewhere
         return loops
 
+    def cell_moves_seen(self, obs_rows: np.ndarray) -> np.ndarray:
+        """(rows, moves): the moves seen at each uint8 row's cell, worked or bumped."""
+        x, y = obs_rows[:, OBS_X], obs_rows[:, OBS_Y]
+        return (self.cell_worked[x, y] | self.cell_failed[x, y])[:, MOVE_ACTIONS]
+
     def row(self, key: bytes) -> int:
         """The tables' row of an observation's bytes (a row of False made when new)."""
         row = self.rows.get(key)
@@ -357,6 +364,8 @@ class QLearner:
             return None, None
         rows = self.counts.row_indices(obs_rows)
         untried = ~self.counts.tried[rows] if cfg.count_optimism else None
+        if untried is not None and cfg.moves_by_cell:
+            untried[:, MOVE_ACTIONS] &= ~self.counts.cell_moves_seen(obs_rows)
         loops = None
         if cfg.mask_self_loops:
             loops = self.counts.no_ops(obs_rows, rows)

@@ -182,12 +182,17 @@ class KnownMoves:
     finds, by breadth-first search over them, the nearest states that pass a test (for
     ``frontier_walk``: an action left to try there) and the first action of a shortest way;
     ``distances_to`` and ``step_towards`` do the same towards a fixed set of states (for
-    ``goal_walk``: where a task's goal holds) from every state at once.
+    ``goal_walk``: where a task's goal holds) from every state at once. With
+    ``predict_moves``, ``first_step`` also walks the moves a state's cell saw work in any
+    other state: in this world a move reads the cell alone and leaves the facts as they are.
     """
 
     def __init__(self):
         self._out = {}  # state -> {action: next state}
         self.edges = 0  # how many: a cache of ``distances_to`` is stale once it changes
+        self._fact_mask = None  # predict_moves: the facts' bits of a state
+        self._move_actions = frozenset()
+        self._cell_moves = {}  # predict_moves: cell bits -> {move action: next cell bits}
 
     def __len__(self):
         return self.edges
@@ -198,6 +203,31 @@ class KnownMoves:
             moves = self._out.setdefault(state, {})
             self.edges += action not in moves
             moves[action] = next_state
+            if action in self._move_actions:
+                cell = state & ~self._fact_mask
+                self._cell_moves.setdefault(cell, {})[action] = next_state & ~self._fact_mask
+
+    def predict_moves(self, fact_mask: int, move_actions):
+        """From now on ``first_step`` walks each cell's known moves from every state there.
+
+        ``fact_mask`` holds a state's fact bits (the rest is its cell), ``move_actions``
+        the actions that move; the moves known so far are read at once.
+        """
+        self._fact_mask = fact_mask
+        self._move_actions = frozenset(move_actions)
+        self._cell_moves = {}
+        for state, action, next_state in list(self.steps()):
+            self.add(state, action, next_state)
+
+    def _successors(self, state: int):
+        """(action, next state) of every known step from ``state``, predicted moves too."""
+        moves = self._out.get(state, {})
+        yield from moves.items()
+        if self._cell_moves:
+            facts = state & self._fact_mask
+            for action, cell in self._cell_moves.get(state & ~self._fact_mask, {}).items():
+                if action not in moves:
+                    yield action, facts | cell
 
     def steps(self):
         """Every known step as (state, action, next state), in insertion order."""
@@ -267,7 +297,7 @@ class KnownMoves:
         """
         first = {}
         layer = []
-        for action, state in self._out.get(start, {}).items():
+        for action, state in self._successors(start):
             if state not in first:
                 first[state] = action
                 layer.append(state)
@@ -278,7 +308,7 @@ class KnownMoves:
                 return first, layer, hits
             following = []
             for state in layer:
-                for next_state in self._out.get(state, {}).values():
+                for _, next_state in self._successors(state):
                     if next_state not in seen:
                         seen.add(next_state)
                         first[next_state] = first[state]

@@ -23,7 +23,7 @@ from hrl_agent.learn.graph import FactHistory, KnownMoves
 from hrl_agent.learn.metrics import evaluate_policy, retention, SuccessTracker
 from hrl_agent.learn.shortcuts import StoredModel, WayShortener
 from kitchen_sim.planner import Planner
-from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, REWARD_TASK_DONE
+from kitchen_sim.vocabulary import MOVE_DELTAS, NUM_ACTIONS, OBS_SIZE, REWARD_TASK_DONE
 from kitchen_sim.world import World
 
 CHECKPOINT_NAME = 'checkpoint.pt'
@@ -103,6 +103,7 @@ class Trainer:
         if getattr(config, 'torch_threads', 0):  # the tabular agents have none
             torch.set_num_threads(config.torch_threads)
         self._build_agent()
+        self._predict_cell_moves()
         latest = self.checkpoint_path
         if resume and latest is not None and latest.is_file():
             self._restore(checkpoint.load(latest, self.kind), latest, resume=True)
@@ -167,6 +168,16 @@ class Trainer:
     def _frontier_learner(self):
         """The Q-learner whose tables of tried actions and no-ops ``frontier_walk`` reads."""
         raise NotImplementedError
+
+    def _predict_cell_moves(self):
+        """With ``frontier_walk`` and the learner's ``moves_by_cell``, the walk's moves.
+
+        ``KnownMoves.predict_moves``: each cell's known moves from every state there, the
+        moves that learner counts as tried there.
+        """
+        if getattr(self.config, 'frontier_walk', False) and \
+                self._frontier_learner().config.moves_by_cell:
+            self.known_moves.predict_moves(self.world.fact_mask, MOVE_DELTAS)
 
     def _has_untried(self, states, task) -> np.ndarray:
         """Per state: whether its observation of ``task`` has an untried action left.
@@ -577,6 +588,7 @@ class Trainer:
                 self.ways_finished_at = _ways_finished_at(state.get('ways_finished_at'), where)
             if 'known_moves' in state:  # the world is one: the moves carry into later stages
                 self.known_moves = KnownMoves.from_state_dict(state['known_moves'])
+                self._predict_cell_moves()
                 self._goals_in_moves = {}
                 self._fact_history = None
             self._restore_agent(state, path, resume)
