@@ -13,14 +13,16 @@
 # trying an action from cells one known move from where it was seen working, and settles
 # them, and whose walks take a task's goal as known once any step the run has taken, for
 # any task, reached it: hrl_fast_known_goals);
-# dqn_main_known_goals: dqn_main imprinting its best stored ways, shortened the same way,
-# with the same cap, cells, both walks, goals from the known moves and finishing pass, which
-# takes margin steps on the ways until each leads), each neural stage capped so that the
-# job stays within
-# ten minutes on two cores: the hierarchy at 25,000 environment steps (its 4.1.2 meets the
-# threshold past 20,000, and its finishing pass comes after that), the flat agent, whose
-# steps cost about a quarter of the hierarchy's and whose make_omelette in 4.1.3 takes
-# longest to find, at 60,000.
+# dqn_main_cell_moves_lost: dqn_main imprinting its best stored ways, shortened the same
+# way, with the same cap, cells, both walks, goals from the known moves and finishing pass,
+# which takes margin steps on the ways until each leads, whose learner counts a move seen
+# at a cell as tried there whatever the facts and whose frontier walk walks those moves in
+# states it never visited, and whose episodes end where nothing is left to try along any
+# known way or where a fact the goal needs false looks permanent (lost goals); each neural
+# stage capped so that the job stays within ten minutes on two cores: the hierarchy at
+# 25,000 environment steps (its 4.1.2 meets the threshold past 20,000, and its finishing
+# pass comes after that), the flat agent, whose steps cost about a quarter of the
+# hierarchy's and whose make_omelette in 4.1.3 takes longest to find, at 60,000.
 name: main
 description: 'Whole curriculum, tabular references and efficient neural sets, one seed.'
 seeds: [0]
@@ -30,7 +32,7 @@ hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
   hrl: hrl_fast_known_goals
-  dqn: dqn_main_known_goals
+  dqn: dqn_main_cell_moves_lost
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2.5e4, dqn: 6e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
