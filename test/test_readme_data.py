@@ -2119,3 +2119,29 @@ def test_the_hierarchys_lost_goal_set_alone_is_quoted_from_its_records():
         (REPO / 'results/competence/near_alone.json').read_text())['records']}
     assert before['make_omelette', 1]['threshold_steps'] is None
     assert before['make_omelette', 1]['steps'] >= 200_000
+
+
+def test_the_lost_goals_last_runs_are_quoted_from_their_files():
+    folder = REPO / 'results/lost_goals'
+
+    def run(name):
+        return json.loads((folder / f'{name}.json').read_text())
+    text = ' '.join(README.split())
+    hrl, before = run('hrl_4.1.2_seed0_lost_last'), run('chain_seed0/hrl_4.1.2')
+    assert hrl['steps'] == before['total_steps'] and hrl['episodes'] == before['episodes']
+    assert hrl['steps_to_threshold'] is None and hrl['accuracy']['make_pasta'] == 0
+    assert f"step for step as with the lost goals alone ({hrl['steps']:,} steps" in text
+    flat, cut = run('flat_4.1.2_seed0_lost_last'), run('flat_4.1.2_seed0_end_at_dead_end')
+    assert flat['steps_to_threshold'] is None and cut['steps_to_threshold'] is None
+    assert flat['steps'] == cut['steps'] and flat['episodes'] == cut['episodes']
+    assert f"missed alike ({flat['steps']:,} steps)" in text
+    assert f"the same {cut['episodes']} episodes" in text
+    joint = [run(f'flat_4.1.3_seed{seed}_lost_last') for seed in (0, 1)]
+    assert run('flat_4.1.3_seed1_lost_goals')['steps_to_threshold'] == \
+        joint[1]['steps_to_threshold']
+    missed = json.loads((REPO / 'results/lifelong/main_chain/dqn_main_known_goals/seed0/'
+                         '4.1.3.json').read_text())
+    assert missed['steps_to_threshold'] is None
+    assert f"Its 4.1.3 meets the threshold at {joint[0]['steps_to_threshold']:,} steps on seed " \
+        f"0 (the known-goal set: none in {missed['total_steps']:,}) and at " \
+        f"{joint[1]['steps_to_threshold']:,} on seed 1" in text
