@@ -10,7 +10,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
           'HRL (hrl_fast_known_goals)': 'hrl',
-          'Q-learning (dqn_main_known_goals)': 'dqn'}
+          'Q-learning (dqn_main_cell_moves_lost)': 'dqn'}
 
 
 # the main job's run on the goal-walk set, before the settled ways (its figures are quoted)
@@ -64,6 +64,40 @@ def test_main_job_wall_time_is_the_runners_own():
         'the end of the stages' in text
     assert f'the runner {run_time["wall_s"]:.0f} s of it' in text
     assert f'{run_time["since_launch_s"] / 600:.2f}x the ten minutes' in text
+
+
+KNOWN_GOALS_JOB = REPO / 'results/main_job/known_goals_2026-12-23T21-31_summary.json'
+
+
+def test_main_job_against_the_known_goal_version_is_quoted_from_both_summaries():
+    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    before = json.loads(KNOWN_GOALS_JOB.read_text())
+    assert before['profile']['hparams']['dqn'] == 'dqn_main_known_goals'
+    assert now['profile']['hparams']['dqn'] == 'dqn_main_cell_moves_lost'
+    assert all(found['steps'] for by in now['stages'].values() for found in by.values())
+    for stage, by in now['stages'].items():  # the hierarchy as then, step for step
+        for name in ('steps', 'accuracy', 'retention'):
+            assert by['hrl'][name] == before['stages'][stage]['hrl'][name]
+    text = ' '.join(README.split())
+
+    def seconds(summary, stage, agent):
+        return summary['stages'][stage][agent]['time_s'][0]
+    assert f"took {seconds(now, '4.1.2', 'hrl'):.0f} s of training to its 4.1.2 threshold " \
+        f"against {seconds(before, '4.1.2', 'hrl'):.0f} s then, and the table HRL's 4.1.3 " \
+        f"{seconds(now, '4.1.3', 'hrl_table'):.0f} s against " \
+        f"{seconds(before, '4.1.3', 'hrl_table'):.0f} s" in text
+    flat_now = sum(seconds(now, stage, 'dqn') for stage in now['stages'])
+    met_before = sum(seconds(before, stage, 'dqn') for stage in before['stages']
+                     if stage != '4.1.3')
+    capped = json.loads((REPO / 'results/lifelong/main_chain/dqn_main_known_goals/seed0/'
+                         '4.1.3.json').read_text())
+    assert not before['stages']['4.1.3']['dqn']['steps']
+    assert f'six stages took {flat_now:.0f} s of training to their thresholds against ' \
+        f"{met_before + capped['train_s']:.0f} s in that run ({met_before:.0f} s to its five " \
+        f"thresholds and {capped['train_s']:.0f} s of its 4.1.3" in text
+    run = before['run_time']
+    assert f"took {run['since_launch_s']:.0f} s from the start to the end of its stages " \
+        f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s" in text
 
 
 def test_main_job_earlier_runs_are_quoted_from_their_summaries():
@@ -1549,7 +1583,7 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
     for path in glob.glob(str(REPO / 'results/lifelong/main_chain/*/seed*/4.1.3.json')):
         if not any(name in path for name in ('hrl_fast_settled_ways', 'dqn_main_goal_walk_60k',
                                              'near_cells', 'near_once_met',
-                                             'known_goals')):  # these came later
+                                             'known_goals', 'cell_moves')):  # came later
             # no earlier neural chain met 4.1.3
             assert json.loads(pathlib.Path(path).read_text())['steps_to_threshold'] is None
     for path in (REPO / 'results/main_job').glob('*summary.json'):
@@ -1928,7 +1962,7 @@ def lifelong_steps(rows, name) -> list:
 def test_the_known_goal_chains_are_quoted_from_their_files():
     rows = near_chain_rows(sets=KNOWN_GOAL_SETS)
     assert table_after('<!-- known goals chains: results/lifelong/main_chain -->') == rows
-    job = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    job = json.loads(KNOWN_GOALS_JOB.read_text())
     for agent, name in KNOWN_GOAL_SETS:  # seed 0: the main job's own stages
         assert job['profile']['hparams'][agent] == name
         folder = REPO / 'results/lifelong/main_chain' / name / 'seed0'
@@ -1976,7 +2010,7 @@ def test_the_known_goals_of_the_main_job_are_quoted_from_their_file():
 
 
 def test_the_known_goals_main_job_is_quoted_from_its_summary():
-    stages = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    stages = json.loads(KNOWN_GOALS_JOB.read_text())['stages']
     before = json.loads(ONCE_MET_JOB.read_text())['stages']
     text = ' '.join(README.split())
     soup, soup_before = stages['4.1.4']['hrl'], before['4.1.4']['hrl']
@@ -1991,12 +2025,9 @@ def test_the_known_goals_main_job_is_quoted_from_its_summary():
             later[0][0], later[1][0], later[0][0] / later[0][1], later[1][0] / later[1][1]) in text
     assert f"The flat agent's 4.1.2 meets it at {stages['4.1.2']['dqn']['steps'][0]:,.0f} steps " \
         f"({before['4.1.2']['dqn']['steps'][0]:,.0f} before)" in text
-    assert f"met its threshold at {soup['steps'][0]:,.0f} steps in {soup['time_s'][0]:.0f} s " \
-        'of training' in text
     missed = sorted(f'{agent} {stage}' for stage, by in stages.items()
                     for agent, result in by.items() if not result['steps'])
     assert missed == ['dqn 4.1.3']
-    assert "Every stage met its threshold but the flat agent's 4.1.3" in text
     assert all(result['steps'] for by in before.values() for result in by.values())
 
 
@@ -2016,7 +2047,7 @@ def test_every_stage_end_of_the_known_goals_main_job_is_quoted_from_its_files():
             assert all(t['solved'] and t['length'] == t['optimal'] for t in found)
 
 
-def test_the_known_goals_main_jobs_stages_are_quoted_against_the_thesis_and_tables():
+def test_the_main_jobs_stages_are_quoted_against_the_thesis_and_tables():
     stages = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
     text = ' '.join(README.split())
     thesis = {'4.1.4': 1.10e6, '4.1.5': 1.31e6, '4.1.6': 6.58e6}
@@ -2027,9 +2058,10 @@ def test_the_known_goals_main_jobs_stages_are_quoted_against_the_thesis_and_tabl
         assert f'{task} at {steps:,.0f}' in text
         assert f'({steps / thesis[stage]:.4f} of' in text
         assert f"{steps / table:.2f}x the table's {table:,.0f})" in text
-    for stage in ('4.1.2', '4.1.4', '4.1.5', '4.1.6'):
+    for stage in ('4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6'):
         steps, table = stages[stage]['dqn']['steps'][0], stages[stage]['dqn_table']['steps'][0]
         assert f"{stage} at {steps:,.0f} ({steps / table:.2f}x the table's {table:,.0f}" in text
+    assert f"meets 4.1.1 at {stages['4.1.1']['dqn']['steps'][0]:,.0f} steps" in text
 
 
 def test_the_flat_agent_alone_with_known_goals_is_quoted_from_its_records():
@@ -2145,3 +2177,78 @@ def test_the_lost_goals_last_runs_are_quoted_from_their_files():
     assert f"Its 4.1.3 meets the threshold at {joint[0]['steps_to_threshold']:,} steps on seed " \
         f"0 (the known-goal set: none in {missed['total_steps']:,}) and at " \
         f"{joint[1]['steps_to_threshold']:,} on seed 1" in text
+
+
+CELL_MOVE_SETS = (('dqn', 'dqn_main_cell_moves_lost'),)
+
+
+def test_the_cell_move_runs_are_quoted_from_their_files():
+    def run(path):
+        return json.loads((REPO / 'results' / f'{path}.json').read_text())
+
+    def cell(found, steps='steps'):
+        threshold = found['steps_to_threshold']
+        return f'{threshold:,}' if threshold else f'- ({found[steps]:,} steps)'
+    known = 'lifelong/main_chain/dqn_main_known_goals/seed0'
+    both = [run(f'cell_moves/flat_{stage}_seed0_cell_moves_lost') for stage in ('4.1.2', '4.1.3')]
+    assert table_after('<!-- cell moves: results/cell_moves -->') == [
+        ['4.1.2', cell(run(f'{known}/4.1.2'), 'total_steps'), 'not run',
+         cell(run('lost_goals/chain_seed0/dqn_4.1.2'), 'total_steps'), cell(both[0])],
+        ['4.1.3', cell(run(f'{known}/4.1.3'), 'total_steps'),
+         cell(run('cell_moves/flat_4.1.3_seed0_cell_moves')),
+         cell(run('lost_goals/flat_4.1.3_seed0_lost_last')), cell(both[1])]]
+    job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    for stage, found in zip(('4.1.2', '4.1.3'), both):  # the main job's own stages
+        assert job[stage]['dqn']['steps'][0] == found['steps_to_threshold']
+    text = ' '.join(README.split())
+    ratio = both[0]['steps_to_threshold'] / run(f'{known}/4.1.2')['steps_to_threshold']
+    assert f"4.1.2 at {ratio:.2f}x the known-goal set's steps" in text
+    hierarchy = run('cell_moves/hrl_4.1.3_seed1_cell_moves')
+    assert hierarchy['steps_to_threshold'] is None
+    assert hierarchy['accuracy']['make_pasta'] == hierarchy['accuracy']['make_omelette'] == 0
+    assert f"unsolved in {hierarchy['steps']:,} steps" in text
+    relabelled = run('known_goals/flat_4.1.3_seed0_relabel')
+    assert relabelled['steps_to_threshold'] is None
+    assert relabelled['success_rate_last_100']['make_omelette'] > 0
+    assert relabelled['success_rate_last_100']['make_pasta'] == 0
+    assert f"but no make_pasta in {relabelled['steps']:,} steps" in text
+
+
+def test_the_cell_move_chains_are_quoted_from_their_files():
+    rows = near_chain_rows(sets=CELL_MOVE_SETS)
+    assert table_after('<!-- cell moves chains: results/lifelong/main_chain -->') == rows
+    job = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    for agent, name in CELL_MOVE_SETS:  # seed 0: the main job's own stages
+        assert job['profile']['hparams'][agent] == name
+        folder = REPO / 'results/lifelong/main_chain' / name / 'seed0'
+        for stage, found in job['stages'].items():
+            if stage != '4.1.1':
+                result = json.loads((folder / f'{stage}.json').read_text())
+                assert result['steps_to_threshold'] == (found[agent]['steps'] or [None])[0]
+
+
+def test_the_cell_move_chain_sentences_are_quoted_from_their_files():
+    rows = near_chain_rows(sets=CELL_MOVE_SETS)
+    before = near_chain_rows(sets=KNOWN_GOAL_SETS)[3:]  # the flat known-goal rows
+    assert [row[0] for row in before] == ['`dqn_main_known_goals`'] * 3
+    text = ' '.join(README.split())
+    met = [row[3] for row in rows if row[3] != '-']
+    assert len(met) == 2 and all(row[3] == '-' for row in before)
+    assert f'meets 4.1.3 on two seeds of three ({met[0]} and {met[1]} steps; the known-goal ' \
+        'set on none)' in text
+    missed = json.loads((REPO / 'results/lifelong/main_chain/dqn_main_cell_moves_lost/seed2/'
+                         '4.1.3.json').read_text())
+    assert rows[2][3] == '-' and {task: found['accuracy'] for task, found in
+                                  missed['evaluation'].items()} == {
+        'make_omelette': 0, 'make_pasta': 0, 'make_tea': 100}
+    assert f"neither make_pasta nor make_omelette in {missed['total_steps']:,} steps" in text
+    assert "4.1.2 on all three ({}, {} and {} against the known-goal set's {}, {} and {}".format(
+        *[row[2] for row in rows], *[row[2] for row in before]) in text
+    assert all(row[7] == '9/9' and row[8] == '5/5' and row[9] == '5/5' for row in rows)
+    off = {seed: {task: (found['mean_length'], found['optimal_length'])
+                  for task, found in json.loads((
+                      REPO / f'results/lifelong/main_chain/dqn_main_cell_moves_lost/seed{seed}/'
+                      '4.1.6.json').read_text())['evaluation'].items()
+                  if found['mean_length'] != found['optimal_length']} for seed in range(3)}
+    assert off == {0: {'make_tea': (19, 18)}, 1: {'make_tea': (19, 18)}, 2: {}}
+    assert '(make_tea at 19 steps against 18 on seeds 0 and 1)' in text
