@@ -1959,17 +1959,22 @@ def lifelong_steps(rows, name) -> list:
     return [number(cell) for row in rows if row[0] == f'`{name}`' for cell in row[4:7]]
 
 
-def test_the_known_goal_chains_are_quoted_from_their_files():
-    rows = near_chain_rows(sets=KNOWN_GOAL_SETS)
-    assert table_after('<!-- known goals chains: results/lifelong/main_chain -->') == rows
-    job = json.loads(KNOWN_GOALS_JOB.read_text())
-    for agent, name in KNOWN_GOAL_SETS:  # seed 0: the main job's own stages
+def assert_seed0_is_the_jobs(sets, summary_path):
+    """A chain's seed 0 is the main job's own stages: the job named the sets, the steps agree."""
+    job = json.loads(summary_path.read_text())
+    for agent, name in sets:
         assert job['profile']['hparams'][agent] == name
         folder = REPO / 'results/lifelong/main_chain' / name / 'seed0'
         for stage, found in job['stages'].items():
             if stage != '4.1.1':
                 result = json.loads((folder / f'{stage}.json').read_text())
                 assert result['steps_to_threshold'] == (found[agent]['steps'] or [None])[0]
+
+
+def test_the_known_goal_chains_are_quoted_from_their_files():
+    rows = near_chain_rows(sets=KNOWN_GOAL_SETS)
+    assert table_after('<!-- known goals chains: results/lifelong/main_chain -->') == rows
+    assert_seed0_is_the_jobs(KNOWN_GOAL_SETS, KNOWN_GOALS_JOB)
     text = ' '.join(README.split())
     now = lifelong_steps(rows, 'hrl_fast_known_goals')
     before = lifelong_steps(near_chain_rows(sets=ONCE_MET_SETS), 'hrl_fast_near_once_met')
@@ -2217,14 +2222,7 @@ def test_the_cell_move_runs_are_quoted_from_their_files():
 def test_the_cell_move_chains_are_quoted_from_their_files():
     rows = near_chain_rows(sets=CELL_MOVE_SETS)
     assert table_after('<!-- cell moves chains: results/lifelong/main_chain -->') == rows
-    job = json.loads((REPO / 'results/main_job/summary.json').read_text())
-    for agent, name in CELL_MOVE_SETS:  # seed 0: the main job's own stages
-        assert job['profile']['hparams'][agent] == name
-        folder = REPO / 'results/lifelong/main_chain' / name / 'seed0'
-        for stage, found in job['stages'].items():
-            if stage != '4.1.1':
-                result = json.loads((folder / f'{stage}.json').read_text())
-                assert result['steps_to_threshold'] == (found[agent]['steps'] or [None])[0]
+    assert_seed0_is_the_jobs(CELL_MOVE_SETS, REPO / 'results/main_job/summary.json')
 
 
 def test_the_cell_move_chain_sentences_are_quoted_from_their_files():

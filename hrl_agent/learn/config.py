@@ -21,6 +21,22 @@ def _require(condition, name, value, expected):
         raise ValueError(f'{name} must be {expected}, got {value!r}')
 
 
+def _require_walk_switches(config):
+    """The switches built on ``frontier_walk``, alike in both agents' configs."""
+    _require(not config.goal_walk or config.frontier_walk, 'goal_walk', config.goal_walk,
+             'false without frontier_walk (it walks the moves that one records)')
+    _require(not config.goal_from_known_moves or config.goal_walk, 'goal_from_known_moves',
+             config.goal_from_known_moves, 'false without goal_walk (it takes that walk)')
+    _require(not config.end_at_dead_end or config.frontier_walk, 'end_at_dead_end',
+             config.end_at_dead_end, 'false without frontier_walk (it reads that walk)')
+    _require(config.lost_goals_after >= 0 and (
+        not config.lost_goals_after or config.end_at_dead_end), 'lost_goals_after',
+        config.lost_goals_after, '>= 0, and 0 without end_at_dead_end (it ends the episodes '
+        'that reach such a state)')
+    _require(not config.lost_goals_last or config.lost_goals_after, 'lost_goals_last',
+             config.lost_goals_last, 'false without lost_goals_after (it orders those states)')
+
+
 @dataclasses.dataclass(frozen=True)
 class QLearnerConfig:
     """One Q-network trained by Q-learning from a replay buffer."""
@@ -466,18 +482,7 @@ class HRLConfig:
                                             and self.shared_counts), 'frontier_walk',
                  self.frontier_walk, 'false without subpolicy.count_optimism and '
                  "shared_counts (it walks to the shared table's untried actions)")
-        _require(not self.goal_walk or self.frontier_walk, 'goal_walk', self.goal_walk,
-                 'false without frontier_walk (it walks the moves that one records)')
-        _require(not self.goal_from_known_moves or self.goal_walk, 'goal_from_known_moves',
-                 self.goal_from_known_moves, 'false without goal_walk (it takes that walk)')
-        _require(not self.end_at_dead_end or self.frontier_walk, 'end_at_dead_end',
-                 self.end_at_dead_end, 'false without frontier_walk (it reads that walk)')
-        _require(self.lost_goals_after >= 0 and (not self.lost_goals_after or
-                                                 self.end_at_dead_end), 'lost_goals_after',
-                 self.lost_goals_after, '>= 0, and 0 without end_at_dead_end (it ends the '
-                 'episodes that reach such a state)')
-        _require(not self.lost_goals_last or self.lost_goals_after, 'lost_goals_last',
-                 self.lost_goals_last, 'false without lost_goals_after (it orders those states)')
+        _require_walk_switches(self)
         _require(self.path_source in ('greedy', 'best_stored'), 'path_source',
                  self.path_source, "'greedy' or 'best_stored'")
         _require(self.shorten_budget >= 1, 'shorten_budget', self.shorten_budget, '>= 1')
@@ -688,18 +693,7 @@ class DQNConfig:
                                             and self.num_envs == 1), 'frontier_walk',
                  self.frontier_walk, 'false without q.count_optimism and tried_at_step, or '
                  'with num_envs > 1 (it reads the tried table of the episode so far)')
-        _require(not self.goal_walk or self.frontier_walk, 'goal_walk', self.goal_walk,
-                 'false without frontier_walk (it walks the moves that one records)')
-        _require(not self.goal_from_known_moves or self.goal_walk, 'goal_from_known_moves',
-                 self.goal_from_known_moves, 'false without goal_walk (it takes that walk)')
-        _require(not self.end_at_dead_end or self.frontier_walk, 'end_at_dead_end',
-                 self.end_at_dead_end, 'false without frontier_walk (it reads that walk)')
-        _require(self.lost_goals_after >= 0 and (not self.lost_goals_after or
-                                                 self.end_at_dead_end), 'lost_goals_after',
-                 self.lost_goals_after, '>= 0, and 0 without end_at_dead_end (it ends the '
-                 'episodes that reach such a state)')
-        _require(not self.lost_goals_last or self.lost_goals_after, 'lost_goals_last',
-                 self.lost_goals_last, 'false without lost_goals_after (it orders those states)')
+        _require_walk_switches(self)
         _require(self.num_envs == 1 or not self.imprint_way, 'imprint_way', self.imprint_way,
                  'false with num_envs > 1 (the margin step follows one episode at a time)')
         _require(self.num_envs == 1 or not (self.novelty_bonus or self.table_behaviour or
