@@ -333,3 +333,18 @@ def test_a_move_seen_at_a_cell_is_tried_there_whatever_the_facts(world, agent, b
     step = trainer._frontier_step(start | milk, task)
     assert step == (Action.MOVE_RIGHT if by_cell else None)
     assert trainer.at_dead_end != by_cell
+
+
+def test_a_resumed_run_walks_the_cells_moves_again(world, tmp_path):
+    cells = {'count_optimism': True, 'mask_self_loops': True, 'mask_foreign_cells': True,
+             'moves_by_cell': True, 'eps_start': 0.0, 'eps_end': 0.0, 'return_bound': True}
+    trainer = build_trainer('dqn', dqn_frontier_set(q=cells), ['make_tea'], world=world,
+                            out_dir=tmp_path / 'run')
+    trainer.run()
+    trainer.save(trainer.checkpoint_path)
+    resumed = build_trainer('dqn', dqn_frontier_set(q=cells), ['make_tea'], world=world,
+                            out_dir=tmp_path / 'run', resume=True)
+    assert resumed.resumed and resumed.known_moves._cell_moves
+    assert resumed.known_moves._cell_moves == trainer.known_moves._cell_moves
+    plain = build_trainer('dqn', dqn_frontier_set(), ['make_tea'], world=world)
+    assert not plain.known_moves._cell_moves
