@@ -2250,3 +2250,22 @@ def test_the_cell_move_chain_sentences_are_quoted_from_their_files():
                   if found['mean_length'] != found['optimal_length']} for seed in range(3)}
     assert off == {0: {'make_tea': (19, 18)}, 1: {'make_tea': (19, 18)}, 2: {}}
     assert '(make_tea at 19 steps against 18 on seeds 0 and 1)' in text
+
+
+def test_the_cell_move_set_alone_is_quoted_from_its_records():
+    records = json.loads((REPO / 'results/competence/cell_moves_alone.json').read_text())[
+        'records']
+    found = {(r['task'], r['seed']): r for r in records}
+    assert {r['hparams'] for r in records} == {'dqn_main_cell_moves_lost'} and len(found) == 6
+    text = ' '.join(README.split())
+    omelette = [found['make_omelette', seed] for seed in range(3)]
+    assert 'learns make_omelette on all three seeds, at {:,}, {:,} and {:,} steps to the ' \
+        'threshold (greedy 100% from {:,}, {:,} and {:,})'.format(
+            *[r['threshold_steps'] for r in omelette],
+            *[r['greedy_steps'] for r in omelette]) in text
+    pasta = [found['make_pasta', seed] for seed in (0, 2)]
+    assert 'make_pasta on two, at {:,} and {:,} (greedy 100% from {:,} and {:,})'.format(
+        *[r['threshold_steps'] for r in pasta], *[r['greedy_steps'] for r in pasta]) in text
+    missed = found['make_pasta', 1]
+    assert missed['threshold_steps'] is None and missed['greedy_steps'] is None
+    assert f"on seed 1 make_pasta meets neither in {missed['steps']:,} steps" in text
