@@ -119,20 +119,22 @@ def test_per_step_updates_train_every_subpolicy_while_collecting():
     assert all(learner.updates > 0 for learner in trainer.agent.subpolicies)
 
 
-@pytest.mark.parametrize('reminds', [0, 2])
-def test_per_step_reminds_train_every_subpolicy_on_the_old_tasks(tmp_path, reminds):
+@pytest.mark.parametrize('reminds, every', [(0, 1), (2, 1), (2, 3)])
+def test_per_step_reminds_train_every_subpolicy_on_the_old_tasks(tmp_path, reminds, every):
     first = build_trainer('hrl', fast(), ['make_tea'], seed=0, out_dir=tmp_path / 'tea')
     first.run(max_steps=1200)
     first.save()
-    # no blocks, no per-step updates on the new task: only the per-step reminds update
+    # no blocks, no per-step updates on the new task: only the per-step reminds update,
+    # after every step whose count is a multiple of step_update_every
     config = fast(master_updates=0, subpolicy_updates=0, subpolicy_updates_per_step=0,
-                  remind_updates_per_step=reminds)
+                  remind_updates_per_step=reminds, step_update_every=every)
     trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', seed=0,
                             init_checkpoint=tmp_path / 'tea')
     before = [learner.updates for learner in trainer.agent.subpolicies]
     trainer.run(max_steps=trainer.steps + 300)
     done = [learner.updates - start for learner, start in zip(trainer.agent.subpolicies, before)]
-    assert done == [reminds * trainer.steps] * len(done)
+    assert trainer.steps > 3 * every
+    assert done == [reminds * (trainer.steps // every)] * len(done)
 
 
 def test_retraining_a_master_leaves_the_subpolicies_and_their_counts_alone():
@@ -283,6 +285,11 @@ def test_load_policy_acts_as_the_trainer_greedy_policy(tmp_path):
 def test_negative_per_step_reminds_are_refused_naming_the_key():
     with pytest.raises(ValueError, match='remind_updates_per_step'):
         load_hparams(fast(remind_updates_per_step=-1), 'hrl')
+
+
+def test_a_step_update_period_below_one_is_refused_naming_the_key():
+    with pytest.raises(ValueError, match='step_update_every'):
+        load_hparams(fast(step_update_every=0), 'hrl')
 
 
 def test_polishing_deviates_to_untried_actions_only_once_the_threshold_is_met(monkeypatch):

@@ -421,6 +421,11 @@ class HRLConfig:
     each on one old task drawn uniformly (every sub-policy on its own minibatch of that
     task's buffer). Per-step updates on the new task alone would otherwise outnumber the
     block's I_phi per old task by N / I_phi and overwrite what the old tasks need."""
+    step_update_every: int = 1
+    """Run the per-step updates (master, sub-policies, reminds, imprinted and guarded ways)
+    after every this many collected steps instead of every step, counted over the run (a
+    function of the step counter, so a resumed run keeps the schedule): the replay ratio
+    divided by this, with the updates' proportions kept."""
     relabel: bool = False
     """Cross-task relabelling: each episode's steps are also stored in the sub-policy buffer
     of every other task of the run, with that task's observation, reward and end computed
@@ -465,6 +470,8 @@ class HRLConfig:
                  self.master_updates_per_step, '>= 0')
         _require(self.remind_updates_per_step >= 0, 'remind_updates_per_step',
                  self.remind_updates_per_step, '>= 0')
+        _require(self.step_update_every >= 1, 'step_update_every', self.step_update_every,
+                 '>= 1')
         _require(self.remind_target in ('td', 'snapshot'), 'remind_target', self.remind_target,
                  "'td' or 'snapshot'")
         _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')

@@ -265,7 +265,7 @@ class HRLTrainer(Trainer):
             collected += 1
             length += 1
             total += reward
-            if step_updates:
+            if step_updates and self.steps % cfg.step_update_every == 0:
                 self._step_updates(task)
             if terminated or length >= max_len or dead_end:
                 if by_episode:
