@@ -2269,3 +2269,52 @@ def test_the_cell_move_set_alone_is_quoted_from_its_records():
     missed = found['make_pasta', 1]
     assert missed['threshold_steps'] is None and missed['greedy_steps'] is None
     assert f"on seed 1 make_pasta meets neither in {missed['steps']:,} steps" in text
+
+
+QUARTER_SETS = (('hrl', 'hrl_fast_quarter_updates'),)
+
+
+def quarter_update_runs(seed, name) -> dict:
+    """4.1.2 of a set on a seed: its chain's result (seeds 0-2) or its run's summary."""
+    if seed < 3:
+        return json.loads((REPO / f'results/lifelong/main_chain/hrl_fast_{name}/seed{seed}/'
+                           '4.1.2.json').read_text())
+    return json.loads((REPO / f'results/quarter_updates/hrl_4.1.2_seed{seed}_{name}.json')
+                      .read_text())
+
+
+def test_the_quarter_update_tables_are_quoted_from_their_files():
+    rows = [[str(seed)] + ['-' if steps is None else f'{steps:,}' for steps in (
+        quarter_update_runs(seed, name)['steps_to_threshold']
+        for name in ('known_goals', 'quarter_updates'))] for seed in range(6)]
+    assert table_after('<!-- quarter updates: results/quarter_updates -->') == rows
+    chain = near_chain_rows(sets=QUARTER_SETS)
+    assert table_after('<!-- quarter updates chains: results/lifelong/main_chain -->') == chain
+    met = {name: sum(row[index] != '-' for row in rows)
+           for index, name in ((1, 'known_goals'), (2, 'quarter_updates'))}
+    assert met == {'known_goals': 4, 'quarter_updates': 2}
+    text = ' '.join(README.split())
+    assert "the set meets 4.1.2 on two seeds of six, the set with every step's updates on " \
+        'four' in text
+    for name in ('known_goals', 'quarter_updates'):  # the misses ran to the cap unsolved
+        for seed in range(3, 6):
+            run = quarter_update_runs(seed, name)
+            if run['steps_to_threshold'] is None:
+                assert run['steps'] >= 25_000 and run['accuracy']['make_pasta'] == 0
+    pair = [quarter_update_runs(3, name) for name in ('quarter_updates', 'known_goals')]
+    quarter, every = (1000 * run['wall_s'] / run['steps'] for run in pair)
+    assert f"seed 3's 4.1.2 took {quarter:.2f} ms a step with N = 4 against {every:.2f} ms" \
+        in text
+    eighth = json.loads((REPO / 'results/quarter_updates/hrl_4.1.2_seed0_eighth_updates.json')
+                        .read_text())
+    assert eighth['steps_to_threshold'] is None and eighth['accuracy']['make_pasta'] == 1.0
+    assert f"at {100 * eighth['success_rate_last_100']['make_pasta']:.0f}% of the last 100 " \
+        'make_pasta episodes' in text
+    lost = [json.loads((REPO / 'results/lifelong/main_chain/hrl_fast_quarter_updates/seed2/'
+                        f'{stage}.json').read_text())['evaluation'] for stage in (
+        '4.1.4', '4.1.5', '4.1.6')]
+    assert all(e['make_pasta']['accuracy'] == 0 and all(
+        found['accuracy'] == 100 for task, found in e.items() if task != 'make_pasta')
+        for e in lost)
+    main_set = near_chain_rows(sets=KNOWN_GOAL_SETS)[:3]
+    assert main_set[1][3] == '-' and chain[1][3] != '-' and chain[2][3] == '-'
