@@ -2212,6 +2212,14 @@ def test_the_cell_move_runs_are_quoted_from_their_files():
     assert hierarchy['steps_to_threshold'] is None
     assert hierarchy['accuracy']['make_pasta'] == hierarchy['accuracy']['make_omelette'] == 0
     assert f"unsolved in {hierarchy['steps']:,} steps" in text
+    met, missed = (run(f'cell_moves/hrl_{stage}_cell_moves_lost')
+                   for stage in ('4.1.3_seed1', '4.1.2_seed0'))
+    assert f"it meets that 4.1.3 on seed 1, at {met['steps_to_threshold']:,} steps" in text
+    assert missed['steps_to_threshold'] is None and missed['accuracy'] == {
+        'make_tea': 0, 'make_pasta': 0} and missed['success_rate_last_100']['make_pasta'] == 0
+    assert f"make_pasta unsolved in {missed['steps']:,} steps, the greedy policy" in text
+    assert f"{1000 * missed['wall_s'] / missed['steps']:.1f} ms a step in that 4.1.2" in text
+    assert f"({missed['episodes']} in {missed['steps']:,} steps)" in text
     relabelled = run('known_goals/flat_4.1.3_seed0_relabel')
     assert relabelled['steps_to_threshold'] is None
     assert relabelled['success_rate_last_100']['make_omelette'] > 0
