@@ -1583,7 +1583,8 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
     for path in glob.glob(str(REPO / 'results/lifelong/main_chain/*/seed*/4.1.3.json')):
         if not any(name in path for name in ('hrl_fast_settled_ways', 'dqn_main_goal_walk_60k',
                                              'near_cells', 'near_once_met',
-                                             'known_goals', 'cell_moves')):  # came later
+                                             'known_goals', 'cell_moves',
+                                             'quarter_updates')):  # came later
             # no earlier neural chain met 4.1.3
             assert json.loads(pathlib.Path(path).read_text())['steps_to_threshold'] is None
     for path in (REPO / 'results/main_job').glob('*summary.json'):
@@ -2326,3 +2327,28 @@ def test_the_quarter_update_tables_are_quoted_from_their_files():
         for e in lost)
     main_set = near_chain_rows(sets=KNOWN_GOAL_SETS)[:3]
     assert main_set[1][3] == '-' and chain[1][3] != '-' and chain[2][3] == '-'
+
+
+def test_the_main_jobs_rerun_trained_alike_and_is_quoted_from_its_summary():
+    folder = REPO / 'results/main_job'
+    now = json.loads((folder / 'summary.json').read_text())
+    rerun = json.loads((folder / 'rerun_2026-12-24T03-08_summary.json').read_text())
+    assert rerun['profile'] == now['profile'] and rerun['metrics'] == now['metrics']
+    for stage, agents in now['stages'].items():
+        for agent, found in agents.items():
+            for name in ('steps', 'accuracy', 'retention', 'reached'):
+                assert rerun['stages'][stage][agent][name] == found[name]
+    text = ' '.join(README.split())
+    run = rerun['run_time']
+    assert run['complete'] and not run['resumed']
+    seconds = run['since_launch_s']
+    assert f'took {seconds:.0f} s from the start ({seconds / 600:.2f}x; the runner ' \
+        f"{run['wall_s']:.0f} s; [its summary](results/main_job/" \
+        'rerun_2026-12-24T03-08_summary.json))' in text
+
+    def training(summary, agent):
+        return sum(by[agent]['time_s'][0] for by in summary['stages'].values())
+    assert f"the hierarchy's training to its six thresholds took {training(rerun, 'hrl'):.0f} s " \
+        f"against {training(now, 'hrl'):.0f} s, the flat agent's {training(rerun, 'dqn'):.0f} s " \
+        f"against {training(now, 'dqn'):.0f} s and the table HRL's " \
+        f"{training(rerun, 'hrl_table'):.0f} s against {training(now, 'hrl_table'):.0f} s" in text
