@@ -40,14 +40,17 @@ class TableTrainer(Trainer):
     def _relabelled(self, tasks, state, base_reward, next_state):
         """(task, key, reward, next key, terminal) for each task still unsolved at ``state``."""
         facts, next_facts = state & self._fact_mask, next_state & self._fact_mask
+        keys = self._keys  # _key's cache, read inline: this runs for every step and task
         out = []
         for task in tasks:
             if task.holds(facts):
                 continue  # that task's episode would have ended before this step
             done = task.holds(next_facts)
             reward = base_reward + REWARD_TASK_DONE if done else base_reward
-            out.append((task, self._key(state, task.id), reward,
-                        self._key(next_state, task.id), done))
+            task_id = task.id
+            key = keys.get((state << 5) | task_id) or self._key(state, task_id)
+            next_key = keys.get((next_state << 5) | task_id) or self._key(next_state, task_id)
+            out.append((task, key, reward, next_key, done))
         return out
 
     @staticmethod
@@ -303,14 +306,18 @@ class TableHRLTrainer(TableTrainer):
             it is k's own; otherwise the best of the sub-policies (the master may switch)
         """
         cfg = self.config.subpolicy
+        gamma, learning_rate = cfg.gamma, cfg.learning_rate
         tables = [self.subpolicies[k]] if self.config.subpolicy_batch_by_k else self.subpolicies
         for _, key, reward, next_key, done in self._relabelled(tasks, state, base_reward,
                                                                next_state):
-            after = self.subpolicies[k].max_value(next_key) if held else \
-                self.continuation_value(next_key)
-            target = reward if done else reward + cfg.gamma * after
+            if done:
+                target = reward
+            else:
+                after = self.subpolicies[k].max_value(next_key) if held else \
+                    self.continuation_value(next_key)
+                target = reward + gamma * after
             for table in tables:
-                table.update(key, action, target, cfg.learning_rate)
+                table.update(key, action, target, learning_rate)
 
     def _run_unit(self) -> dict:
         """One cycle: task, master reset, N steps with updates, remind (algorithm 3)."""

@@ -77,7 +77,7 @@ class QTable:
         else:
             values = self.prior(key)
             best_value = values.max()
-        best = np.flatnonzero(values == best_value)
+        best = (values == best_value).nonzero()[0]
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
     def greedy(self, key: bytes) -> int:
@@ -87,15 +87,18 @@ class QTable:
 
     def update(self, key: bytes, choice: int, target: float, learning_rate: float):
         """Move the entry toward ``target``."""
-        row = self.row(key)
-        values = self.values[row]
-        value = values[choice]
-        new = float(value + learning_rate * (target - value))
-        values[choice] = new
-        if new >= self.row_max[row]:
-            self.row_max[row] = new
-        elif value == self.row_max[row]:  # the largest value went down
-            self.row_max[row] = float(values.max())
+        row = self.index.get(key)
+        if row is None:
+            row = self.row(key)
+        values = self.values  # after row(): it may have grown the array
+        value = float(values[row, choice])  # Python floats: the same doubles, less overhead
+        new = value + learning_rate * (target - value)
+        values[row, choice] = new
+        row_max = self.row_max
+        if new >= row_max[row]:
+            row_max[row] = new
+        elif value == row_max[row]:  # the largest value went down
+            row_max[row] = max(values[row].tolist())
 
     def state_dict(self) -> dict:
         """Tensors only (checkpoint-safe): keys as uint8 rows, values as float64."""
