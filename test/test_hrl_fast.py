@@ -119,15 +119,19 @@ def test_per_step_updates_train_every_subpolicy_while_collecting():
     assert all(learner.updates > 0 for learner in trainer.agent.subpolicies)
 
 
-@pytest.mark.parametrize('reminds, every', [(0, 1), (2, 1), (2, 3)])
-def test_per_step_reminds_train_every_subpolicy_on_the_old_tasks(tmp_path, reminds, every):
+@pytest.mark.parametrize('reminds, every, new_task_every', [
+    (0, 1, 0), (2, 1, 0), (2, 3, 0), (2, 1, 3), (2, 5, 3)])
+def test_per_step_reminds_train_every_subpolicy_on_the_old_tasks(tmp_path, reminds, every,
+                                                                 new_task_every):
     first = build_trainer('hrl', fast(), ['make_tea'], seed=0, out_dir=tmp_path / 'tea')
     first.run(max_steps=1200)
     first.save()
     # no blocks, no per-step updates on the new task: only the per-step reminds update,
-    # after every step whose count is a multiple of step_update_every
+    # after every step whose count is a multiple of the new task's period (when set)
     config = fast(master_updates=0, subpolicy_updates=0, subpolicy_updates_per_step=0,
-                  remind_updates_per_step=reminds, step_update_every=every)
+                  remind_updates_per_step=reminds, step_update_every=every,
+                  new_task_step_update_every=new_task_every)
+    every = new_task_every or every
     trainer = build_trainer('hrl', config, ['make_tea'], new_task='make_soup', seed=0,
                             init_checkpoint=tmp_path / 'tea')
     before = [learner.updates for learner in trainer.agent.subpolicies]
@@ -290,6 +294,21 @@ def test_negative_per_step_reminds_are_refused_naming_the_key():
 def test_a_step_update_period_below_one_is_refused_naming_the_key():
     with pytest.raises(ValueError, match='step_update_every'):
         load_hparams(fast(step_update_every=0), 'hrl')
+    with pytest.raises(ValueError, match='new_task_step_update_every'):
+        load_hparams(fast(new_task_step_update_every=-1), 'hrl')
+
+
+def test_the_new_tasks_period_leaves_joint_training_alone():
+    runs = []
+    for period in (0, 4):  # algorithm 2 trains as without the switch, update for update
+        trainer = build_trainer('hrl', fast(new_task_step_update_every=period), ['make_tea'],
+                                seed=0)
+        trainer.run(max_steps=2500)  # steps are stored when their (1000-step) episode ends
+        runs.append([(learner.updates, [p.detach().clone() for p in learner.online.parameters()])
+                     for learner in trainer.agent.subpolicies])
+    for (updates, weights), (again, same) in zip(*runs):
+        assert updates == again > 0
+        assert all(torch.equal(a, b) for a, b in zip(weights, same))
 
 
 def test_polishing_deviates_to_untried_actions_only_once_the_threshold_is_met(monkeypatch):

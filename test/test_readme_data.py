@@ -2352,3 +2352,55 @@ def test_the_main_jobs_rerun_trained_alike_and_is_quoted_from_its_summary():
         f"against {training(now, 'hrl'):.0f} s, the flat agent's {training(rerun, 'dqn'):.0f} s " \
         f"against {training(now, 'dqn'):.0f} s and the table HRL's " \
         f"{training(rerun, 'hrl_table'):.0f} s against {training(now, 'hrl_table'):.0f} s" in text
+
+
+LIFELONG_QUARTER = REPO / 'results/quarter_updates/lifelong'
+
+
+def lifelong_quarter_rows() -> list:
+    """Per seed and set: the three lifelong stages' thresholds, their seconds, what is kept."""
+    rows = []
+    for seed in range(3):
+        for name in ('known_goals', 'quarter_updates' if seed == 0 else
+                     'lifelong_quarter_updates'):
+            runs = [json.loads((LIFELONG_QUARTER / f'seed{seed}_{name}_{stage}.json')
+                               .read_text()) for stage in ('4.1.4', '4.1.5', '4.1.6')]
+            rows.append([str(seed), f'`hrl_fast_{name}`'] + [
+                '-' if run['steps_to_threshold'] is None else f"{run['steps_to_threshold']:,}"
+                for run in runs] + [
+                f"{sum(run['wall_s'] for run in runs):.0f}",
+                f"{sum(run['retention'][0] for run in runs)}/9",
+                f"{sum(a == 1.0 for a in runs[-1]['accuracy'].values())}/5"])
+    return rows
+
+
+def test_the_lifelong_quarter_updates_are_quoted_from_their_files():
+    rows = lifelong_quarter_rows()
+    assert table_after('<!-- lifelong quarter updates: results/quarter_updates/lifelong -->') \
+        == rows
+    for stage in ('4.1.4', '4.1.5', '4.1.6'):  # the two sets' lifelong stages train alike
+        quarter, lifelong = (json.loads((LIFELONG_QUARTER / f'seed0_{name}_{stage}.json')
+                                        .read_text()) for name in (
+            'quarter_updates', 'lifelong_quarter_updates'))
+        for field in ('steps', 'steps_to_threshold', 'episodes', 'accuracy', 'retention'):
+            assert quarter[field] == lifelong[field]
+    job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    seed0 = [row for row in rows if row[0] == '0' and row[1] == '`hrl_fast_known_goals`'][0]
+    assert [number(cell) for cell in seed0[2:5]] == [
+        job[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
+    for seed, steps in ((1, 19_672), (2, 14_602)):  # the parents: the chains' 4.1.2
+        chain = json.loads((REPO / f'results/lifelong/main_chain/hrl_fast_known_goals/'
+                            f'seed{seed}/4.1.2.json').read_text())
+        assert chain['steps_to_threshold'] == steps
+        assert f'{steps:,}' in ' '.join(README.split())
+    text = ' '.join(README.split())
+    ratios = [number(fast[5]) / number(slow[5]) for slow, fast in zip(rows[::2], rows[1::2])]
+    assert f'in {min(ratios):.2f}-{max(ratios):.2f}x the seconds' in text
+    assert all(row[6] == '9/9' and row[7] == '5/5' for row in rows)
+    assert rows[2][2:5] == rows[3][2:5]  # seed 1 to the step
+    more = max(number(b) - number(a) for slow, fast in zip(rows[::2], rows[1::2])
+               for a, b in zip(slow[2:5], fast[2:5]))
+    assert more == number(rows[1][4]) - number(rows[0][4])
+    assert f"(at most {more:.0f} more, seed 0's 4.1.6;" in text
+    saved = number(rows[0][5]) - number(rows[1][5])
+    assert f'about {10 * round(saved / 10):.0f} s off seed 0' in text

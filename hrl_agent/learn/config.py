@@ -426,6 +426,10 @@ class HRLConfig:
     after every this many collected steps instead of every step, counted over the run (a
     function of the step counter, so a resumed run keeps the schedule): the replay ratio
     divided by this, with the updates' proportions kept."""
+    new_task_step_update_every: int = 0
+    """With a new task (algorithm 3), the per-step updates' period instead of
+    ``step_update_every`` (0: the same): there the per-step work grows with the old tasks
+    (their reminds and guarded ways), while the new task's search is short."""
     relabel: bool = False
     """Cross-task relabelling: each episode's steps are also stored in the sub-policy buffer
     of every other task of the run, with that task's observation, reward and end computed
@@ -472,6 +476,8 @@ class HRLConfig:
                  self.remind_updates_per_step, '>= 0')
         _require(self.step_update_every >= 1, 'step_update_every', self.step_update_every,
                  '>= 1')
+        _require(self.new_task_step_update_every >= 0, 'new_task_step_update_every',
+                 self.new_task_step_update_every, '>= 0')
         _require(self.remind_target in ('td', 'snapshot'), 'remind_target', self.remind_target,
                  "'td' or 'snapshot'")
         _require(self.path_margin > 0, 'path_margin', self.path_margin, '> 0')

@@ -192,6 +192,8 @@ class HRLTrainer(Trainer):
         by_episode = self._stores_episodes
         step_updates = cfg.subpolicy_updates_per_step or cfg.master_updates_per_step or (
             self.algorithm == 3 and cfg.remind_updates_per_step)
+        update_every = cfg.new_task_step_update_every if self.algorithm == 3 and \
+            cfg.new_task_step_update_every else cfg.step_update_every
         optimistic = m_cfg.count_optimism or s_cfg.count_optimism or \
             cfg.master_init == 'subpolicies'
         unsolved_cap = s_cfg.gamma * s_cfg.untried_value if cfg.cap_unsolved else None
@@ -265,7 +267,7 @@ class HRLTrainer(Trainer):
             collected += 1
             length += 1
             total += reward
-            if step_updates and self.steps % cfg.step_update_every == 0:
+            if step_updates and self.steps % update_every == 0:
                 self._step_updates(task)
             if terminated or length >= max_len or dead_end:
                 if by_episode:
