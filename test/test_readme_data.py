@@ -2310,6 +2310,10 @@ def test_the_quarter_update_tables_are_quoted_from_their_files():
             run = quarter_update_runs(seed, name)
             if run['steps_to_threshold'] is None:
                 assert run['steps'] >= 25_000 and run['accuracy']['make_pasta'] == 0
+    later = [quarter_update_runs(seed, 'known_goals') for seed in (6, 7)]
+    assert all(run['steps_to_threshold'] is None and run['steps'] >= 25_000 and
+               run['success_rate_last_100']['make_pasta'] == 0 for run in later)
+    assert 'within the 25,000-step cap on four seeds of eight' in text
     pair = [quarter_update_runs(3, name) for name in ('quarter_updates', 'known_goals')]
     quarter, every = (1000 * run['wall_s'] / run['steps'] for run in pair)
     assert f"seed 3's 4.1.2 took {quarter:.2f} ms a step with N = 4 against {every:.2f} ms" \
