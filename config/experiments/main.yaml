@@ -12,7 +12,8 @@
 # once a stage's tasks meet the threshold, shortens every kept way once more, now also
 # trying an action from cells one known move from where it was seen working, and settles
 # them, and whose walks take a task's goal as known once any step the run has taken, for
-# any task, reached it: hrl_fast_known_goals);
+# any task, reached it, and whose per-step updates with a new task (algorithm 3) run
+# after every fourth collected step: hrl_fast_lifelong_quarter_updates);
 # dqn_main_cell_moves_lost: dqn_main imprinting its best stored ways, shortened the same
 # way, with the same cap, cells, both walks, goals from the known moves and finishing pass,
 # which takes margin steps on the ways until each leads, whose learner counts a move seen
@@ -31,7 +32,7 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
-  hrl: hrl_fast_known_goals
+  hrl: hrl_fast_lifelong_quarter_updates
   dqn: dqn_main_cell_moves_lost
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2.5e4, dqn: 6e4}
 stop_at_threshold: true
