@@ -9,7 +9,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_known_goals)': 'hrl',
+          'HRL (hrl_fast_lifelong_quarter_updates)': 'hrl',
           'Q-learning (dqn_main_cell_moves_lost)': 'dqn'}
 
 
@@ -67,10 +67,13 @@ def test_main_job_wall_time_is_the_runners_own():
 
 
 KNOWN_GOALS_JOB = REPO / 'results/main_job/known_goals_2026-12-23T21-31_summary.json'
+# the main job's run before the lifelong stages' quarter updates (the hierarchy on
+# hrl_fast_known_goals, the flat agent as now)
+CELL_MOVES_JOB = REPO / 'results/main_job/cell_moves_2026-12-24T00-39_summary.json'
 
 
 def test_main_job_against_the_known_goal_version_is_quoted_from_both_summaries():
-    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    now = json.loads(CELL_MOVES_JOB.read_text())
     before = json.loads(KNOWN_GOALS_JOB.read_text())
     assert before['profile']['hparams']['dqn'] == 'dqn_main_known_goals'
     assert now['profile']['hparams']['dqn'] == 'dqn_main_cell_moves_lost'
@@ -1591,7 +1594,7 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
         job = json.loads(path.read_text())
         hierarchy = job['profile']['hparams'].get('hrl')
         if hierarchy not in ('hrl_fast_settled_ways', 'hrl_fast_near_once_met',
-                             'hrl_fast_known_goals'):
+                             'hrl_fast_known_goals', 'hrl_fast_lifelong_quarter_updates'):
             stage = job['stages']['4.1.3']  # nor any earlier main job's neural agent
             assert all(not stage[agent]['steps'] for agent in ('hrl', 'dqn') if agent in stage)
 
@@ -2335,7 +2338,7 @@ def test_the_quarter_update_tables_are_quoted_from_their_files():
 
 def test_the_main_jobs_rerun_trained_alike_and_is_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
-    now = json.loads((folder / 'summary.json').read_text())
+    now = json.loads(CELL_MOVES_JOB.read_text())
     rerun = json.loads((folder / 'rerun_2026-12-24T03-08_summary.json').read_text())
     assert rerun['profile'] == now['profile'] and rerun['metrics'] == now['metrics']
     for stage, agents in now['stages'].items():
@@ -2388,7 +2391,7 @@ def test_the_lifelong_quarter_updates_are_quoted_from_their_files():
             'quarter_updates', 'lifelong_quarter_updates'))
         for field in ('steps', 'steps_to_threshold', 'episodes', 'accuracy', 'retention'):
             assert quarter[field] == lifelong[field]
-    job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    job = json.loads(CELL_MOVES_JOB.read_text())['stages']
     seed0 = [row for row in rows if row[0] == '0' and row[1] == '`hrl_fast_known_goals`'][0]
     assert [number(cell) for cell in seed0[2:5]] == [
         job[stage]['hrl']['steps'][0] for stage in ('4.1.4', '4.1.5', '4.1.6')]
@@ -2406,5 +2409,59 @@ def test_the_lifelong_quarter_updates_are_quoted_from_their_files():
                for a, b in zip(slow[2:5], fast[2:5]))
     assert more == number(rows[1][4]) - number(rows[0][4])
     assert f"(at most {more:.0f} more, seed 0's 4.1.6;" in text
-    saved = number(rows[0][5]) - number(rows[1][5])
-    assert f'about {10 * round(saved / 10):.0f} s off seed 0' in text
+
+
+LIFELONG_STAGES = ('4.1.4', '4.1.5', '4.1.6')
+
+
+def test_the_main_job_with_the_lifelong_quarter_updates_against_the_run_before():
+    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    before = json.loads(CELL_MOVES_JOB.read_text())
+    assert now['profile']['hparams'].pop('hrl') == 'hrl_fast_lifelong_quarter_updates'
+    assert before['profile']['hparams'].pop('hrl') == 'hrl_fast_known_goals'
+    assert now['profile'] == before['profile']
+    for stage, by in now['stages'].items():
+        for agent, found in by.items():
+            if agent != 'hrl' or stage not in LIFELONG_STAGES:  # step for step as before
+                for name in ('steps', 'accuracy', 'retention', 'reached'):
+                    assert found[name] == before['stages'][stage][agent][name]
+    quarter = [json.loads((LIFELONG_QUARTER / f'seed0_quarter_updates_{stage}.json').read_text())
+               for stage in LIFELONG_STAGES]
+    steps = [now['stages'][stage]['hrl']['steps'][0] for stage in LIFELONG_STAGES]
+    assert steps == [run['steps_to_threshold'] for run in quarter]
+    assert_seed0_is_the_jobs((('hrl', 'hrl_fast_lifelong_quarter_updates'),),
+                             REPO / 'results/main_job/summary.json')
+
+    def hierarchy(summary, name):
+        return [summary['stages'][stage]['hrl'][name][0] for stage in LIFELONG_STAGES]
+    text = ' '.join(README.split())
+    assert 'met their thresholds at {:,.0f}, {:,.0f} and {:,.0f} steps ({:,.0f}, {:,.0f} and ' \
+        '{:,.0f} with an update every step) in {:.0f}, {:.0f} and {:.0f} s of training, ' \
+        'against {:.0f}, {:.0f} and {:.0f} s'.format(
+            *steps, *hierarchy(before, 'steps'), *hierarchy(now, 'time_s'),
+            *hierarchy(before, 'time_s')) in text
+    assert f"took {sum(hierarchy(now, 'time_s')):.0f} s of training to their thresholds " \
+        f"against {sum(hierarchy(before, 'time_s')):.0f} s" in text
+    assert f"the job took {now['run_time']['since_launch_s']:.0f} s from the start against " \
+        f"{before['run_time']['since_launch_s']:.0f} s" in text
+    run = before['run_time']
+    assert f"took {run['since_launch_s']:.0f} s from the start to the end of its stages " \
+        f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s)" in text
+    trained = sum(found['time_s'][0] for by in now['stages'].values() for found in by.values())
+    runner = now['run_time']['wall_s']
+    assert f'its stages took {trained:.0f} s of training to their thresholds of its two ' \
+        f"workers' {2 * runner:,.0f} s (the runner's {runner:.0f} s twice)" in text
+
+
+def test_the_main_jobs_hierarchy_ends_its_stages_on_the_same_ways_as_before():
+    ends = [json.loads((REPO / f'results/{folder}/stage_ends_hrl.json').read_text())['runs']
+            for folder in ('quarter_updates', 'known_goals')]
+    lengths = [{run: [(t['task'], t['solved'], t['length']) for t in found]
+                for run, found in runs.items()} for runs in ends]
+    assert lengths[0] == lengths[1] and len(lengths[0]) == 6
+    ways = [t for found in ends[0].values() for t in found]
+    assert all(t['solved'] for t in ways) and max(t['length'] / t['optimal'] for t in ways) <= 1.06
+    assert '--out results/quarter_updates/stage_ends_hrl.json`; make_tea 19 steps against 18' \
+        in ' '.join(README.split())
+    assert sorted({(t['task'], t['length'], t['optimal']) for t in ways
+                   if t['length'] != t['optimal']}) == [('make_tea', 19, 18)]
