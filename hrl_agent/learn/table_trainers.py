@@ -136,12 +136,23 @@ class TableDQNTrainer(TableTrainer):
                 return 0, int(rng.integers(NUM_ACTIONS))
             return 0, table.choose(self._key(state, task.id), rng)
 
-        def learn(state, action, k, base_reward, next_state, step):
-            for _, key, reward, next_key, done in self._relabelled(learning, state, base_reward,
-                                                                   next_state):
+        labels_by_step = []  # the episode's relabelled targets, again for its sweep
+
+        def learn(labels, action):
+            for _, key, reward, next_key, done in labels:
                 self._learn(table, cfg, key, action, reward, next_key, done)
 
-        solved, length, total, _ = self._run_episode(task, float('inf'), choose, learn, learn)
+        def learn_online(state, action, k, base_reward, next_state, step):
+            if step == 0:
+                labels_by_step.clear()
+            labels_by_step.append(self._relabelled(learning, state, base_reward, next_state))
+            learn(labels_by_step[step], action)
+
+        def learn_sweep(state, action, k, base_reward, next_state, step):
+            learn(labels_by_step[step], action)
+
+        solved, length, total, _ = self._run_episode(task, float('inf'), choose, learn_online,
+                                                     learn_sweep)
         self._finish_episode(task, solved)
         return {'episodes': self.episodes, 'steps': self.steps, 'task': task.name,
                 'episode_rewards': [total], 'episode_lengths': [length],
@@ -246,10 +257,15 @@ class TableHRLTrainer(TableTrainer):
                 best = value if best is None or value > best else best
         return self.config.subpolicy.initial_value if best is None else best
 
-    def _learn_master(self, master, task, state, k, base_reward, next_state):
-        """The master's Q-learning update for its own task's step."""
-        for _, key, reward, next_key, done in self._relabelled([task], state, base_reward,
-                                                               next_state):
+    def _learn_master(self, master, task, state, k, base_reward, next_state, labels=None):
+        """The master's Q-learning update for its own task's step.
+
+        :param labels: the step's relabelled targets for a list of tasks holding ``task``,
+            where the caller has them (the same entries ``_relabelled([task], ...)`` gives)
+        """
+        own = self._relabelled([task], state, base_reward, next_state) if labels is None \
+            else [label for label in labels if label[0] is task]
+        for _, key, reward, next_key, done in own:
             self._learn(master, self.config.master, key, k, reward, next_key, done)
 
     def _learn_master_span(self, master, task, steps):
@@ -272,17 +288,18 @@ class TableHRLTrainer(TableTrainer):
         """A master's (online update, backward-sweep update, end-of-episode update).
 
         The first two take a step's (state, action, k, base reward, next state, step
-        index), the last the episode's list of steps. A committing master learns each span
+        index) and, as ``labels``, its relabelled targets where known; the last the
+        episode's list of steps. A committing master learns each span
         online as it closes, and every span again, the last first, when the episode ends.
         """
         span = self.config.master_commit_steps
         if span <= 1:
-            def each_step(state, action, k, base_reward, next_state, step):
-                self._learn_master(master, task, state, k, base_reward, next_state)
+            def each_step(state, action, k, base_reward, next_state, step, labels=None):
+                self._learn_master(master, task, state, k, base_reward, next_state, labels)
             return each_step, each_step, None
         current = []
 
-        def online(*step):
+        def online(*step, labels=None):
             current.append(step[:5])
             if (step[5] + 1) % span == 0 or task.holds(step[4] & self._fact_mask):
                 self._learn_master_span(master, task, current)
@@ -292,24 +309,24 @@ class TableHRLTrainer(TableTrainer):
             current.clear()
             for start in reversed(range(0, len(episode), span)):
                 self._learn_master_span(master, task, episode[start:start + span])
-        return online, (lambda *step: None), at_end
+        return online, (lambda *step, labels=None: None), at_end
 
     def _held_after(self, step: int) -> bool:
         """Whether a committing master keeps its choice for the step after ``step``."""
         span = self.config.master_commit_steps
         return span > 1 and (step + 1) % span != 0
 
-    def _learn_subpolicies(self, tasks, state, action, k, base_reward, next_state, held=False):
+    def _learn_subpolicies(self, labels, action, k, held=False):
         """Sub-policy updates of one step, bootstrapped from what follows it.
 
+        :param labels: the step's relabelled targets (``_relabelled``)
         :param held: the master keeps k for the next step (commitment), so the value after
             it is k's own; otherwise the best of the sub-policies (the master may switch)
         """
         cfg = self.config.subpolicy
         gamma, learning_rate = cfg.gamma, cfg.learning_rate
         tables = [self.subpolicies[k]] if self.config.subpolicy_batch_by_k else self.subpolicies
-        for _, key, reward, next_key, done in self._relabelled(tasks, state, base_reward,
-                                                               next_state):
+        for _, key, reward, next_key, done in labels:
             if done:
                 target = reward
             else:
@@ -349,15 +366,20 @@ class TableHRLTrainer(TableTrainer):
                 return k, int(rng.integers(NUM_ACTIONS))
             return k, self.subpolicies[k].choose(key, rng)
 
+        labels_by_step = []  # the episode's relabelled targets, again for its sweep
+
         def learn(state, action, k, base_reward, next_state, step):
-            master_sweep(state, action, k, base_reward, next_state, step)
-            self._learn_subpolicies(learning, state, action, k, base_reward, next_state,
-                                    self._held_after(step))
+            labels = labels_by_step[step]
+            master_sweep(state, action, k, base_reward, next_state, step, labels=labels)
+            self._learn_subpolicies(labels, action, k, self._held_after(step))
 
         def learn_and_store(state, action, k, base_reward, next_state, step):
-            master_online(state, action, k, base_reward, next_state, step)
-            self._learn_subpolicies(learning, state, action, k, base_reward, next_state,
-                                    self._held_after(step))
+            if step == 0:
+                labels_by_step.clear()
+            labels = self._relabelled(learning, state, base_reward, next_state)
+            labels_by_step.append(labels)
+            master_online(state, action, k, base_reward, next_state, step, labels=labels)
+            self._learn_subpolicies(labels, action, k, self._held_after(step))
             ring.add(state, action, k, base_reward, next_state)
             usage[k] += 1
 
@@ -425,7 +447,8 @@ class TableHRLTrainer(TableTrainer):
             learning = self._learning_tasks(task)
             count = 0
             for state, action, k, base_reward, next_state in ring.newest_first(len(ring)):
-                self._learn_subpolicies(learning, state, action, k, base_reward, next_state)
+                self._learn_subpolicies(
+                    self._relabelled(learning, state, base_reward, next_state), action, k)
                 count += 1
             replayed[task.name] = count
         return {'replayed': replayed, 'seconds': time.perf_counter() - started}
