@@ -7,7 +7,13 @@ venv="$repo/.venv"
 stamp="$venv/.requirements.sha256"
 want="$(sha256sum "$repo/requirements.txt" | cut -d' ' -f1)"
 if [ ! -x "$venv/bin/python" ]; then
-  python3 -m venv "$venv"
+  # Without its own pip first, which the system's pip then installs (2 s): the venv module's
+  # ensurepip byte-compiles its copy of pip, 8 s here. Where that fails, the plain way.
+  if ! { python3 -m venv --without-pip "$venv" &&
+         python3 -m pip --python "$venv/bin/python" install -q --no-compile pip; }; then
+    rm -rf "$venv"
+    python3 -m venv "$venv"
+  fi
 fi
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "bootstrap: installing pinned requirements into $venv (first run takes a few minutes)"
