@@ -2465,3 +2465,30 @@ def test_the_main_jobs_hierarchy_ends_its_stages_on_the_same_ways_as_before():
         in ' '.join(README.split())
     assert sorted({(t['task'], t['length'], t['optimal']) for t in ways
                    if t['length'] != t['optimal']}) == [('make_tea', 19, 18)]
+
+
+def test_the_lifelong_quarter_main_jobs_rerun_trained_alike_and_is_quoted_from_its_summary():
+    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    rerun = json.loads((REPO / 'results/main_job/rerun_2026-12-24T05-38_summary.json')
+                       .read_text())
+    assert rerun['profile'] == now['profile'] and rerun['metrics'] == now['metrics']
+    for stage, agents in now['stages'].items():
+        for agent, found in agents.items():
+            for name in ('steps', 'accuracy', 'retention', 'reached'):
+                assert rerun['stages'][stage][agent][name] == found[name]
+    run = rerun['run_time']
+    assert run['complete'] and not run['resumed']
+    text = ' '.join(README.split())
+    assert f"took {run['since_launch_s']:.0f} s from the start " \
+        f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s; [its " \
+        'summary](results/main_job/rerun_2026-12-24T05-38_summary.json))' in text
+
+    def training(summary, agent):
+        return sum(by[agent]['time_s'][0] for by in summary['stages'].values())
+    ratios = [training(rerun, agent) / training(now, agent)
+              for agent in ('hrl', 'dqn', 'hrl_table', 'dqn_table')]
+    assert f'{min(ratios):.2f}-{max(ratios):.2f}x as long as in the run above' in text
+    assert f"(the hierarchy {training(rerun, 'hrl'):.0f} s against " \
+        f"{training(now, 'hrl'):.0f} s, the flat agent {training(rerun, 'dqn'):.0f} s against " \
+        f"{training(now, 'dqn'):.0f} s, the table HRL {training(rerun, 'hrl_table'):.0f} s " \
+        f"against {training(now, 'hrl_table'):.0f} s)" in text
