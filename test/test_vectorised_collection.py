@@ -221,3 +221,32 @@ def test_bench_summary_and_flags(capsys):
     with pytest.raises(SystemExit):
         vector_bench.main(['--workers', '0'])
     assert '--workers must be at least 1' in capsys.readouterr().err
+
+
+def test_a_new_task_update_period_below_zero_is_refused_naming_the_key():
+    with pytest.raises(ValueError, match='new_task_update_every'):
+        load_hparams(changed_set('dqn_main', 'dqn', new_task_update_every=-1), 'dqn')
+
+
+def test_the_new_task_update_period_leaves_joint_training_alone(world):
+    runs = [build_trainer('dqn', small(num_envs=1, update_every=1, new_task_update_every=period),
+                          TASKS, world=world, seed=3) for period in (0, 4)]
+    for trainer in runs:
+        trainer.run()
+    assert runs[0].agent.q.updates == runs[1].agent.q.updates > 0
+    assert same(weights(runs[0]), weights(runs[1]))
+
+
+@pytest.mark.parametrize('num_envs', [1, 4])
+def test_a_lifelong_stage_updates_after_every_new_task_period(world, tmp_path, num_envs):
+    first = build_trainer('dqn', small(num_envs=num_envs, update_every=1), ['make_tea'],
+                          world=world, seed=4, out_dir=tmp_path / 'tea')
+    first.run()
+    first.save()
+    config = small(num_envs=num_envs, update_every=1, new_task_update_every=3, episodes=24)
+    trainer = build_trainer('dqn', config, ['make_tea'], new_task='clean_stove', world=world,
+                            seed=4, init_checkpoint=tmp_path / 'tea')
+    start_steps, start_updates = trainer.steps, trainer.agent.q.updates
+    trainer.run()
+    rounds = trainer.steps // 3 - start_steps // 3  # one update a round (updates_per_step 1)
+    assert trainer.agent.q.updates - start_updates == rounds > 10

@@ -553,6 +553,9 @@ class DQNConfig:
     over the run and all environments together: a replay ratio of ``updates_per_step /
     update_every`` updates per step, fractional where ``num_envs`` environments share the
     update cost (a function of the step counter, so a resumed run keeps the schedule)."""
+    new_task_update_every: int = 0
+    """With a new task (a lifelong stage), the updates' period instead of ``update_every``
+    (0: the same); the margin steps on the collected task's way follow the updates."""
     num_envs: int = 1
     """Environments stepped in lockstep as one batch: an episode unit runs this many episodes
     (tasks and starts drawn in order), acting with one forward pass for all live ones per
@@ -676,6 +679,8 @@ class DQNConfig:
         _check_common(self, 'episodes')
         _require(self.updates_per_step >= 0, 'updates_per_step', self.updates_per_step, '>= 0')
         _require(self.update_every >= 1, 'update_every', self.update_every, '>= 1')
+        _require(self.new_task_update_every >= 0, 'new_task_update_every',
+                 self.new_task_update_every, '>= 0')
         _require(self.num_envs >= 1, 'num_envs', self.num_envs, '>= 1')
         _require(not self.store_at_step or self.q.unique_replay, 'store_at_step',
                  self.store_at_step, 'false without q.unique_replay (the episode would be '

@@ -105,7 +105,7 @@ class DQNTrainer(Trainer):
             self.steps += 1
             length += 1
             total += reward
-            if self.steps % cfg.update_every == 0:
+            if self.steps % self._update_period() == 0:
                 self._update(cfg.updates_per_step, losses)
                 if task.id in self.ways:
                     way = self.ways[task.id]
@@ -195,6 +195,12 @@ class DQNTrainer(Trainer):
         mine = task_ids(rows['obs']) == task.id
         return {name: column[mine] for name, column in rows.items()}
 
+    def _update_period(self) -> int:
+        """Steps between update rounds: ``new_task_update_every`` in a lifelong stage."""
+        cfg = self.config
+        return cfg.new_task_update_every if self.new_task is not None and \
+            cfg.new_task_update_every else cfg.update_every
+
     def _update(self, count: int, losses: list):
         """``count`` minibatch updates; their losses appended to ``losses``."""
         for _ in range(count):
@@ -248,7 +254,7 @@ class DQNTrainer(Trainer):
                 env.length += 1
                 env.total += reward
                 env.state, env.obs = next_state, next_obs
-            every = cfg.update_every
+            every = self._update_period()
             self._update(cfg.updates_per_step * (self.steps // every - before // every), losses)
             ended = [env for env in live
                      if env.terminated or env.length >= cfg.env.max_episode_steps]
