@@ -1,5 +1,6 @@
 """The README's tables of measured figures agree with the committed data files they quote."""
 
+import csv
 import json
 import pathlib
 import re
@@ -2317,6 +2318,16 @@ def test_the_quarter_update_tables_are_quoted_from_their_files():
     assert all(run['steps_to_threshold'] is None and run['steps'] >= 25_000 and
                run['success_rate_last_100']['make_pasta'] == 0 for run in later)
     assert 'within the 25,000-step cap on four seeds of eight' in text
+    for seed in (4, 5):  # a longer cap, stopped by hand: still no make_pasta
+        with open(REPO / f'results/quarter_updates/hrl_4.1.2_seed{seed}_known_goals_cap60k_'
+                  'interrupted.progress.csv', encoding='utf-8') as stream:
+            rows = list(csv.DictReader(stream))
+        last = rows[-1]
+        assert all(float(row['train/success_rate/make_pasta']) == 0 for row in rows)
+        assert f"{int(last['time/steps']):,}" in text
+        assert round(1000 * float(last['time/wall_s']) / int(last['time/steps'])) == 22
+        assert f"{int(last['time/steps']) / 25_000:.2f}x" in text
+    assert 'at about 22 ms a step' in text
     pair = [quarter_update_runs(3, name) for name in ('quarter_updates', 'known_goals')]
     quarter, every = (1000 * run['wall_s'] / run['steps'] for run in pair)
     assert f"seed 3's 4.1.2 took {quarter:.2f} ms a step with N = 4 against {every:.2f} ms" \
