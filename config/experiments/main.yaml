@@ -14,12 +14,14 @@
 # them, and whose walks take a task's goal as known once any step the run has taken, for
 # any task, reached it, and whose per-step updates with a new task (algorithm 3) run
 # after every fourth collected step: hrl_fast_lifelong_quarter_updates);
-# dqn_main_cell_moves_lost: dqn_main imprinting its best stored ways, shortened the same
+# the flat agent: dqn_main imprinting its best stored ways, shortened the same
 # way, with the same cap, cells, both walks, goals from the known moves and finishing pass,
 # which takes margin steps on the ways until each leads, whose learner counts a move seen
 # at a cell as tried there whatever the facts and whose frontier walk walks those moves in
 # states it never visited, and whose episodes end where nothing is left to try along any
-# known way or where a fact the goal needs false looks permanent (lost goals); each neural
+# known way or where a fact the goal needs false looks permanent (lost goals), and whose
+# updates in a lifelong stage run after every fourth step: dqn_main_lifelong_quarter_updates;
+# each neural
 # stage capped so that the job stays within ten minutes on two cores: the hierarchy at
 # 25,000 environment steps (its 4.1.2 meets the threshold past 20,000, and its finishing
 # pass comes after that), the flat agent, whose steps cost about a quarter of the
@@ -33,7 +35,7 @@ hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
   hrl: hrl_fast_lifelong_quarter_updates
-  dqn: dqn_main_cell_moves_lost
+  dqn: dqn_main_lifelong_quarter_updates
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2.5e4, dqn: 6e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
