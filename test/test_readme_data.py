@@ -11,7 +11,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 README = (REPO / 'README.md').read_text(encoding='utf-8')
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
           'HRL (hrl_fast_lifelong_quarter_updates)': 'hrl',
-          'Q-learning (dqn_main_cell_moves_lost)': 'dqn'}
+          'Q-learning (dqn_main_lifelong_quarter_updates)': 'dqn'}
 
 
 # the main job's run on the goal-walk set, before the settled ways (its figures are quoted)
@@ -71,6 +71,8 @@ KNOWN_GOALS_JOB = REPO / 'results/main_job/known_goals_2026-12-23T21-31_summary.
 # the main job's run before the lifelong stages' quarter updates (the hierarchy on
 # hrl_fast_known_goals, the flat agent as now)
 CELL_MOVES_JOB = REPO / 'results/main_job/cell_moves_2026-12-24T00-39_summary.json'
+# the main job's run with the hierarchy's lifelong quarter updates, before the flat agent's
+HIERARCHY_QUARTER_JOB = REPO / 'results/main_job/lifelong_quarter_2026-12-24T04-58_summary.json'
 
 
 def test_main_job_against_the_known_goal_version_is_quoted_from_both_summaries():
@@ -2207,7 +2209,7 @@ def test_the_cell_move_runs_are_quoted_from_their_files():
         ['4.1.3', cell(run(f'{known}/4.1.3'), 'total_steps'),
          cell(run('cell_moves/flat_4.1.3_seed0_cell_moves')),
          cell(run('lost_goals/flat_4.1.3_seed0_lost_last')), cell(both[1])]]
-    job = json.loads((REPO / 'results/main_job/summary.json').read_text())['stages']
+    job = json.loads(HIERARCHY_QUARTER_JOB.read_text())['stages']
     for stage, found in zip(('4.1.2', '4.1.3'), both):  # the main job's own stages
         assert job[stage]['dqn']['steps'][0] == found['steps_to_threshold']
     text = ' '.join(README.split())
@@ -2235,7 +2237,7 @@ def test_the_cell_move_runs_are_quoted_from_their_files():
 def test_the_cell_move_chains_are_quoted_from_their_files():
     rows = near_chain_rows(sets=CELL_MOVE_SETS)
     assert table_after('<!-- cell moves chains: results/lifelong/main_chain -->') == rows
-    assert_seed0_is_the_jobs(CELL_MOVE_SETS, REPO / 'results/main_job/summary.json')
+    assert_seed0_is_the_jobs(CELL_MOVE_SETS, HIERARCHY_QUARTER_JOB)
 
 
 def test_the_cell_move_chain_sentences_are_quoted_from_their_files():
@@ -2426,10 +2428,11 @@ LIFELONG_STAGES = ('4.1.4', '4.1.5', '4.1.6')
 
 
 def test_the_main_job_with_the_lifelong_quarter_updates_against_the_run_before():
-    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    now = json.loads(HIERARCHY_QUARTER_JOB.read_text())
     before = json.loads(CELL_MOVES_JOB.read_text())
     assert now['profile']['hparams'].pop('hrl') == 'hrl_fast_lifelong_quarter_updates'
     assert before['profile']['hparams'].pop('hrl') == 'hrl_fast_known_goals'
+    assert now['profile']['hparams']['dqn'] == 'dqn_main_cell_moves_lost'
     assert now['profile'] == before['profile']
     for stage, by in now['stages'].items():
         for agent, found in by.items():
@@ -2441,7 +2444,7 @@ def test_the_main_job_with_the_lifelong_quarter_updates_against_the_run_before()
     steps = [now['stages'][stage]['hrl']['steps'][0] for stage in LIFELONG_STAGES]
     assert steps == [run['steps_to_threshold'] for run in quarter]
     assert_seed0_is_the_jobs((('hrl', 'hrl_fast_lifelong_quarter_updates'),),
-                             REPO / 'results/main_job/summary.json')
+                             HIERARCHY_QUARTER_JOB)
 
     def hierarchy(summary, name):
         return [summary['stages'][stage]['hrl'][name][0] for stage in LIFELONG_STAGES]
@@ -2479,7 +2482,7 @@ def test_the_main_jobs_hierarchy_ends_its_stages_on_the_same_ways_as_before():
 
 
 def test_the_lifelong_quarter_main_jobs_rerun_trained_alike_and_is_quoted_from_its_summary():
-    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    now = json.loads(HIERARCHY_QUARTER_JOB.read_text())
     rerun = json.loads((REPO / 'results/main_job/rerun_2026-12-24T05-38_summary.json')
                        .read_text())
     assert rerun['profile'] == now['profile'] and rerun['metrics'] == now['metrics']
@@ -2503,3 +2506,56 @@ def test_the_lifelong_quarter_main_jobs_rerun_trained_alike_and_is_quoted_from_i
         f"{training(now, 'hrl'):.0f} s, the flat agent {training(rerun, 'dqn'):.0f} s against " \
         f"{training(now, 'dqn'):.0f} s, the table HRL {training(rerun, 'hrl_table'):.0f} s " \
         f"against {training(now, 'hrl_table'):.0f} s)" in text
+
+
+def test_the_main_job_with_the_flat_lifelong_quarter_updates_against_the_run_before():
+    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    before = json.loads(HIERARCHY_QUARTER_JOB.read_text())
+    rerun = json.loads((REPO / 'results/main_job/rerun_2026-12-24T05-38_summary.json')
+                       .read_text())
+    assert now['profile']['hparams'].pop('dqn') == 'dqn_main_lifelong_quarter_updates'
+    assert before['profile']['hparams'].pop('dqn') == 'dqn_main_cell_moves_lost'
+    assert now['profile'] == before['profile']
+    for stage, by in now['stages'].items():
+        for agent, found in by.items():
+            if agent != 'dqn' or stage not in LIFELONG_STAGES:  # step for step as before
+                for name in ('steps', 'accuracy', 'retention', 'reached'):
+                    assert found[name] == before['stages'][stage][agent][name]
+    flat = [json.loads((REPO / 'results/quarter_updates/lifelong_flat/'
+                        f'seed0_lifelong_quarter_updates_{stage}.json').read_text())
+            for stage in LIFELONG_STAGES]
+    steps = [now['stages'][stage]['dqn']['steps'][0] for stage in LIFELONG_STAGES]
+    assert steps == [run['steps_to_threshold'] for run in flat]
+    assert_seed0_is_the_jobs((('dqn', 'dqn_main_lifelong_quarter_updates'),),
+                             REPO / 'results/main_job/summary.json')
+
+    def lifelong(summary, name):
+        return [summary['stages'][stage]['dqn'][name][0] for stage in LIFELONG_STAGES]
+    text = ' '.join(README.split())
+    assert 'met their thresholds at {:,.0f}, {:,.0f} and {:,.0f} steps ({:,.0f}, {:,.0f} and ' \
+        "{:,.0f} with every step's updates) in {:.0f}, {:.0f} and {:.0f} s of training, " \
+        "against {:.0f}, {:.0f} and {:.0f} s in the job's version before and {:.0f}, {:.0f} " \
+        'and {:.0f} s in its rerun on a slow hour'.format(
+            *steps, *lifelong(before, 'steps'), *lifelong(now, 'time_s'),
+            *lifelong(before, 'time_s'), *lifelong(rerun, 'time_s')) in text
+
+    def training(summary, agents=('hrl', 'dqn', 'hrl_table', 'dqn_table')):
+        return sum(by[agent]['time_s'][0] for by in summary['stages'].values()
+                   for agent in agents)
+    assert f"took {training(now):,.0f} s in all against that rerun's {training(rerun):,.0f} s, " \
+        f"the hierarchy's {training(now, ['hrl']):.0f} s against " \
+        f"{training(rerun, ['hrl']):.0f} s" in text
+    run = before['run_time']
+    assert f"took {run['since_launch_s']:.0f} s from the start " \
+        f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s), on a " \
+        'quicker hour' in text
+
+
+def test_the_main_jobs_flat_agent_ends_its_stages_on_the_same_ways_as_before():
+    ends = [json.loads((REPO / f'results/{folder}/stage_ends_dqn.json').read_text())['runs']
+            for folder in ('quarter_updates', 'cell_moves')]
+    lengths = [{run: [(t['task'], t['solved'], t['length']) for t in found]
+                for run, found in runs.items()} for runs in ends]
+    assert lengths[0] == lengths[1] and len(lengths[0]) == 6
+    assert '`dqn`, `results/quarter_updates/stage_ends_dqn.json`, the same ways as with every ' \
+        "step's updates" in ' '.join(README.split())
