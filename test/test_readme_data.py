@@ -2379,18 +2379,23 @@ LIFELONG_QUARTER = REPO / 'results/quarter_updates/lifelong'
 
 def lifelong_quarter_rows() -> list:
     """Per seed and set: the three lifelong stages' thresholds, their seconds, what is kept."""
+    return lifelong_pair_rows(LIFELONG_QUARTER, 'hrl_fast', [
+        (seed, name) for seed in range(3) for name in (
+            'known_goals', 'quarter_updates' if seed == 0 else 'lifelong_quarter_updates')])
+
+
+def lifelong_pair_rows(folder, prefix, runs_named) -> list:
+    """The rows of ``lifelong_quarter_rows`` for (seed, set name less ``prefix``) pairs."""
     rows = []
-    for seed in range(3):
-        for name in ('known_goals', 'quarter_updates' if seed == 0 else
-                     'lifelong_quarter_updates'):
-            runs = [json.loads((LIFELONG_QUARTER / f'seed{seed}_{name}_{stage}.json')
-                               .read_text()) for stage in ('4.1.4', '4.1.5', '4.1.6')]
-            rows.append([str(seed), f'`hrl_fast_{name}`'] + [
-                '-' if run['steps_to_threshold'] is None else f"{run['steps_to_threshold']:,}"
-                for run in runs] + [
-                f"{sum(run['wall_s'] for run in runs):.0f}",
-                f"{sum(run['retention'][0] for run in runs)}/9",
-                f"{sum(a == 1.0 for a in runs[-1]['accuracy'].values())}/5"])
+    for seed, name in runs_named:
+        runs = [json.loads((folder / f'seed{seed}_{name}_{stage}.json')
+                           .read_text()) for stage in ('4.1.4', '4.1.5', '4.1.6')]
+        rows.append([str(seed), f'`{prefix}_{name}`'] + [
+            '-' if run['steps_to_threshold'] is None else f"{run['steps_to_threshold']:,}"
+            for run in runs] + [
+            f"{sum(run['wall_s'] for run in runs):.0f}",
+            f"{sum(run['retention'][0] for run in runs)}/9",
+            f"{sum(a == 1.0 for a in runs[-1]['accuracy'].values())}/5"])
     return rows
 
 
@@ -2559,3 +2564,35 @@ def test_the_main_jobs_flat_agent_ends_its_stages_on_the_same_ways_as_before():
     assert lengths[0] == lengths[1] and len(lengths[0]) == 6
     assert '`dqn`, `results/quarter_updates/stage_ends_dqn.json`, the same ways as with every ' \
         "step's updates" in ' '.join(README.split())
+
+
+def test_the_flat_lifelong_quarter_updates_are_quoted_from_their_files():
+    folder = REPO / 'results/quarter_updates/lifelong_flat'
+    rows = lifelong_pair_rows(folder, 'dqn_main', [
+        (seed, name) for seed in range(3)
+        for name in ('cell_moves_lost', 'lifelong_quarter_updates')])
+    assert table_after('<!-- lifelong flat quarter updates: '
+                       'results/quarter_updates/lifelong_flat -->') == rows
+    for seed in range(3):  # the main set's runs are its chains' stages
+        for stage in LIFELONG_STAGES:
+            chain = json.loads((REPO / 'results/lifelong/main_chain/dqn_main_cell_moves_lost/'
+                                f'seed{seed}/{stage}.json').read_text())
+            run = json.loads((folder / f'seed{seed}_cell_moves_lost_{stage}.json').read_text())
+            assert run['steps_to_threshold'] == chain['steps_to_threshold']
+    for seed, steps in ((1, 20_708), (2, 23_478)):  # the parents: the chains' 4.1.2
+        chain = json.loads((REPO / 'results/lifelong/main_chain/dqn_main_cell_moves_lost/'
+                            f'seed{seed}/4.1.2.json').read_text())
+        assert chain['steps_to_threshold'] == steps
+    text = ' '.join(README.split())
+    assert "which reach the chains' 20,708 and 23,478" in text
+    ratios = [number(fast[5]) / number(slow[5]) for slow, fast in zip(rows[::2], rows[1::2])]
+    assert f'in {min(ratios):.2f}-{max(ratios):.2f}x the seconds' in text
+    assert all(row[6] == '9/9' and row[7] == '5/5' for row in rows)
+    more = max(number(b) - number(a) for slow, fast in zip(rows[::2], rows[1::2])
+               for a, b in zip(slow[2:5], fast[2:5]))
+    assert f"within {more:.0f} steps of the main set's" in text
+    job = json.loads(HIERARCHY_QUARTER_JOB.read_text())['stages']
+    cost = [1000 * job[stage]['dqn']['time_s'][0] / job[stage]['dqn']['steps'][0]
+            for stage in LIFELONG_STAGES]
+    joint = 1000 * job['4.1.3']['dqn']['time_s'][0] / job['4.1.3']['dqn']['steps'][0]
+    assert f'({min(cost):.1f}-{max(cost):.1f} ms against {joint:.1f} in its 4.1.3' in text
