@@ -2432,6 +2432,15 @@ def test_the_lifelong_quarter_updates_are_quoted_from_their_files():
 LIFELONG_STAGES = ('4.1.4', '4.1.5', '4.1.6')
 
 
+def assert_trained_alike(now, before, changed=None):
+    """Two main-job summaries agree stage for stage, but agent ``changed``'s lifelong stages."""
+    for stage, by in now['stages'].items():
+        for agent, found in by.items():
+            if agent != changed or stage not in LIFELONG_STAGES:
+                for name in ('steps', 'accuracy', 'retention', 'reached'):
+                    assert found[name] == before['stages'][stage][agent][name]
+
+
 def test_the_main_job_with_the_lifelong_quarter_updates_against_the_run_before():
     now = json.loads(HIERARCHY_QUARTER_JOB.read_text())
     before = json.loads(CELL_MOVES_JOB.read_text())
@@ -2439,11 +2448,7 @@ def test_the_main_job_with_the_lifelong_quarter_updates_against_the_run_before()
     assert before['profile']['hparams'].pop('hrl') == 'hrl_fast_known_goals'
     assert now['profile']['hparams']['dqn'] == 'dqn_main_cell_moves_lost'
     assert now['profile'] == before['profile']
-    for stage, by in now['stages'].items():
-        for agent, found in by.items():
-            if agent != 'hrl' or stage not in LIFELONG_STAGES:  # step for step as before
-                for name in ('steps', 'accuracy', 'retention', 'reached'):
-                    assert found[name] == before['stages'][stage][agent][name]
+    assert_trained_alike(now, before, changed='hrl')
     quarter = [json.loads((LIFELONG_QUARTER / f'seed0_quarter_updates_{stage}.json').read_text())
                for stage in LIFELONG_STAGES]
     steps = [now['stages'][stage]['hrl']['steps'][0] for stage in LIFELONG_STAGES]
@@ -2491,10 +2496,7 @@ def test_the_lifelong_quarter_main_jobs_rerun_trained_alike_and_is_quoted_from_i
     rerun = json.loads((REPO / 'results/main_job/rerun_2026-12-24T05-38_summary.json')
                        .read_text())
     assert rerun['profile'] == now['profile'] and rerun['metrics'] == now['metrics']
-    for stage, agents in now['stages'].items():
-        for agent, found in agents.items():
-            for name in ('steps', 'accuracy', 'retention', 'reached'):
-                assert rerun['stages'][stage][agent][name] == found[name]
+    assert_trained_alike(rerun, now)
     run = rerun['run_time']
     assert run['complete'] and not run['resumed']
     text = ' '.join(README.split())
@@ -2521,11 +2523,7 @@ def test_the_main_job_with_the_flat_lifelong_quarter_updates_against_the_run_bef
     assert now['profile']['hparams'].pop('dqn') == 'dqn_main_lifelong_quarter_updates'
     assert before['profile']['hparams'].pop('dqn') == 'dqn_main_cell_moves_lost'
     assert now['profile'] == before['profile']
-    for stage, by in now['stages'].items():
-        for agent, found in by.items():
-            if agent != 'dqn' or stage not in LIFELONG_STAGES:  # step for step as before
-                for name in ('steps', 'accuracy', 'retention', 'reached'):
-                    assert found[name] == before['stages'][stage][agent][name]
+    assert_trained_alike(now, before, changed='dqn')
     flat = [json.loads((REPO / 'results/quarter_updates/lifelong_flat/'
                         f'seed0_lifelong_quarter_updates_{stage}.json').read_text())
             for stage in LIFELONG_STAGES]
