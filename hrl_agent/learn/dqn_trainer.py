@@ -75,6 +75,7 @@ class DQNTrainer(Trainer):
         explore = cfg.novelty_bonus or cfg.table_behaviour or novelty_alone
         if cfg.imprint_way and self.steps // cfg.imprint_every != self.ways_recorded:
             self._record_ways()
+        update_period = self._update_period()
         while True:
             eps = epsilon(self.steps, q_cfg.eps_start, q_cfg.eps_end, q_cfg.eps_decay)
             dead_end = False
@@ -105,7 +106,7 @@ class DQNTrainer(Trainer):
             self.steps += 1
             length += 1
             total += reward
-            if self.steps % self._update_period() == 0:
+            if self.steps % update_period == 0:
                 self._update(cfg.updates_per_step, losses)
                 if task.id in self.ways:
                     way = self.ways[task.id]
