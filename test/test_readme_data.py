@@ -2477,13 +2477,19 @@ def test_the_main_job_with_the_lifelong_quarter_updates_against_the_run_before()
         f"workers' {2 * runner:,.0f} s (the runner's {runner:.0f} s twice)" in text
 
 
-def test_the_main_jobs_hierarchy_ends_its_stages_on_the_same_ways_as_before():
-    ends = [json.loads((REPO / f'results/{folder}/stage_ends_hrl.json').read_text())['runs']
-            for folder in ('quarter_updates', 'known_goals')]
+def same_stage_end_ways(agent, now, before) -> dict:
+    """``agent``'s six stage ends in results/``now``, on the same ways as in ``before``."""
+    ends = [json.loads((REPO / f'results/{folder}/stage_ends_{agent}.json').read_text())['runs']
+            for folder in (now, before)]
     lengths = [{run: [(t['task'], t['solved'], t['length']) for t in found]
                 for run, found in runs.items()} for runs in ends]
     assert lengths[0] == lengths[1] and len(lengths[0]) == 6
-    ways = [t for found in ends[0].values() for t in found]
+    return ends[0]
+
+
+def test_the_main_jobs_hierarchy_ends_its_stages_on_the_same_ways_as_before():
+    ends = same_stage_end_ways('hrl', 'quarter_updates', 'known_goals')
+    ways = [t for found in ends.values() for t in found]
     assert all(t['solved'] for t in ways) and max(t['length'] / t['optimal'] for t in ways) <= 1.06
     assert '--out results/quarter_updates/stage_ends_hrl.json`; make_tea 19 steps against 18' \
         in ' '.join(README.split())
@@ -2555,11 +2561,7 @@ def test_the_main_job_with_the_flat_lifelong_quarter_updates_against_the_run_bef
 
 
 def test_the_main_jobs_flat_agent_ends_its_stages_on_the_same_ways_as_before():
-    ends = [json.loads((REPO / f'results/{folder}/stage_ends_dqn.json').read_text())['runs']
-            for folder in ('quarter_updates', 'cell_moves')]
-    lengths = [{run: [(t['task'], t['solved'], t['length']) for t in found]
-                for run, found in runs.items()} for runs in ends]
-    assert lengths[0] == lengths[1] and len(lengths[0]) == 6
+    same_stage_end_ways('dqn', 'quarter_updates', 'cell_moves')
     assert '`dqn`, `results/quarter_updates/stage_ends_dqn.json`, the same ways as with every ' \
         "step's updates" in ' '.join(README.split())
 
