@@ -306,7 +306,7 @@ class DQNTrainer(Trainer):
         if learner.config.count_optimism:  # untried outputs were never trained: not trusted
             values[learner.untried(obs[None])[0]] = learner.config.untried_value
         row = self.novelty.index.get(self._explorer_key(obs))
-        values += self.config.novelty_value if row is None else self.novelty.values[row]
+        values += self.config.novelty_value if row is None else self.novelty.rows[row]
         best = np.flatnonzero(values == values.max())
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 

@@ -249,12 +249,21 @@ class TableHRLTrainer(TableTrainer):
         over to another sub-policy, and its own entries there may never be visited (their Q0
         would then make it expect forever a value nothing delivers).
         """
+        return self._continuation(self._row_lookups(), key)
+
+    def _row_lookups(self) -> list:
+        """(row of a key, rows' maxima) of each sub-policy, for ``_continuation``."""
+        return [(table.index.get, table.row_max) for table in self.subpolicies]
+
+    def _continuation(self, lookups, key: bytes) -> float:
+        """``continuation_value`` over ``_row_lookups`` read once per step."""
         best = None
-        for table in self.subpolicies:
-            row = table.index.get(key)
+        for row_of, row_max in lookups:
+            row = row_of(key)
             if row is not None:
-                value = table.row_max[row]
-                best = value if best is None or value > best else best
+                value = row_max[row]
+                if best is None or value > best:
+                    best = value
         return self.config.subpolicy.initial_value if best is None else best
 
     def _learn_master(self, master, task, state, k, base_reward, next_state, labels=None):
@@ -325,13 +334,15 @@ class TableHRLTrainer(TableTrainer):
         """
         cfg = self.config.subpolicy
         gamma, learning_rate = cfg.gamma, cfg.learning_rate
-        tables = [self.subpolicies[k]] if self.config.subpolicy_batch_by_k else self.subpolicies
+        own = self.subpolicies[k]
+        tables = [own] if self.config.subpolicy_batch_by_k else self.subpolicies
+        lookups = None if held else self._row_lookups()
         for _, key, reward, next_key, done in labels:
             if done:
                 target = reward
             else:
-                after = self.subpolicies[k].max_value(next_key) if held else \
-                    self.continuation_value(next_key)
+                after = own.max_value(next_key) if held else \
+                    self._continuation(lookups, next_key)
                 target = reward + gamma * after
             for table in tables:
                 table.update(key, action, target, learning_rate)

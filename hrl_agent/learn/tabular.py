@@ -16,10 +16,11 @@ from kitchen_sim.vocabulary import OBS_SIZE
 class QTable:
     """Observation bytes -> one value per choice, every unseen entry at ``initial_value``.
 
-    Each row's largest value is kept beside the values (``row_max``, a Python list): the
-    learners ask for it several times per step, and a numpy reduction over 29 numbers costs
-    more than the update that changes it. A max is exact, so the kept one equals
-    ``values[row].max()``; every write goes through ``row``, ``update`` or ``from_state_dict``.
+    Rows are Python lists of floats (``rows``): the learners read and write single entries
+    several times per step, where a numpy element access costs more than the arithmetic.
+    Each row's largest value is kept beside it (``row_max``); a max is exact, so the kept
+    one equals ``max(rows[row])``; every write goes through ``row``, ``update`` or
+    ``from_state_dict``. ``values`` is the whole table as an array (a copy).
 
     :param num_choices: actions (a sub-policy, the flat agent) or K (a master)
     :param initial_value: Q0 of unseen entries
@@ -31,11 +32,16 @@ class QTable:
         self.prior = prior  # key -> values of an unseen entry (default: all initial_value)
         self.index = {}
         self._keys = []
-        self.row_max = []  # row -> max of values[row]
-        self.values = np.full((256, self.num_choices), self.initial_value, np.float64)
+        self.rows = []  # row -> list of num_choices floats
+        self.row_max = []  # row -> max of rows[row]
 
     def __len__(self):
         return len(self._keys)
+
+    @property
+    def values(self) -> np.ndarray:
+        """Every row's values, as a (rows, choices) float64 array (a copy)."""
+        return np.array(self.rows, np.float64).reshape(len(self.rows), self.num_choices)
 
     def row(self, key: bytes) -> int:
         """The row of ``key``, added (at ``initial_value``) if new."""
@@ -43,21 +49,19 @@ class QTable:
         if row is None:
             row = self.index[key] = len(self._keys)
             self._keys.append(key)
-            if row == len(self.values):
-                grown = np.full((2 * row, self.num_choices), self.initial_value, np.float64)
-                grown[:row] = self.values
-                self.values = grown
             if self.prior is not None:
-                self.values[row] = self.prior(key)
-                self.row_max.append(float(self.values[row].max()))
+                values = np.asarray(self.prior(key), np.float64).tolist()
+                self.rows.append(values)
+                self.row_max.append(max(values))
             else:
+                self.rows.append([self.initial_value] * self.num_choices)
                 self.row_max.append(self.initial_value)
         return row
 
     def _values(self, key: bytes):
         row = self.index.get(key)
         if row is not None:
-            return self.values[row]
+            return self.rows[row]
         return None if self.prior is None else self.prior(key)
 
     def max_value(self, key: bytes) -> float:
@@ -71,13 +75,15 @@ class QTable:
         """A greedy choice, ties broken uniformly at random."""
         row = self.index.get(key)
         if row is not None:
-            values, best_value = self.values[row], self.row_max[row]
-        elif self.prior is None:
+            values, best_value = self.rows[row], self.row_max[row]
+            if values.count(best_value) == 1:
+                return values.index(best_value)
+            best = [i for i, value in enumerate(values) if value == best_value]
+            return best[rng.integers(len(best))]
+        if self.prior is None:
             return int(rng.integers(self.num_choices))
-        else:
-            values = self.prior(key)
-            best_value = values.max()
-        best = (values == best_value).nonzero()[0]
+        values = self.prior(key)
+        best = (values == values.max()).nonzero()[0]
         return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
 
     def greedy(self, key: bytes) -> int:
@@ -90,22 +96,22 @@ class QTable:
         row = self.index.get(key)
         if row is None:
             row = self.row(key)
-        values = self.values  # after row(): it may have grown the array
-        value = float(values[row, choice])  # Python floats: the same doubles, less overhead
+        values = self.rows[row]
+        value = values[choice]
         new = value + learning_rate * (target - value)
-        values[row, choice] = new
+        values[choice] = new
         row_max = self.row_max
         if new >= row_max[row]:
             row_max[row] = new
         elif value == row_max[row]:  # the largest value went down
-            row_max[row] = max(values[row].tolist())
+            row_max[row] = max(values)
 
     def state_dict(self) -> dict:
         """Tensors only (checkpoint-safe): keys as uint8 rows, values as float64."""
         key_size = len(self._keys[0]) if self._keys else OBS_SIZE
         keys = np.frombuffer(b''.join(self._keys), np.uint8).reshape(len(self), key_size)
         return {'keys': torch.from_numpy(keys.copy()),
-                'values': torch.from_numpy(self.values[:len(self)].copy()),
+                'values': torch.from_numpy(self.values),
                 'initial_value': self.initial_value, 'num_choices': self.num_choices}
 
     @classmethod
@@ -121,10 +127,8 @@ class QTable:
         table.index = {key: row for row, key in enumerate(table._keys)}
         if len(table.index) != len(keys):
             raise ValueError('table holds the same observation twice')
-        table.values = np.full((max(256, 2 * len(keys)), table.num_choices),
-                               table.initial_value, np.float64)
-        table.values[:len(keys)] = values
-        table.row_max = values.max(axis=1).tolist() if len(keys) else []
+        table.rows = values.astype(np.float64).tolist()
+        table.row_max = [max(row) for row in table.rows]
         return table
 
 
