@@ -71,6 +71,13 @@ def test_profiles_as_files():
         tiny_profile(stop_at_greedy=True, stop_at_threshold=False)
     assert tiny_profile(stop_at_greedy=True).stop_at_greedy
     assert not tiny_profile().stop_at_greedy
+    with pytest.raises(ValueError, match='end_cycle_at_threshold must be true or false'):
+        tiny_profile(end_cycle_at_threshold='yes')
+    with pytest.raises(ValueError, match='end_cycle_at_threshold needs stop_at_threshold'):
+        tiny_profile(end_cycle_at_threshold=True, stop_at_threshold=False)
+    assert tiny_profile(end_cycle_at_threshold=True).end_cycle_at_threshold
+    assert not tiny_profile().end_cycle_at_threshold
+    assert Profile.load('main').end_cycle_at_threshold
     with pytest.raises(ValueError, match='threshold 80 disagrees'):
         tiny_profile(threshold=80)
     with pytest.raises(ValueError, match='no hparams for agent'):

@@ -689,6 +689,29 @@ def test_a_run_stopped_at_the_threshold_waits_for_the_finishing_pass(once_met):
     assert trainer.cycle == 0  # stopped at the threshold, after the pass where one is due
 
 
+@pytest.mark.parametrize('end_cycle', [False, True])
+def test_a_cycle_can_end_its_collection_at_the_episode_meeting_the_threshold(monkeypatch,
+                                                                             end_cycle):
+    trainer = build_trainer('hrl', fast(env={'max_episode_steps': 50}), ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    tracker = trainer.tracker
+    for _ in range(74):  # one success short of the threshold
+        tracker.record(stove.id, True, 0, 0.0)
+    record = tracker.record
+    monkeypatch.setattr(tracker, 'record', lambda task_id, solved, steps, elapsed_s: record(
+        task_id, True, steps, elapsed_s))  # the next episode meets it, whatever its end
+    progress = []
+    status = trainer.run(max_steps=1, on_progress=progress.append, stop_at_threshold=True,
+                         end_cycle_at_threshold=end_cycle)
+    assert status['threshold_steps'] == 50 and trainer.cycle == 1
+    lengths = progress[0]['episode_lengths']
+    assert lengths == ([50] if end_cycle else [50] * 4) and status['steps'] == sum(lengths)
+    # a cycle that starts with the threshold met (awaiting greedy episodes) runs in full
+    trainer.run(max_steps=status['steps'] + 1, on_progress=progress.append,
+                stop_at_threshold=False, end_cycle_at_threshold=end_cycle)
+    assert progress[-1]['episode_lengths'] == [50] * 4
+
+
 def test_the_finishing_pass_is_kept_on_resume_and_not_carried_to_a_later_stage(tmp_path):
     config = near_once_met()
     trainer = build_trainer('hrl', config, ['clean_stove'], seed=0, out_dir=tmp_path / 'run')

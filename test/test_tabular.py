@@ -94,6 +94,24 @@ def test_learns_make_pancakes_to_full_greedy_accuracy(agent):
     assert accuracy == 1.0
 
 
+@pytest.mark.parametrize('end_cycle', [False, True])
+def test_a_table_hierarchy_cycle_can_end_at_the_episode_meeting_the_threshold(end_cycle):
+    trainer = build_trainer('hrl_table', 'hrl_table', ['make_pancakes'], seed=0)
+    progress = []
+    status = trainer.run(max_steps=200000, stop_at_threshold=True, on_progress=progress.append,
+                         end_cycle_at_threshold=end_cycle)
+    assert status['threshold_reached']
+    per_cycle = trainer.config.collect_steps
+    collected = [sum(p['episode_lengths']) for p in progress]
+    if end_cycle:  # the same steps up to it, and none after
+        assert status['steps'] == status['threshold_steps'] < trainer.cycle * per_cycle
+        assert collected[-1] < per_cycle
+    else:
+        assert status['steps'] == trainer.cycle * per_cycle > status['threshold_steps']
+    assert not trainer.end_cycle_at_threshold  # for this run only
+    assert trainer.evaluate(episodes=1)['accuracy']['make_pancakes'] == 1.0
+
+
 def test_zero_initial_values_do_not_learn():
     """The loop of adequate actions is worth 0: without optimism nothing explores."""
     hparams = {'agent': 'dqn_table', 'q': {'initial_value': 0.0}}

@@ -135,6 +135,8 @@ BAD_INPUTS = {
     'missing task file': (['--task-file', '{tmp}/none.yaml'], 'bad task file'),
     'broken task file': (['--tasks', '{malformed}'], 'bad task file'),
     'greedy stop alone': (['--stop-at-greedy'], 'needs --stop-at-threshold'),
+    'cycle end alone': (['--end-cycle-at-threshold'],
+                        '--end-cycle-at-threshold needs --stop-at-threshold'),
 }
 
 

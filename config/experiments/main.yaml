@@ -39,6 +39,9 @@ hparams:
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2.5e4, dqn: 6e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
+# a hierarchy's cycle ends its collection at the episode that meets the threshold, instead
+# of collecting the rest of its N steps first
+end_cycle_at_threshold: true
 threshold: 75
 eval_episodes: 20
 usage_episodes: 5

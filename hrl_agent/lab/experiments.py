@@ -57,6 +57,8 @@ class Profile:
     max_steps: dict = dataclasses.field(default_factory=dict)  # agent -> step cap per stage
     stop_at_threshold: bool = True
     stop_at_greedy: bool = False   # with stop_at_threshold: also wait for greedy to solve
+    # with stop_at_threshold: a hierarchy's cycle ends at the episode meeting the threshold
+    end_cycle_at_threshold: bool = False
     threshold: int = 75            # successes out of the last 100 episodes (rho)
     eval_episodes: int = 100
     usage_episodes: int = 100
@@ -98,7 +100,8 @@ class Profile:
         for name in ('threshold', 'eval_episodes', 'usage_episodes', 'retrain_master_cycles'):
             if name in values:
                 values[name] = _integer(source, name, values[name])
-        for name in ('stop_at_threshold', 'stop_at_greedy', 'usage_random_start'):
+        for name in ('stop_at_threshold', 'stop_at_greedy', 'end_cycle_at_threshold',
+                     'usage_random_start'):
             if name in values and not isinstance(values[name], bool):
                 raise ValueError(f'{source}: {name} must be true or false, got '
                                  f'{values[name]!r}')
@@ -120,9 +123,10 @@ class Profile:
                 World.load(values['layout'])
             except (OSError, ValueError) as error:
                 raise ValueError(f'{source}: bad layout {values["layout"]!r}: {error}') from None
-        if values.get('stop_at_greedy') and not values.get('stop_at_threshold', True):
-            raise ValueError(f'{source}: stop_at_greedy needs stop_at_threshold: true (it '
-                             'only holds back the threshold stop)')
+        for name in ('stop_at_greedy', 'end_cycle_at_threshold'):
+            if values.get(name) and not values.get('stop_at_threshold', True):
+                raise ValueError(f'{source}: {name} needs stop_at_threshold: true (it only '
+                                 'changes how the threshold stops a stage)')
         profile = cls(**values)
         if not 0 < profile.threshold <= 100:
             raise ValueError(f'{source}: threshold must be in 1..100, got {profile.threshold}')
@@ -322,7 +326,8 @@ class StageRunner:
         trainer.run(max_steps=self.profile.max_steps.get(self.agent),
                     stop_event=self.stop_event, on_progress=on_progress,
                     stop_at_threshold=self.profile.stop_at_threshold,
-                    stop_at_greedy=self.profile.stop_at_greedy)
+                    stop_at_greedy=self.profile.stop_at_greedy,
+                    end_cycle_at_threshold=self.profile.end_cycle_at_threshold)
         checkpoint = pathlib.Path(trainer.save())
         if self.stop_event is not None and self.stop_event.is_set():
             self.log(f'{self.tag} stopped at step {trainer.steps}; checkpoint {checkpoint}')

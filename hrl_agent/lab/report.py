@@ -408,8 +408,11 @@ def write_report(run_dir, reference_path=None, note=None, out=None) -> pathlib.P
     if note:
         lines += [note, '']
     if profile:
-        stop = f'{profile["stop_at_threshold"]}' + (
-            ', once greedy episodes solve its tasks too' if profile.get('stop_at_greedy') else '')
+        stop = f'{profile["stop_at_threshold"]}'
+        if profile.get('stop_at_greedy'):
+            stop += ', once greedy episodes solve its tasks too'
+        if profile.get('end_cycle_at_threshold'):
+            stop += "; a hierarchy's cycle ends at the episode meeting it"
         lines += [f'Profile `{profile["name"]}`: agents {", ".join(profile["agents"])}; seeds '
                   f'{", ".join(map(str, profile["seeds"]))}; stages '
                   f'{", ".join(profile["stages"])}; threshold {profile["threshold"]} of the '

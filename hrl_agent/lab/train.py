@@ -96,6 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--stop-at-greedy', action='store_true',
                         help='with --stop-at-threshold: stop only once greedy episodes solve '
                              'every task too (checked every 1,000 steps)')
+    parser.add_argument('--end-cycle-at-threshold', action='store_true',
+                        help="with --stop-at-threshold: a hierarchy's cycle ends its "
+                             'collection at the episode that meets the threshold')
     parser.add_argument('--eval-episodes', type=_non_negative, default=100, metavar='N',
                         help='greedy evaluation episodes per task at the end (0: none)')
     parser.add_argument('--layout', metavar='NAME_OR_PATH',
@@ -171,9 +174,10 @@ def _check_inputs(args):
     """Refuse bad tasks, files and flag combinations before any training starts."""
     from hrl_agent.learn import config
     from kitchen_sim.world import World
-    if args.stop_at_greedy and not args.stop_at_threshold:
-        raise UsageError('--stop-at-greedy needs --stop-at-threshold (it only holds back the '
-                         'threshold stop)')
+    for flag in ('stop_at_greedy', 'end_cycle_at_threshold'):
+        if getattr(args, flag) and not args.stop_at_threshold:
+            raise UsageError(f'--{flag.replace("_", "-")} needs --stop-at-threshold (it only '
+                             'changes how the threshold stops the run)')
     if args.resume:
         _fill_from_run(args)
     for name, value in DEFAULTS.items():
@@ -295,7 +299,8 @@ def run(args) -> int:
     try:
         trainer.run(max_steps=args.max_steps, stop_event=stop, on_progress=on_progress,
                     stop_at_threshold=args.stop_at_threshold,
-                    stop_at_greedy=args.stop_at_greedy)
+                    stop_at_greedy=args.stop_at_greedy,
+                    end_cycle_at_threshold=args.end_cycle_at_threshold)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

@@ -210,6 +210,7 @@ class HRLTrainer(Trainer):
         key, obs, obs_t = self._observe(state, task.id)
         length, total = 0, 0.0
         collected = 0
+        end_at_threshold = self.end_cycle_at_threshold and not self.tracker.reached
         while collected < cfg.collect_steps or (cfg.finish_episode and length > 0):
             eps_master = epsilon(self.steps - master_base, m_cfg.eps_start, m_cfg.eps_end,
                                  m_cfg.eps_decay)
@@ -283,6 +284,8 @@ class HRLTrainer(Trainer):
                 key, obs, obs_t = self._observe(state, task.id)
                 length, total = 0, 0.0
                 episode_taken = {}
+                if end_at_threshold and self.tracker.reached:
+                    break
             else:
                 state, key, obs, obs_t = next_state, next_key, next_obs, next_obs_t
         if episode:  # cut by the cycle's end: stored as it stands (not terminal)

@@ -396,6 +396,7 @@ class TableHRLTrainer(TableTrainer):
 
         rewards, lengths = [], []
         collected = 0
+        end_at_threshold = self.end_cycle_at_threshold and not self.tracker.reached
         while collected < cfg.collect_steps:
             solved, length, total, finished = self._run_episode(
                 task, cfg.collect_steps - collected, choose, learn_and_store, learn,
@@ -405,6 +406,8 @@ class TableHRLTrainer(TableTrainer):
                 self._finish_episode(task, solved)
                 rewards.append(total)
                 lengths.append(length)
+                if end_at_threshold and self.tracker.reached:
+                    break
         self.cycle += 1
         progress = {'cycles': self.cycle, 'algorithm': self.algorithm, 'task': task.name,
                     'episode_rewards': rewards, 'episode_lengths': lengths,

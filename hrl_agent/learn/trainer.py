@@ -83,6 +83,8 @@ class Trainer:
         self.ways_finished_at = None  # near_cells_once_met: steps when the finishing pass ran
         self.greedy_solved_steps = None  # stop_at_greedy: steps when greedy first solved all
         self._greedy_checked_at = None
+        # run(end_cycle_at_threshold): a hierarchy's cycle ends at the episode meeting it
+        self.end_cycle_at_threshold = False
         self.known_moves = KnownMoves()  # frontier_walk: every state-changing step taken
         self._goal_distances = {}  # goal_walk: task id -> (known edges, distances_to)
         # goal_from_known_moves: task id -> (task, whether a known step reached its goal)
@@ -371,7 +373,8 @@ class Trainer:
 
     # --- running ----------------------------------------------------------------------
     def run(self, max_steps: int | None = None, stop_event=None, on_progress=None,
-            stop_at_threshold: bool = False, stop_at_greedy: bool = False) -> dict:
+            stop_at_threshold: bool = False, stop_at_greedy: bool = False,
+            end_cycle_at_threshold: bool = False) -> dict:
         """Train until the budget (C), ``max_steps``, the stop event or the threshold.
 
         Stops are checked between cycles (HRL) or episodes (DQN), so ``max_steps`` (total
@@ -379,13 +382,18 @@ class Trainer:
         With ``stop_at_greedy`` as well, the threshold stops the run only once greedy
         episodes also solve every task it counts (``greedy_solves``): the training episodes'
         successes may come from the exploring policy alone. A finishing pass that is due
-        (``_finishing_due``) runs before the threshold may stop the run.
+        (``_finishing_due``) runs before the threshold may stop the run. With
+        ``end_cycle_at_threshold`` as well, a hierarchy's cycle that meets the threshold ends
+        its collection with the episode that met it (its remind and settling still run)
+        instead of collecting its N steps first; a cycle that starts with the threshold met
+        (awaiting greedy episodes) runs in full.
         ``on_progress`` gets a metrics dict after every cycle or episode (with
         ``stop_at_greedy``, ``awaiting_greedy``: met in training, not yet greedily). Saves a
         checkpoint every ``checkpoint.save_every`` units and at the end (with ``out_dir``).
         Returns ``status()``.
         """
         unsaved = False
+        self.end_cycle_at_threshold = stop_at_threshold and end_cycle_at_threshold
         while self._units_done() < self._units_total():
             if max_steps is not None and self.steps >= max_steps:
                 break
@@ -414,6 +422,7 @@ class Trainer:
                     unsaved = False
             if on_progress is not None:
                 on_progress(progress)
+        self.end_cycle_at_threshold = False
         if unsaved and self.out_dir is not None:
             self.save()
         return self.status()
