@@ -2522,7 +2522,7 @@ def test_the_lifelong_quarter_main_jobs_rerun_trained_alike_and_is_quoted_from_i
 
 
 def test_the_main_job_with_the_flat_lifelong_quarter_updates_against_the_run_before():
-    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    now = json.loads(FLAT_QUARTER_JOB.read_text())
     before = json.loads(HIERARCHY_QUARTER_JOB.read_text())
     rerun = json.loads((REPO / 'results/main_job/rerun_2026-12-24T05-38_summary.json')
                        .read_text())
@@ -2535,8 +2535,7 @@ def test_the_main_job_with_the_flat_lifelong_quarter_updates_against_the_run_bef
             for stage in LIFELONG_STAGES]
     steps = [now['stages'][stage]['dqn']['steps'][0] for stage in LIFELONG_STAGES]
     assert steps == [run['steps_to_threshold'] for run in flat]
-    assert_seed0_is_the_jobs((('dqn', 'dqn_main_lifelong_quarter_updates'),),
-                             REPO / 'results/main_job/summary.json')
+    assert_seed0_is_the_jobs((('dqn', 'dqn_main_lifelong_quarter_updates'),), FLAT_QUARTER_JOB)
 
     def lifelong(summary, name):
         return [summary['stages'][stage]['dqn'][name][0] for stage in LIFELONG_STAGES]
@@ -2558,6 +2557,50 @@ def test_the_main_job_with_the_flat_lifelong_quarter_updates_against_the_run_bef
     assert f"took {run['since_launch_s']:.0f} s from the start " \
         f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s), on a " \
         'quicker hour' in text
+
+
+FLAT_QUARTER_JOB = REPO / 'results/main_job/flat_lifelong_quarter_2026-12-24T06-10_summary.json'
+
+
+def test_the_main_job_ending_its_cycles_at_the_threshold_against_the_run_before():
+    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    before = json.loads(FLAT_QUARTER_JOB.read_text())
+    assert now['profile'].pop('end_cycle_at_threshold') is True
+    assert 'end_cycle_at_threshold' not in before['profile']
+    assert now['profile'] == before['profile'] and now['metrics'] == before['metrics']
+    assert_trained_alike(now, before)
+    ends = same_stage_end_ways('hrl', 'cycle_end', 'quarter_updates')
+    assert all(t['solved'] for found in ends.values() for t in found)
+    folder = REPO / 'results/cycle_end'
+    runs = [[json.loads((where / f'hrl_seed0_{stage}.json').read_text()) for stage in FLAT_STAGES]
+            for where in (folder, folder / 'before')]
+    for results, summary in zip(runs, (now, before)):
+        assert [r['steps_to_threshold'] for r in results] == \
+            [summary['stages'][stage]['hrl']['steps'][0] for stage in FLAT_STAGES]
+        assert [r['time_to_threshold_s'] for r in results] == \
+            [summary['stages'][stage]['hrl']['time_s'][0] for stage in FLAT_STAGES]
+    totals = [[r['total_steps'] for r in results] for results in runs]
+    assert all(a < b for a, b in zip(*totals))
+    after = [sum(r['train_s'] - r['time_to_threshold_s'] for r in results) for results in runs]
+    shares = [late / sum(r['time_to_threshold_s'] for r in results)
+              for late, results in zip(after, runs)]
+    text = ' '.join(README.split())
+    assert 'six stages took {} steps in all, against {}, and {:.0f} s of training after their ' \
+        'thresholds against {:.0f} s: {:.0%} of their training to the thresholds against ' \
+        '{:.0%}'.format(', '.join(f'{n:,}' for n in totals[0][:-1]) + f' and {totals[0][-1]:,}',
+                        ', '.join(f'{n:,}' for n in totals[1][:-1]) + f' and {totals[1][-1]:,}',
+                        *after, *shares) in text
+    start = [run['since_launch_s'] - run['wall_s'] for run in (now['run_time'],
+                                                              before['run_time'])]
+    assert "the runner's start took {:.0f} s (the time from the start less the runner's) " \
+        'against {:.0f} s'.format(*start) in text
+    flat = [sum(by['dqn']['time_s'][0] for by in summary['stages'].values())
+            for summary in (now, before)]
+    assert 'the same work in both runs, took {:.0f} s against {:.0f} s'.format(*flat) in text
+    run = before['run_time']
+    assert f"took {run['since_launch_s']:.0f} s from the start " \
+        f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s), on a slow " \
+        'hour' in text
 
 
 def test_the_main_jobs_flat_agent_ends_its_stages_on_the_same_ways_as_before():
