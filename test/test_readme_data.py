@@ -2590,8 +2590,8 @@ def test_the_main_job_ending_its_cycles_at_the_threshold_against_the_run_before(
         '{:.0%}'.format(', '.join(f'{n:,}' for n in totals[0][:-1]) + f' and {totals[0][-1]:,}',
                         ', '.join(f'{n:,}' for n in totals[1][:-1]) + f' and {totals[1][-1]:,}',
                         *after, *shares) in text
-    start = [run['since_launch_s'] - run['wall_s'] for run in (now['run_time'],
-                                                              before['run_time'])]
+    start = [summary['run_time']['since_launch_s'] - summary['run_time']['wall_s']
+             for summary in (now, before)]
     assert "the runner's start took {:.0f} s (the time from the start less the runner's) " \
         'against {:.0f} s'.format(*start) in text
     flat = [sum(by['dqn']['time_s'][0] for by in summary['stages'].values())
