@@ -25,4 +25,7 @@ subpolicy:
 env:
   max_episode_steps: 1000
 checkpoint:
-  save_every: 10
+  # every 100 cycles (200,000 steps): 4.1.3's tables make a checkpoint of about 86 MB, and
+  # saving one every 10 cycles cost about half the stage's training time again
+  # (results/cycle_end/table_save_every.json)
+  save_every: 100
