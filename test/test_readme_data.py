@@ -2603,6 +2603,28 @@ def test_the_main_job_ending_its_cycles_at_the_threshold_against_the_run_before(
         'hour' in text
 
 
+def test_the_first_run_ending_cycles_at_the_threshold_and_the_table_checkpoints():
+    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    first = json.loads((REPO / 'results/main_job/cycle_end_2026-12-24T08-28_summary.json')
+                       .read_text())
+    assert first['profile'] == now['profile'] and first['metrics'] == now['metrics']
+    assert_trained_alike(first, now)
+    run = first['run_time']
+    assert run['complete'] and not run['resumed']
+    flat = sum(by['dqn']['time_s'][0] for by in first['stages'].values())
+    text = ' '.join(README.split())
+    assert f"alone took {run['since_launch_s']:.0f} s from the start " \
+        f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s; [its " \
+        'summary](results/main_job/cycle_end_2026-12-24T08-28_summary.json)), every stage at ' \
+        f"the same steps, on a quicker hour still (the flat agent's training {flat:.0f} s)" in text
+    saves = json.loads((REPO / 'results/cycle_end/table_save_every.json').read_text())['runs']
+    every_10, every_100 = saves['save_every_10'], saves['save_every_100']
+    assert every_10['summary']['steps'] == every_100['summary']['steps'] == \
+        now['stages']['4.1.3']['hrl_table']['steps'][0]
+    assert f"that stage took {every_10['process_wall_s']:.1f} s as a process with a checkpoint " \
+        f"every 10 cycles and {every_100['process_wall_s']:.1f} s with one every 100" in text
+
+
 def test_the_main_jobs_flat_agent_ends_its_stages_on_the_same_ways_as_before():
     same_stage_end_ways('dqn', 'quarter_updates', 'cell_moves')
     assert '`dqn`, `results/quarter_updates/stage_ends_dqn.json`, the same ways as with every ' \
