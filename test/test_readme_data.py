@@ -2441,6 +2441,16 @@ def assert_trained_alike(now, before, changed=None):
                     assert found[name] == before['stages'][stage][agent][name]
 
 
+def same_job_rerun(path, reference) -> dict:
+    """Another run of ``reference``'s version: the same profile, metrics and stages, whole."""
+    rerun = json.loads(path.read_text())
+    assert rerun['profile'] == reference['profile']
+    assert rerun['metrics'] == reference['metrics']
+    assert_trained_alike(rerun, reference)
+    assert rerun['run_time']['complete'] and not rerun['run_time']['resumed']
+    return rerun
+
+
 def test_the_main_job_with_the_lifelong_quarter_updates_against_the_run_before():
     now = json.loads(HIERARCHY_QUARTER_JOB.read_text())
     before = json.loads(CELL_MOVES_JOB.read_text())
@@ -2499,12 +2509,8 @@ def test_the_main_jobs_hierarchy_ends_its_stages_on_the_same_ways_as_before():
 
 def test_the_lifelong_quarter_main_jobs_rerun_trained_alike_and_is_quoted_from_its_summary():
     now = json.loads(HIERARCHY_QUARTER_JOB.read_text())
-    rerun = json.loads((REPO / 'results/main_job/rerun_2026-12-24T05-38_summary.json')
-                       .read_text())
-    assert rerun['profile'] == now['profile'] and rerun['metrics'] == now['metrics']
-    assert_trained_alike(rerun, now)
+    rerun = same_job_rerun(REPO / 'results/main_job/rerun_2026-12-24T05-38_summary.json', now)
     run = rerun['run_time']
-    assert run['complete'] and not run['resumed']
     text = ' '.join(README.split())
     assert f"took {run['since_launch_s']:.0f} s from the start " \
         f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s; [its " \
@@ -2605,12 +2611,9 @@ def test_the_main_job_ending_its_cycles_at_the_threshold_against_the_run_before(
 
 def test_the_first_run_ending_cycles_at_the_threshold_and_the_table_checkpoints():
     now = json.loads((REPO / 'results/main_job/summary.json').read_text())
-    first = json.loads((REPO / 'results/main_job/cycle_end_2026-12-24T08-28_summary.json')
-                       .read_text())
-    assert first['profile'] == now['profile'] and first['metrics'] == now['metrics']
-    assert_trained_alike(first, now)
+    first = same_job_rerun(REPO / 'results/main_job/cycle_end_2026-12-24T08-28_summary.json',
+                           now)
     run = first['run_time']
-    assert run['complete'] and not run['resumed']
     flat = sum(by['dqn']['time_s'][0] for by in first['stages'].values())
     text = ' '.join(README.split())
     assert f"alone took {run['since_launch_s']:.0f} s from the start " \
