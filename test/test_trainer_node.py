@@ -28,8 +28,8 @@ class FakeTrainer:
         self.release = threading.Event()
 
     def run(self, max_steps=None, stop_event=None, on_progress=None, stop_at_threshold=False,
-            stop_at_greedy=False):
-        self.stops = (stop_at_threshold, stop_at_greedy)
+            stop_at_greedy=False, end_cycle_at_threshold=False):
+        self.stops = (stop_at_threshold, stop_at_greedy, end_cycle_at_threshold)
         while not (stop_event.is_set() or (max_steps and self.steps >= max_steps)):
             self.steps += 10
             on_progress({'steps': self.steps})
@@ -138,7 +138,7 @@ def test_max_steps_remind_and_add_subpolicy(ros, tmp_path):
     assert call('train').success
     assert ros.spin_until(lambda: events(progress, 'done'))
     assert built[0].steps == 30 and built[0].kwargs['new_task'] == 'make_pasta'
-    assert built[0].stops == (False, False)
+    assert built[0].stops == (False, False, False)
     assert call('remind').success
     assert ros.spin_until(lambda: len(events(progress, 'done')) == 2)
     assert events(progress, 'done')[1]['result'] == {'remind_steps': 5}
@@ -153,16 +153,18 @@ def test_max_steps_remind_and_add_subpolicy(ros, tmp_path):
 
 def test_stop_parameters_reach_the_trainer(ros, tmp_path):
     _, _, progress, _, call, built = start(ros, tmp_path, max_steps=20,
-                                           stop_at_threshold=True, stop_at_greedy=True)
+                                           stop_at_threshold=True, stop_at_greedy=True,
+                                           end_cycle_at_threshold=True)
     assert call('train').success
     assert ros.spin_until(lambda: events(progress, 'done'))
-    assert built[0].stops == (True, True)
+    assert built[0].stops == (True, True, True)
 
 
 def test_bad_parameters_and_agent_specific_verbs(ros, tmp_path):
     trainer, _, progress, _, call, _ = start(ros, tmp_path, agent='dqn')
     for name, value in [('agent', 'ppo'), ('tasks', []), ('hparams', ''), ('seed', -1),
-                        ('max_steps', 'many'), ('out_dir', ''), ('stop_at_greedy', 'yes')]:
+                        ('max_steps', 'many'), ('out_dir', ''), ('stop_at_greedy', 'yes'),
+                        ('end_cycle_at_threshold', 'yes')]:
         result = trainer.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful and result.reason, name
     assert 'needs agent' in call('remind').message

@@ -11,3 +11,4 @@
     max_steps: 0                # steps per ~/train call; 0 = the set's budget
     stop_at_threshold: false
     stop_at_greedy: false       # with stop_at_threshold: wait for greedy episodes to solve
+    end_cycle_at_threshold: false  # with stop_at_threshold: a cycle ends at the episode meeting it

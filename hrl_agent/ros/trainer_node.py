@@ -61,6 +61,9 @@ class TrainerNode(Node):
             'End training once every task reaches the success threshold.'))
         self.declare_parameter('stop_at_greedy', False, ri.descriptor(
             'With stop_at_threshold: end only once greedy episodes solve the tasks too.'))
+        self.declare_parameter('end_cycle_at_threshold', False, ri.descriptor(
+            "With stop_at_threshold: a hierarchy's cycle ends its collection at the episode "
+            'that meets the threshold.'))
         self.add_on_set_parameters_callback(self._validate_callback)
         self.add_post_set_parameters_callback(self._apply_callback)
 
@@ -187,12 +190,14 @@ class TrainerNode(Node):
         max_steps = self.get_parameter('max_steps').value or None
         at_threshold = self.get_parameter('stop_at_threshold').value
         at_greedy = self.get_parameter('stop_at_greedy').value
+        end_cycle = self.get_parameter('end_cycle_at_threshold').value
 
         def work(trainer):
             return trainer.run(max_steps=max_steps, stop_event=self._stop,
                                on_progress=lambda p: self._publish_progress(
                                    dict(p, event='progress', job='train')),
-                               stop_at_threshold=at_threshold, stop_at_greedy=at_greedy)
+                               stop_at_threshold=at_threshold, stop_at_greedy=at_greedy,
+                               end_cycle_at_threshold=end_cycle)
         response = self._start('train', work, response)
         budget = self.trainer.step_budget() if response.success else None
         if max_steps and budget is not None and max_steps > budget:
