@@ -195,6 +195,9 @@ def test_the_schedule_takes_the_longest_path_of_stages_first():
                             ('dqn', 0, '4.1.4')]
     assert sorted(schedule) == sorted((agent, 0, stage) for agent in ('hrl', 'dqn')
                                       for stage in STAGES)
+    # the leaves: the three tasks from scratch first, then one, then the lifelong stage
+    assert schedule[-6:] == [(agent, 0, stage) for stage in ('4.1.3', '4.1.1', '4.1.6')
+                             for agent in ('hrl', 'dqn')]
     chores = dataclasses.replace(profile, task_files=['tea_and_clean_stove'])
     depth = experiments.downstream_depth(chores.stage_list())
     assert depth['4.1.2'] == 4 + len(chores.chores()) > 4

@@ -468,13 +468,17 @@ def stage_schedule(profile: Profile) -> list:
     """Every (agent, seed, stage) job, in the order a free worker takes the ready ones.
 
     The longest remaining path of dependent stages first (the critical path: 4.1.2 ->
-    4.1.4 -> 4.1.5 -> 4.1.6 before the leaves 4.1.1 and 4.1.3), then chain order.
+    4.1.4 -> 4.1.5 -> 4.1.6 before the leaves 4.1.1 and 4.1.3); among stages as deep, the
+    one learning more tasks from scratch first (it takes longer: the leaves' 4.1.3 before
+    their 4.1.1, so that the short stages fill the end), then chain order.
     """
     stages = profile.stage_list()
     depth = downstream_depth(stages)
+    from_scratch = {stage.name: len(stage.tasks) for stage in stages}
     order = chains(profile)
     jobs = [(agent, seed, stage.name) for agent, seed in order for stage in stages]
-    return sorted(jobs, key=lambda job: (-depth[job[2]], order.index(job[:2])))
+    return sorted(jobs, key=lambda job: (-depth[job[2]], -from_scratch[job[2]],
+                                         order.index(job[:2])))
 
 
 def _run_stages_in_parallel(profile, jobs, out, workers, resume, stop_event, log) -> list:
