@@ -2609,17 +2609,21 @@ def test_the_main_job_ending_its_cycles_at_the_threshold_against_the_run_before(
         'hour' in text
 
 
-def test_the_first_run_ending_cycles_at_the_threshold_and_the_table_checkpoints():
+def test_the_earlier_runs_of_these_changes_and_the_table_checkpoints():
     now = json.loads((REPO / 'results/main_job/summary.json').read_text())
-    first = same_job_rerun(REPO / 'results/main_job/cycle_end_2026-12-24T08-28_summary.json',
-                           now)
-    run = first['run_time']
-    flat = sum(by['dqn']['time_s'][0] for by in first['stages'].values())
     text = ' '.join(README.split())
-    assert f"alone took {run['since_launch_s']:.0f} s from the start " \
-        f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s; [its " \
-        'summary](results/main_job/cycle_end_2026-12-24T08-28_summary.json)), every stage at ' \
-        f"the same steps, on a quicker hour still (the flat agent's training {flat:.0f} s)" in text
+    quoted = []
+    for name, alone in (('table_checkpoints_2026-12-24T08-46', 'the first three alone'),
+                        ('cycle_end_2026-12-24T08-28', 'the first two alone')):
+        earlier = same_job_rerun(REPO / f'results/main_job/{name}_summary.json', now)
+        run = earlier['run_time']
+        flat = sum(by['dqn']['time_s'][0] for by in earlier['stages'].values())
+        quoted.append(f"{alone} {'took ' if not quoted else ''}{run['since_launch_s']:.0f} s "
+                      f"{'from the start ' if not quoted else ''}"
+                      f"({run['since_launch_s'] / 600:.2f}x; the runner {run['wall_s']:.0f} s; "
+                      f'[its summary](results/main_job/{name}_summary.json)), the flat '
+                      f"agent's training {flat:.0f} s")
+    assert ', and '.join(quoted) + ': quicker hours' in text
     saves = json.loads((REPO / 'results/cycle_end/table_save_every.json').read_text())['runs']
     every_10, every_100 = saves['save_every_10'], saves['save_every_100']
     assert every_10['summary']['steps'] == every_100['summary']['steps'] == \
