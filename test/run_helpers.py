@@ -6,7 +6,7 @@ import pathlib
 from hrl_agent.lab import ray_backend
 from hrl_agent.lab import stages as curriculum
 
-TIME_FIELDS = {'train_s', 'time_to_threshold_s', 'finished', 'elapsed_s'}
+TIME_FIELDS = {'train_s', 'stage_wall_s', 'time_to_threshold_s', 'finished', 'elapsed_s'}
 
 
 def deterministic(record: dict) -> dict:

@@ -119,6 +119,7 @@ def test_run_and_report(tmp_path, which):
             assert result is not None, (agent, stage)
             assert set(result['evaluation']) == set(curriculum.seen_tasks(STAGES[stage]))
             assert result['total_steps'] > 0
+            assert result['stage_wall_s'] > result['train_s'] > 0  # evaluation on top
             results[agent, stage] = result
     assert results['hrl', '4.1.4']['retention'][1] == 2
     assert set(results['hrl', '4.1.4']['usage']) == {'4.7b'}

@@ -283,6 +283,7 @@ class StageRunner:
                                  f'({", ".join(changed)}); delete {self.folder} to rerun it')
             self.log(f'{self.tag} already finished, kept')
             return done
+        started = time.perf_counter()
         from hrl_agent.learn.trainer import CHECKPOINT_NAME
         from hrl_agent.learn.trainers import build_trainer
         init = self.parent_checkpoint()
@@ -333,6 +334,8 @@ class StageRunner:
             self.log(f'{self.tag} stopped at step {trainer.steps}; checkpoint {checkpoint}')
             return None
         result = self._finish(trainer, checkpoint, tasks)
+        # beside train_s: building, checkpoints, evaluation and usage, none of which it counts
+        result['stage_wall_s'] = time.perf_counter() - started
         write_json(self.folder / RESULT_FILE, result)
         reached = f'reached at step {result["steps_to_threshold"]}' \
             if result['reached_threshold'] else 'not reached'
