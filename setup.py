@@ -54,6 +54,7 @@ setup(
             'hrl_transfer = hrl_agent.lab.transfer:main',
             'hrl_episode_gif = hrl_agent.lab.episode_gif:main',
             'hrl_detours = hrl_agent.lab.detours:main',
+            'hrl_job_versions = hrl_agent.lab.job_versions:main',
             'hrl_known_goals = hrl_agent.lab.known_goals:main',
             'hrl_exploration_probe = hrl_agent.lab.exploration_probe:main',
         ],

@@ -1,14 +1,36 @@
-"""The README's tables of measured figures agree with the committed data files they quote."""
+"""The README's tables of measured figures agree with the committed data files they quote.
+
+``README`` here is the README with the pages it hands its long evidence to (the main job's
+versions, the lab notes), read as one text: a figure is checked wherever it is quoted.
+"""
 
 import csv
 import json
+import os
 import pathlib
 import re
 
 import pytest
 
+from hrl_agent.lab import job_versions
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
-README = (REPO / 'README.md').read_text(encoding='utf-8')
+EVIDENCE_PAGES = ('README.md', 'docs/main_job.md', 'docs/lab_notes.md')
+
+
+def repo_relative_links(page: str) -> str:
+    """A page's text with its relative links written from the repository's root."""
+    folder = pathlib.PurePosixPath(page).parent
+
+    def from_root(match):
+        target = match.group(1)
+        if re.match(r'[a-z]+:|#', target):
+            return match.group(0)
+        return '](' + os.path.normpath(folder / target) + ')'
+    return re.sub(r'\]\(([^)\s]+)\)', from_root, (REPO / page).read_text(encoding='utf-8'))
+
+
+README = '\n'.join(repo_relative_links(page) for page in EVIDENCE_PAGES)
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
           'HRL (hrl_fast_lifelong_quarter_updates)': 'hrl',
           'Q-learning (dqn_main_lifelong_quarter_updates)': 'dqn'}
@@ -2668,3 +2690,10 @@ def test_the_flat_lifelong_quarter_updates_are_quoted_from_their_files():
             for stage in LIFELONG_STAGES]
     joint = 1000 * job['4.1.3']['dqn']['time_s'][0] / job['4.1.3']['dqn']['steps'][0]
     assert f'({min(cost):.1f}-{max(cost):.1f} ms against {joint:.1f} in its 4.1.3' in text
+
+
+def test_main_job_versions_table_is_the_commands_output():
+    text = (REPO / 'docs/main_job.md').read_text(encoding='utf-8')
+    marker = '<!-- job versions: hrl_job_versions results/main_job --markdown -->\n'
+    table = text[text.index(marker) + len(marker):].split('\n\n')[0] + '\n'
+    assert table == job_versions.markdown(job_versions.version_rows(REPO / 'results/main_job'))
