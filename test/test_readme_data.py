@@ -2697,3 +2697,20 @@ def test_main_job_versions_table_is_the_commands_output():
     marker = '<!-- job versions: hrl_job_versions results/main_job --markdown -->\n'
     table = text[text.index(marker) + len(marker):].split('\n\n')[0] + '\n'
     assert table == job_versions.markdown(job_versions.version_rows(REPO / 'results/main_job'))
+
+
+def test_the_slow_hour_rerun_trained_alike_and_is_quoted_from_its_summary():
+    folder = REPO / 'results/main_job'
+    latest = json.loads((folder / 'summary.json').read_text())
+    slow = same_job_rerun(folder / 'slow_hour_2026-12-24T10-25_summary.json', latest)
+    text = ' '.join(README.split())
+    run = slow['run_time']
+    assert f"took {run['since_launch_s']:.0f} s ({run['since_launch_s'] / 600:.2f}x; the " \
+        f"runner {run['wall_s']:.0f} s; [its summary](results/main_job/" \
+        'slow_hour_2026-12-24T10-25_summary.json))' in text
+
+    def training(summary, agent):
+        return sum(by[agent]['time_s'][0] for by in summary['stages'].values())
+    ratios = [training(slow, agent) / training(latest, agent) for agent in latest['metrics']]
+    assert f'thresholds {min(ratios):.2f}-{max(ratios):.2f}x as long (the hierarchy ' \
+        f"{training(slow, 'hrl'):.0f} s against {training(latest, 'hrl'):.0f} s" in text
