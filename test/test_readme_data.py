@@ -2714,3 +2714,17 @@ def test_the_slow_hour_rerun_trained_alike_and_is_quoted_from_its_summary():
     ratios = [training(slow, agent) / training(latest, agent) for agent in latest['metrics']]
     assert f'thresholds {min(ratios):.2f}-{max(ratios):.2f}x as long (the hierarchy ' \
         f"{training(slow, 'hrl'):.0f} s against {training(latest, 'hrl'):.0f} s" in text
+
+
+def test_the_table_hierarchys_hot_path_figures_are_its_runs():
+    folder = REPO / 'results/table_speed'
+    now, before = (json.loads((folder / f'hrl_table_4.1.3_{name}.json').read_text())
+                   for name in ('now', 'before'))
+    for name in ('steps', 'steps_to_threshold', 'episodes', 'accuracy', 'success_rate_last_100'):
+        assert now[name] == before[name]
+    text = ' '.join((REPO / 'docs/agents.md').read_text(encoding='utf-8').split())
+    assert f"met its threshold at {now['steps_to_threshold']:,} steps in both, in " \
+        f"{now['time_to_threshold_s']:.1f} s of training against " \
+        f"{before['time_to_threshold_s']:.1f} s " \
+        f"({now['time_to_threshold_s'] / before['time_to_threshold_s']:.2f}x), with the same " \
+        f"{now['episodes']:,} episodes" in text

@@ -256,7 +256,7 @@ class TableHRLTrainer(TableTrainer):
         return [(table.index.get, table.row_max) for table in self.subpolicies]
 
     def _continuation(self, lookups, key: bytes) -> float:
-        """``continuation_value`` over ``_row_lookups`` read once per step."""
+        """``continuation_value`` over ``_row_lookups`` (the callers read them once a cycle)."""
         best = None
         for row_of, row_max in lookups:
             row = row_of(key)
@@ -272,10 +272,13 @@ class TableHRLTrainer(TableTrainer):
         :param labels: the step's relabelled targets for a list of tasks holding ``task``,
             where the caller has them (the same entries ``_relabelled([task], ...)`` gives)
         """
-        own = self._relabelled([task], state, base_reward, next_state) if labels is None \
-            else [label for label in labels if label[0] is task]
-        for _, key, reward, next_key, done in own:
-            self._learn(master, self.config.master, key, k, reward, next_key, done)
+        if labels is None:
+            labels = self._relabelled([task], state, base_reward, next_state)
+        cfg = self.config.master
+        for label_task, key, reward, next_key, done in labels:
+            if label_task is task:  # _learn, inline: this runs for every step, twice
+                target = reward if done else reward + cfg.gamma * master.max_value(next_key)
+                master.update(key, k, target, cfg.learning_rate)
 
     def _learn_master_span(self, master, task, steps):
         """The semi-Markov update of a committing master for one span.
@@ -325,25 +328,27 @@ class TableHRLTrainer(TableTrainer):
         span = self.config.master_commit_steps
         return span > 1 and (step + 1) % span != 0
 
-    def _learn_subpolicies(self, labels, action, k, held=False):
+    def _learn_subpolicies(self, labels, action, k, held=False, lookups=None):
         """Sub-policy updates of one step, bootstrapped from what follows it.
 
         :param labels: the step's relabelled targets (``_relabelled``)
         :param held: the master keeps k for the next step (commitment), so the value after
             it is k's own; otherwise the best of the sub-policies (the master may switch)
+        :param lookups: ``_row_lookups()``, where the caller keeps it across steps
         """
         cfg = self.config.subpolicy
         gamma, learning_rate = cfg.gamma, cfg.learning_rate
         own = self.subpolicies[k]
         tables = [own] if self.config.subpolicy_batch_by_k else self.subpolicies
-        lookups = None if held else self._row_lookups()
+        if lookups is None and not held:
+            lookups = self._row_lookups()
         for _, key, reward, next_key, done in labels:
             if done:
                 target = reward
+            elif held:
+                target = reward + gamma * own.max_value(next_key)
             else:
-                after = own.max_value(next_key) if held else \
-                    self._continuation(lookups, next_key)
-                target = reward + gamma * after
+                target = reward + gamma * self._continuation(lookups, next_key)
             for table in tables:
                 table.update(key, action, target, learning_rate)
 
@@ -363,7 +368,9 @@ class TableHRLTrainer(TableTrainer):
         if self.algorithm == 3 and self.old_tasks and self.cycle % cfg.remind_every == 0:
             remind = self.remind()  # first, so that cycle 0 starts from the old experience
         commitment = MasterCommitment(cfg.master_commit_steps)
+        committing = cfg.master_commit_steps > 1
         master_online, master_sweep, master_at_end = self._master_learning(master, task)
+        lookups = self._row_lookups()  # the same tables (and row lists) for the whole cycle
 
         def choose_k(key):
             if cfg.master.eps and rng.random() < cfg.master.eps:
@@ -372,7 +379,8 @@ class TableHRLTrainer(TableTrainer):
 
         def choose(state, step):
             key = self._key(state, task.id)
-            k = commitment.choice(step, task.id, lambda: choose_k(key))
+            k = commitment.choice(step, task.id, lambda: choose_k(key)) if committing \
+                else choose_k(key)
             if cfg.subpolicy.eps and rng.random() < cfg.subpolicy.eps:
                 return k, int(rng.integers(NUM_ACTIONS))
             return k, self.subpolicies[k].choose(key, rng)
@@ -382,7 +390,8 @@ class TableHRLTrainer(TableTrainer):
         def learn(state, action, k, base_reward, next_state, step):
             labels = labels_by_step[step]
             master_sweep(state, action, k, base_reward, next_state, step, labels=labels)
-            self._learn_subpolicies(labels, action, k, self._held_after(step))
+            self._learn_subpolicies(labels, action, k, committing and self._held_after(step),
+                                    lookups)
 
         def learn_and_store(state, action, k, base_reward, next_state, step):
             if step == 0:
@@ -390,7 +399,8 @@ class TableHRLTrainer(TableTrainer):
             labels = self._relabelled(learning, state, base_reward, next_state)
             labels_by_step.append(labels)
             master_online(state, action, k, base_reward, next_state, step, labels=labels)
-            self._learn_subpolicies(labels, action, k, self._held_after(step))
+            self._learn_subpolicies(labels, action, k, committing and self._held_after(step),
+                                    lookups)
             ring.add(state, action, k, base_reward, next_state)
             usage[k] += 1
 
@@ -454,6 +464,7 @@ class TableHRLTrainer(TableTrainer):
         """
         started = time.perf_counter()
         replayed = {}
+        lookups = self._row_lookups()
         for task in self.old_tasks:
             ring = self.replay.get(task.id)
             if ring is None:
@@ -462,7 +473,8 @@ class TableHRLTrainer(TableTrainer):
             count = 0
             for state, action, k, base_reward, next_state in ring.newest_first(len(ring)):
                 self._learn_subpolicies(
-                    self._relabelled(learning, state, base_reward, next_state), action, k)
+                    self._relabelled(learning, state, base_reward, next_state), action, k,
+                    lookups=lookups)
                 count += 1
             replayed[task.name] = count
         return {'replayed': replayed, 'seconds': time.perf_counter() - started}

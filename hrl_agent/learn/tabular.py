@@ -50,7 +50,7 @@ class QTable:
             row = self.index[key] = len(self._keys)
             self._keys.append(key)
             if self.prior is not None:
-                values = np.asarray(self.prior(key), np.float64).tolist()
+                values = [float(value) for value in self.prior(key)]
                 self.rows.append(values)
                 self.row_max.append(max(values))
             else:
@@ -69,7 +69,7 @@ class QTable:
         row = self.index.get(key)
         if row is not None:
             return self.row_max[row]
-        return self.initial_value if self.prior is None else float(self.prior(key).max())
+        return self.initial_value if self.prior is None else float(max(self.prior(key)))
 
     def choose(self, key: bytes, rng) -> int:
         """A greedy choice, ties broken uniformly at random."""
@@ -83,8 +83,9 @@ class QTable:
         if self.prior is None:
             return int(rng.integers(self.num_choices))
         values = self.prior(key)
-        best = (values == values.max()).nonzero()[0]
-        return int(best[0]) if len(best) == 1 else int(best[rng.integers(len(best))])
+        best_value = max(values)
+        best = [i for i, value in enumerate(values) if value == best_value]
+        return best[0] if len(best) == 1 else best[rng.integers(len(best))]
 
     def greedy(self, key: bytes) -> int:
         """The first best choice (deterministic; an unseen key without a prior gives 0)."""
@@ -140,17 +141,17 @@ def observation_key(obs) -> bytes:
 def subpolicy_prior(subpolicies, initial_value: float):
     """``key -> values`` of a master that starts from what its sub-policies know.
 
-    For each k, the best value sub-policy k has at ``key``; where k has never acted, just
-    under ``initial_value``, so that a tie goes to a sub-policy that has acted there (one
-    sub-policy explores a new state instead of all K in turn).
+    For each k (a list of floats), the best value sub-policy k has at ``key``; where k has
+    never acted, just under ``initial_value``, so that a tie goes to a sub-policy that has
+    acted there (one sub-policy explores a new state instead of all K in turn).
 
     :param subpolicies: tables, or anything with a ``table`` attribute holding one
     """
     tables = [getattr(s, 'table', s) for s in subpolicies]
-    unknown = np.nextafter(initial_value, -np.inf)
+    unknown = float(np.nextafter(initial_value, -np.inf))
 
     def prior(key):
-        values = np.full(len(tables), unknown)
+        values = [unknown] * len(tables)
         for k, table in enumerate(tables):
             row = table.index.get(key)
             if row is not None:
