@@ -211,6 +211,19 @@ def test_stop_event_and_max_steps(world):
     assert trainer.run(max_steps=350)['steps'] == 400
 
 
+def test_end_cycle_at_threshold_holds_for_one_run_even_when_it_raises(world, monkeypatch):
+    trainer = build_trainer('hrl', smoke('hrl', cycles=5), ['make_tea'], world=world)
+    seen = []
+
+    def failing_unit():
+        seen.append(trainer.end_cycle_at_threshold)
+        raise RuntimeError('unit failed')
+    monkeypatch.setattr(trainer, '_run_unit', failing_unit)
+    with pytest.raises(RuntimeError, match='unit failed'):
+        trainer.run(stop_at_threshold=True, end_cycle_at_threshold=True)
+    assert seen == [True] and not trainer.end_cycle_at_threshold
+
+
 def test_stop_at_threshold(world):
     # a threshold of 1% with every episode truncated at 60 steps is met only by a success;
     # so check the bookkeeping on a forced success instead

@@ -392,8 +392,20 @@ class Trainer:
         checkpoint every ``checkpoint.save_every`` units and at the end (with ``out_dir``).
         Returns ``status()``.
         """
-        unsaved = False
         self.end_cycle_at_threshold = stop_at_threshold and end_cycle_at_threshold
+        try:  # the flag holds for this call only, whatever ends it
+            unsaved = self._train_units(max_steps, stop_event, on_progress, stop_at_threshold,
+                                        stop_at_greedy)
+        finally:
+            self.end_cycle_at_threshold = False
+        if unsaved and self.out_dir is not None:
+            self.save()
+        return self.status()
+
+    def _train_units(self, max_steps, stop_event, on_progress, stop_at_threshold,
+                     stop_at_greedy) -> bool:
+        """``run``'s loop over cycles or episodes; whether one ran after the last save."""
+        unsaved = False
         while self._units_done() < self._units_total():
             if max_steps is not None and self.steps >= max_steps:
                 break
@@ -422,10 +434,7 @@ class Trainer:
                     unsaved = False
             if on_progress is not None:
                 on_progress(progress)
-        self.end_cycle_at_threshold = False
-        if unsaved and self.out_dir is not None:
-            self.save()
-        return self.status()
+        return unsaved
 
     def greedy_solves(self) -> bool:
         """Whether greedy episodes solve every task the threshold counts (``stop_at_greedy``).
