@@ -2588,10 +2588,13 @@ def test_the_main_job_with_the_flat_lifelong_quarter_updates_against_the_run_bef
 
 
 FLAT_QUARTER_JOB = REPO / 'results/main_job/flat_lifelong_quarter_2026-12-24T06-10_summary.json'
+# the main job's run of the schedule change, before the table hierarchy's hot path (whose
+# figures the versions' history quotes); summary.json is the latest run
+SCHEDULE_JOB = REPO / 'results/main_job/schedule_2026-12-24T09-02_summary.json'
 
 
 def test_the_main_job_ending_its_cycles_at_the_threshold_against_the_run_before():
-    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    now = json.loads(SCHEDULE_JOB.read_text())
     before = json.loads(FLAT_QUARTER_JOB.read_text())
     assert now['profile'].pop('end_cycle_at_threshold') is True
     assert 'end_cycle_at_threshold' not in before['profile']
@@ -2632,7 +2635,7 @@ def test_the_main_job_ending_its_cycles_at_the_threshold_against_the_run_before(
 
 
 def test_the_earlier_runs_of_these_changes_and_the_table_checkpoints():
-    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    now = json.loads(SCHEDULE_JOB.read_text())
     text = ' '.join(README.split())
     quoted = []
     for name, alone in (('table_checkpoints_2026-12-24T08-46', 'the first three alone'),
@@ -2701,7 +2704,7 @@ def test_main_job_versions_table_is_the_commands_output():
 
 def test_the_slow_hour_rerun_trained_alike_and_is_quoted_from_its_summary():
     folder = REPO / 'results/main_job'
-    latest = json.loads((folder / 'summary.json').read_text())
+    latest = json.loads(SCHEDULE_JOB.read_text())
     slow = same_job_rerun(folder / 'slow_hour_2026-12-24T10-25_summary.json', latest)
     text = ' '.join(README.split())
     run = slow['run_time']
@@ -2716,6 +2719,22 @@ def test_the_slow_hour_rerun_trained_alike_and_is_quoted_from_its_summary():
         f"{training(slow, 'hrl'):.0f} s against {training(latest, 'hrl'):.0f} s" in text
 
 
+def test_the_latest_run_trained_as_the_version_before_and_is_quoted_against_it():
+    before = json.loads(SCHEDULE_JOB.read_text())
+    now = same_job_rerun(REPO / 'results/main_job/summary.json', before)
+    text = ' '.join(README.split())
+
+    def ratio(agent):
+        return sum(by[agent]['time_s'][0] for by in now['stages'].values()) / \
+            sum(by[agent]['time_s'][0] for by in before['stages'].values())
+    assert f"took {ratio('hrl'):.2f}x (the hierarchy) and {ratio('dqn'):.2f}x (the flat " \
+        'agent) as long' in text
+    run = before['run_time']
+    assert f"That run took {run['since_launch_s']:.0f} s ({run['since_launch_s'] / 600:.2f}x; " \
+        f"the runner {run['wall_s']:.0f} s; [its summary](results/main_job/" \
+        'schedule_2026-12-24T09-02_summary.json))' in text
+
+
 def test_the_table_hierarchys_hot_path_figures_are_its_runs():
     folder = REPO / 'results/table_speed'
     now, before = (json.loads((folder / f'hrl_table_4.1.3_{name}.json').read_text())
@@ -2728,3 +2747,23 @@ def test_the_table_hierarchys_hot_path_figures_are_its_runs():
         f"{before['time_to_threshold_s']:.1f} s " \
         f"({now['time_to_threshold_s'] / before['time_to_threshold_s']:.2f}x), with the same " \
         f"{now['episodes']:,} episodes" in text
+
+
+def test_the_probes_make_pasta_tail_is_quoted_from_its_records():
+    data = json.loads((REPO / 'results/exploration/cells_probe_seeds_3_7.json').read_text())
+    text = ' '.join(README.split())
+    assert f"`{data['command']}`" in text
+    runs = {(r['task'], r['seed']): r for r in data['records'] if r['mode'] == 'cells'}
+    seeds = (3, 4, 5, 6, 7)
+    pasta = [runs['make_pasta', seed]['first_success_steps'] for seed in seeds]
+    assert "make_pasta's first success at {:,}, {:,}, {:,}, {:,} and {:,} steps".format(
+        *pasta) in text
+    tea = sorted(runs['make_tea', seed]['first_success_steps'] for seed in seeds)
+    assert f'(make_tea at {tea[0]:,}-{tea[-1]:,})' in text
+    met = sum(runs['make_pasta', seed]['threshold_steps'] is not None for seed in seeds)
+    assert met == 4 and "meets make_pasta's threshold within its 200,000 steps on four" in text
+    earlier = json.loads((REPO / 'results/exploration/oracle_probe.json').read_text())
+    first = [r['first_success_steps'] for r in earlier['records']
+             if r['task'] == 'make_pasta' and r['mode'] == 'cells'] + pasta
+    late = [seed for seed, steps in enumerate(first) if steps > 25000]
+    assert late == [3, 5] and 'on two of the eight seeds 0-7 (3 and 5) its first' in text
