@@ -2702,37 +2702,38 @@ def test_main_job_versions_table_is_the_commands_output():
     assert table == job_versions.markdown(job_versions.version_rows(REPO / 'results/main_job'))
 
 
-def test_the_slow_hour_rerun_trained_alike_and_is_quoted_from_its_summary():
-    folder = REPO / 'results/main_job'
-    latest = json.loads(SCHEDULE_JOB.read_text())
-    slow = same_job_rerun(folder / 'slow_hour_2026-12-24T10-25_summary.json', latest)
-    text = ' '.join(README.split())
-    run = slow['run_time']
-    assert f"took {run['since_launch_s']:.0f} s ({run['since_launch_s'] / 600:.2f}x; the " \
-        f"runner {run['wall_s']:.0f} s; [its summary](results/main_job/" \
-        'slow_hour_2026-12-24T10-25_summary.json))' in text
+def training_s(summary, agent) -> float:
+    """An agent's training seconds to its thresholds over a job's stages."""
+    return sum(by[agent]['time_s'][0] for by in summary['stages'].values())
 
-    def training(summary, agent):
-        return sum(by[agent]['time_s'][0] for by in summary['stages'].values())
-    ratios = [training(slow, agent) / training(latest, agent) for agent in latest['metrics']]
+
+def run_quote(path) -> str:
+    """How the README quotes a job's run: its time, ratio, runner's time and summary link."""
+    run = json.loads(path.read_text())['run_time']
+    return f"took {run['since_launch_s']:.0f} s ({run['since_launch_s'] / 600:.2f}x; the " \
+        f"runner {run['wall_s']:.0f} s; [its summary](results/main_job/{path.name}))"
+
+
+def test_the_slow_hour_rerun_trained_alike_and_is_quoted_from_its_summary():
+    path = REPO / 'results/main_job/slow_hour_2026-12-24T10-25_summary.json'
+    latest = json.loads(SCHEDULE_JOB.read_text())
+    slow = same_job_rerun(path, latest)
+    text = ' '.join(README.split())
+    assert run_quote(path) in text
+    ratios = [training_s(slow, agent) / training_s(latest, agent) for agent in latest['metrics']]
     assert f'thresholds {min(ratios):.2f}-{max(ratios):.2f}x as long (the hierarchy ' \
-        f"{training(slow, 'hrl'):.0f} s against {training(latest, 'hrl'):.0f} s" in text
+        f"{training_s(slow, 'hrl'):.0f} s against {training_s(latest, 'hrl'):.0f} s" in text
 
 
 def test_the_latest_run_trained_as_the_version_before_and_is_quoted_against_it():
     before = json.loads(SCHEDULE_JOB.read_text())
     now = same_job_rerun(REPO / 'results/main_job/summary.json', before)
     text = ' '.join(README.split())
-
-    def ratio(agent):
-        return sum(by[agent]['time_s'][0] for by in now['stages'].values()) / \
-            sum(by[agent]['time_s'][0] for by in before['stages'].values())
-    assert f"took {ratio('hrl'):.2f}x (the hierarchy) and {ratio('dqn'):.2f}x (the flat " \
-        'agent) as long' in text
-    run = before['run_time']
-    assert f"That run took {run['since_launch_s']:.0f} s ({run['since_launch_s'] / 600:.2f}x; " \
-        f"the runner {run['wall_s']:.0f} s; [its summary](results/main_job/" \
-        'schedule_2026-12-24T09-02_summary.json))' in text
+    hierarchy, flat = (training_s(now, agent) / training_s(before, agent)
+                       for agent in ('hrl', 'dqn'))
+    assert f'took {hierarchy:.2f}x (the hierarchy) and {flat:.2f}x (the flat agent) as long' \
+        in text
+    assert 'That run ' + run_quote(SCHEDULE_JOB) in text
 
 
 def test_the_table_hierarchys_hot_path_figures_are_its_runs():
