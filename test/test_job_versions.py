@@ -67,3 +67,27 @@ def test_cli_refuses_a_folder_without_summaries(tmp_path, capsys, make, message)
         job_versions.main([str(folder)])
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_update_replaces_the_table_after_the_marker_and_keeps_the_rest(tmp_path, capsys):
+    write_summary(tmp_path, 'summary.json', '2026-12-24 09:00:00', ['hrl', 'dqn'], 600)
+    page = tmp_path / 'versions.md'
+    page.write_text('# Versions\n\n<!-- job versions: hrl_job_versions runs -->\n| old |\n'
+                    '|---|\n| row |\n\nThe text after.\n')
+    assert job_versions.main([str(tmp_path), '--update', str(page)]) == 0
+    table = job_versions.markdown(job_versions.version_rows(tmp_path))
+    assert page.read_text() == ('# Versions\n\n<!-- job versions: hrl_job_versions runs -->\n'
+                                + table + '\nThe text after.\n')
+    assert '1 rows written' in capsys.readouterr().out
+    assert job_versions.main([str(tmp_path), '--update', str(page)]) == 0  # idempotent
+    assert page.read_text().count('| finished |') == 1
+
+
+def test_update_refuses_a_page_without_the_marker(tmp_path, capsys):
+    write_summary(tmp_path, 'summary.json', '2026-12-24 09:00:00', ['hrl'], 300)
+    page = tmp_path / 'plain.md'
+    page.write_text('no table here\n')
+    with pytest.raises(SystemExit) as exit_info:
+        job_versions.main([str(tmp_path), '--update', str(page)])
+    assert exit_info.value.code == 2 and 'no line starting' in capsys.readouterr().err
+    assert page.read_text() == 'no table here\n'

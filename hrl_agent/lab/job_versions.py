@@ -6,9 +6,13 @@ neural agents' sets and step caps, the thresholds met, the tasks each neural age
 last stage with at 100% greedy, and the wall time (from the launch of the job's script,
 where the runner recorded it, and the runner's own).
 
+With ``--update PAGE`` the Markdown table replaces the one that follows the page's
+``<!-- job versions: ... -->`` line (docs/main_job.md keeps the main job's).
+
 Example::
 
     hrl_job_versions results/main_job --markdown
+    hrl_job_versions results/main_job --update docs/main_job.md
 """
 
 import argparse
@@ -16,6 +20,7 @@ import json
 import pathlib
 import sys
 
+MARKER = '<!-- job versions:'
 NEURAL_AGENTS = ('hrl', 'dqn')
 COLUMNS = ('finished', 'summary', 'hierarchy set, cap', 'flat set, cap', 'thresholds met',
            'hierarchy at 100% greedy at the end', 'flat at 100% greedy at the end',
@@ -60,19 +65,40 @@ def markdown(rows: list) -> str:
     return '\n'.join(lines) + '\n'
 
 
+def with_table(page: str, table: str) -> str:
+    """``page`` with the table after its ``MARKER`` line replaced by ``table``."""
+    start = page.find(MARKER)
+    if start < 0:
+        raise ValueError(f'no line starting {MARKER!r} to put the table after')
+    begin = page.index('\n', start) + 1
+    end = page.find('\n\n', begin)
+    end = len(page.rstrip('\n')) if end < 0 else end
+    return page[:begin] + table.rstrip('\n') + page[end:]
+
+
 def main(argv=None) -> int:
     """Print the versions table of a folder of job summaries (Markdown, or one JSON list)."""
     parser = argparse.ArgumentParser(prog='hrl_job_versions',
                                      description=__doc__.split('\n\n')[0])
     parser.add_argument('folder', type=pathlib.Path, help='a folder of *summary.json files')
     parser.add_argument('--markdown', action='store_true', help='a Markdown table (default JSON)')
+    parser.add_argument('--update', type=pathlib.Path, metavar='PAGE',
+                        help='write the Markdown table into PAGE, after its marker line')
     args = parser.parse_args(argv)
     if not args.folder.is_dir():
         parser.error(f'{args.folder} is not a folder')
     rows = version_rows(args.folder)
     if not rows:
         parser.error(f'{args.folder} holds no *summary.json')
-    sys.stdout.write(markdown(rows) if args.markdown else json.dumps(rows, indent=1) + '\n')
+    if args.update is None:
+        sys.stdout.write(markdown(rows) if args.markdown else json.dumps(rows, indent=1) + '\n')
+        return 0
+    try:
+        page = with_table(args.update.read_text(encoding='utf-8'), markdown(rows))
+    except (OSError, ValueError) as error:
+        parser.error(f'{args.update}: {error}')
+    args.update.write_text(page, encoding='utf-8')
+    print(f'{len(rows)} rows written to {args.update}')
     return 0
 
 
