@@ -253,6 +253,56 @@ def test_direct_adam_step_falls_back_for_other_settings_and_new_grads():
     assert not torch.equal(before, net[0].weight)  # the moment still moves it
 
 
+def test_one_adam_call_over_several_optimisers_is_each_ones_step_bit_for_bit():
+    torch.manual_seed(1)
+    nets = [q_network(OBS, (20, 10), ACTIONS) for _ in range(3)]
+    twins = [copy.deepcopy(net) for net in nets]
+    lrs = (1e-2, 1e-2, 3e-3)  # two share a call, the third has its own
+    adams = [torch.optim.Adam(n.parameters(), lr=lr, fused=True) for n, lr in zip(nets, lrs)]
+    twin_adams = [torch.optim.Adam(n.parameters(), lr=lr, fused=True)
+                  for n, lr in zip(twins, lrs)]
+    steps = [FusedAdamStep() for _ in nets]
+    for net, twin in zip(nets, twins):
+        for p, q in zip(net.parameters(), twin.parameters()):
+            p.grad, q.grad = torch.empty_like(p), torch.empty_like(q)
+    for i in range(5):
+        for net, twin in zip(nets, twins):
+            for p, q in zip(net.parameters(), twin.parameters()):
+                g = torch.randn_like(p)
+                p.grad.copy_(g)
+                q.grad.copy_(g)
+        # the first round binds (each optimiser's own step); the third skips the last one
+        pairs = list(zip(steps, adams))[:2 if i == 2 else 3]
+        FusedAdamStep.step_all(pairs)
+        for adam in twin_adams[:len(pairs)]:
+            adam.step()
+        for net, twin in zip(nets, twins):
+            assert all(torch.equal(p, q) for p, q in zip(net.parameters(), twin.parameters()))
+    assert all(step._bound is not None for step in steps)
+    assert int(adams[2].state[nets[2][0].weight]['step']) == 4
+
+
+def test_an_update_asks_its_prior_once_for_both_observations():
+    learner, twin = (QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(0))
+                     for _ in range(2))
+    table = np.random.default_rng(3).normal(size=(256, ACTIONS))
+    calls = []
+
+    def prior(rows):  # a fixed value per first byte of the observation
+        calls.append(len(rows))
+        return table[rows[:, 0]]
+    learner.prior = twin.prior = prior
+    batch = filled_buffer().gather(np.arange(16))
+    learner.update(batch)
+    assert calls == [32]  # obs and next obs in one call
+    target = twin.td_target(batch)  # the two calls an update made before
+    q, actions, _ = twin.forward(batch, target)
+    twin.backward(q, actions, target)
+    twin.adam_step.step(twin.optimizer)
+    assert calls == [32, 16, 16]
+    assert all(torch.equal(a, b) for a, b in zip(weights(learner), weights(twin)))
+
+
 def test_terminal_rows_do_not_bootstrap():
     learner = QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(0))
     obs = np.arange(8 * OBS, dtype=np.uint8).reshape(8, OBS)

@@ -72,3 +72,23 @@ def test_damaged_checkpoint_refused(tmp_path):
     path.write_bytes(b'not a checkpoint')
     with pytest.raises(ValueError):
         load_policy(path)
+
+
+@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
+def test_a_greedy_act_asks_its_networks_once_per_observation(world, agent, monkeypatch):
+    trainer = trained(world, agent, ['make_tea'], **({'cycles': 4} if agent == 'hrl' else {}))
+    learners = trainer.agent.subpolicies if agent == 'hrl' else [trainer.agent.q]
+    asked = []
+    for learner in learners:
+        greedy = learner.greedy
+        monkeypatch.setattr(learner, 'greedy', lambda obs_t, greedy=greedy: (
+            asked.append(obs_t.numpy().tobytes()) or greedy(obs_t)))
+    act = trainer.greedy_act()
+    seen = observations(world, 2, 12)
+    first = [act(obs) for obs in seen]
+    assert len(asked) == len({obs.tobytes() for obs in seen})
+    assert [act(obs) for obs in seen + seen[::-1]] == first + first[::-1]
+    assert len(asked) == len({obs.tobytes() for obs in seen})  # nothing asked again
+    fresh = trainer.greedy_act()
+    assert [fresh(obs) for obs in seen] == first
+    assert len(asked) == 2 * len({obs.tobytes() for obs in seen})  # a new act asks anew

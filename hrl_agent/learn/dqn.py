@@ -156,6 +156,30 @@ class FusedAdamStep:
                            grad_scale=None, found_inf=None)
 
     @staticmethod
+    def step_all(pairs):
+        """``step`` of every (``FusedAdamStep``, optimiser) pair, the bound ones in one call.
+
+        The CPU kernel steps each tensor on its own, so one call over several optimisers'
+        tensors (with equal hyperparameters) computes what a call per optimiser does.
+        """
+        calls = {}  # (lr, betas, eps) -> the six tensor lists of the optimisers stepped
+        for adam_step, optimizer in pairs:
+            bound = adam_step._bound
+            if bound is None or bound[0] is not optimizer or not adam_step._current(bound):
+                adam_step.step(optimizer)
+                continue
+            _, group, tensors = bound
+            lists = calls.setdefault((group['lr'], tuple(group['betas']), group['eps']),
+                                     tuple([] for _ in tensors))
+            for into, part in zip(lists, tensors):
+                into.extend(part)
+        for (lr, (beta1, beta2), eps), tensors in calls.items():
+            torch._foreach_add_(tensors[5], 1)
+            torch._fused_adam_(*tensors, amsgrad=False, lr=lr, beta1=beta1, beta2=beta2,
+                               weight_decay=0.0, eps=eps, maximize=False, grad_scale=None,
+                               found_inf=None)
+
+    @staticmethod
     def _current(bound) -> bool:
         _, group, (params, grads, exp_avgs, _, _, _) = bound
         return all(p.grad is g for p, g in zip(params, grads)) and \
@@ -546,12 +570,13 @@ class QLearner:
             values[~self.allowed(obs_rows)] = -np.inf
         return values.argmax(axis=1)
 
-    def td_target(self, batch: Batch) -> torch.Tensor:
+    def td_target(self, batch: Batch, next_prior: np.ndarray | None = None) -> torch.Tensor:
         """``r + gamma * (1 - terminated) * max_a' Q_target(s', a')`` of every row.
 
         With ``double_q`` the online network picks a'; with ``count_optimism`` untried
         (s', a') are worth ``untried_value``; with ``mask_self_loops`` known self-loops are not
         picked; with ``return_bound`` the target is at least the row's known return.
+        ``next_prior``: the prior at the next observations, where the caller has it.
         """
         cfg = self.config
         if cfg.double_q or cfg.count_optimism or cfg.mask_self_loops or self.prior is not None:
@@ -560,7 +585,8 @@ class QLearner:
                 values = run_network(self.target, next_obs).numpy()
                 choice = run_network(self.online, next_obs).numpy() if cfg.double_q else values
             if self.prior is not None:
-                prior = self.prior(batch.next_obs).astype(np.float32)
+                prior = (self.prior(batch.next_obs) if next_prior is None
+                         else next_prior).astype(np.float32)
                 values = values + prior
                 choice = choice + prior if cfg.double_q else values
             rows = self.counts.row_indices(batch.next_obs)
@@ -583,11 +609,15 @@ class QLearner:
 
     # The loss and its gradient with respect to Q are 32 numbers: numpy computes them in a
     # fraction of the time a torch operation takes to dispatch on a small tensor.
-    def forward(self, batch: Batch, target: torch.Tensor):
-        """Q of the taken actions, the actions (int64) and the TD loss (a float); no graph."""
+    def forward(self, batch: Batch, target: torch.Tensor, prior: np.ndarray | None = None):
+        """Q of the taken actions, the actions (int64) and the TD loss (a float); no graph.
+
+        ``prior``: the prior at the batch's observations, where the caller has it.
+        """
         q_all = self.backprop.forward(self.net_inputs(batch.obs)).numpy()
         if self.prior is not None:
-            q_all = q_all + self.prior(batch.obs).astype(np.float32)
+            q_all = q_all + (self.prior(batch.obs) if prior is None
+                             else prior).astype(np.float32)
         actions = batch.action.astype(np.int64)
         q = q_all[np.arange(len(actions)), actions]
         diff = q - target.numpy()
@@ -614,9 +644,18 @@ class QLearner:
         self.backprop.backward(torch.from_numpy(grad_out))
 
     def update(self, batch: Batch) -> float:
-        """One minibatch Q-learning step; returns the TD loss."""
-        target = self.td_target(batch)
-        q, actions, loss = self.forward(batch, target)
+        """One minibatch Q-learning step; returns the TD loss.
+
+        With a prior, its values at the observations and at the next ones come from one
+        call on both (the prior's networks do not change within the step).
+        """
+        prior = next_prior = None
+        if self.prior is not None:
+            rows = len(batch.obs)
+            both = self.prior(np.concatenate([batch.obs, batch.next_obs]))
+            prior, next_prior = both[:rows], both[rows:]
+        target = self.td_target(batch, next_prior)
+        q, actions, loss = self.forward(batch, target, prior)
         self.backward(q, actions, target)
         self.adam_step.step(self.optimizer)
         self.count_update()

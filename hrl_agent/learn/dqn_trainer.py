@@ -342,9 +342,21 @@ class DQNTrainer(Trainer):
         return True
 
     def greedy_act(self):
-        """The current greedy policy as ``act(obs, step) -> (0, a)``."""
+        """The current greedy policy as ``act(obs, step) -> (0, a)``.
+
+        Its answers are kept per observation (a greedy episode that loops asks again and
+        again): ask for a new one after the network or its count tables change.
+        """
         learner = self.agent.q
-        return lambda obs, step=None: (0, learner.greedy(torch.from_numpy(obs).unsqueeze(0)))
+        choices = {}  # observation bytes -> (0, a)
+
+        def act(obs, step=None):
+            key = obs.tobytes()
+            choice = choices.get(key)
+            if choice is None:
+                choice = choices[key] = (0, learner.greedy(torch.from_numpy(obs).unsqueeze(0)))
+            return choice
+        return act
 
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()

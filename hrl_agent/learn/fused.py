@@ -52,10 +52,9 @@ class _Stack:
         self.nets = [(learner.online, learner.target) for learner in learners]
         self.online = _adopt([learner.online for learner in learners], grads=True)
         self.target = _adopt([learner.target for learner in learners], grads=False)
-        self._views = [(param, param.data_ptr(), None if param.grad is None
-                        else param.grad.data_ptr())
-                       for online, target in self.nets
-                       for net in (online, target) for param in net.parameters()]
+        self._params = [param for online, target in self.nets
+                        for net in (online, target) for param in net.parameters()]
+        self._pointers = self._views()
         for learner in learners:
             # the old MLPBackprop keeps views of the old bias tensors; the bound Adam step
             # the old gradient tensors
@@ -63,15 +62,21 @@ class _Stack:
             learner.adam_step.reset()
             learner.fused_stack = self
 
+    def _views(self) -> list:
+        """Where every parameter's data (and gradient, None without one) lies now."""
+        return [(param.data_ptr(), None if param.grad is None else param.grad.data_ptr())
+                for param in self._params]
+
     def holds(self, learners) -> bool:
-        """Whether this stack is these learners', in this order, all views standing."""
+        """Whether this stack is these learners', in this order, all views standing.
+
+        A gradient the stack made stays required: one dropped since (None) fails too.
+        """
         return len(learners) == len(self.learners) and \
             all(a is b for a, b in zip(learners, self.learners)) and \
             all(learner.online is online and learner.target is target
                 for learner, (online, target) in zip(learners, self.nets)) and \
-            all(param.data_ptr() == data and (grad is None or (
-                param.grad is not None and param.grad.data_ptr() == grad))
-                for param, data, grad in self._views)
+            self._views() == self._pointers
 
 
 @torch.no_grad()
@@ -104,8 +109,13 @@ def stack_of(learners) -> _Stack:
 
 
 def _cell_columns(weight: torch.Tensor, cells: torch.Tensor) -> torch.Tensor:
-    """(K, out, B): each slice's first-layer weight columns of its batch's cells."""
-    return torch.stack([weight[k].index_select(1, cells[k]) for k in range(len(cells))])
+    """(K, out, B): each slice's first-layer weight columns of its batch's cells.
+
+    ``cells`` (K, B), or (B,) for the same rows in every slice; a copy, so exact either way.
+    """
+    if cells.dim() == 1:
+        return weight.index_select(2, cells)
+    return weight.gather(2, cells.unsqueeze(1).expand(-1, weight.shape[1], -1))
 
 
 def _target_pass(layers, x: CellInput, shape) -> torch.Tensor:
@@ -116,8 +126,10 @@ def _target_pass(layers, x: CellInput, shape) -> torch.Tensor:
     """
     cells, rest = x.cell, x.rest
     if len(cells) == shape[1]:
-        cells, rest = cells.expand(shape), rest.expand(shape[0], *rest.shape)
-    cells, rest = cells.reshape(shape), rest.reshape(*shape, -1)
+        rest = rest.expand(shape[0], *rest.shape)
+    else:
+        cells = cells.reshape(shape)
+    rest = rest.reshape(*shape, -1)
     weight, bias = layers[0][:2]
     split = weight.shape[2] - rest.shape[2]
     out = torch.baddbmm(bias.unsqueeze(1), rest, weight[:, :, split:].transpose(1, 2))
@@ -239,7 +251,9 @@ def fused_update(learners, batches) -> list:
     for k in range(shape[0]):
         grad_out[k, rows, actions[k]] = grad_q[k]
     _backward(layers, outputs, inputs, shape, torch.from_numpy(grad_out))
+    # FusedAdamStep.step_all, reached through an instance: dqn imports this module
+    learners[0].adam_step.step_all([(learner.adam_step, learner.optimizer)
+                                    for learner in learners])
     for learner in learners:
-        learner.adam_step.step(learner.optimizer)
         learner.count_update()
     return losses

@@ -424,11 +424,11 @@ class HRLTrainer(Trainer):
         way the task's sub-policy buffer holds instead where that is shorter, or where the
         greedy episode does not solve the task.
         """
-        act = self.greedy_act()
         start = self.world.initial_state()
         for task in self.old_tasks:
             if task.id not in self.agent.masters:
                 continue
+            act = self.greedy_act()  # a new one: storing the last task's way marks counts
             steps = []
 
             def recording(obs, step=None):
@@ -585,18 +585,27 @@ class HRLTrainer(Trainer):
         return task_id in self.agent.masters
 
     def greedy_act(self):
-        """The greedy policy as ``act(obs, step) -> (k, a)`` (ValueError for untrained tasks)."""
+        """The greedy policy as ``act(obs, step) -> (k, a)`` (ValueError for untrained tasks).
+
+        Its answers are kept per observation (a greedy episode that loops asks again and
+        again): ask for a new one after the networks or their count tables change.
+        """
         masters = self.agent.masters
         subpolicies = self.agent.subpolicies
+        choices = {}  # observation bytes -> (k, a)
 
         def act(obs, step=None):  # the neural master chooses every step
-            task_id = task_id_of(obs)
-            master = masters.get(task_id)
-            if master is None:
-                raise ValueError(f'no master trained for task id {task_id}')
-            obs_t = torch.from_numpy(obs).unsqueeze(0)
-            k = master.greedy(obs_t)
-            return k, subpolicies[k].greedy(obs_t)
+            key = obs.tobytes()
+            choice = choices.get(key)
+            if choice is None:
+                task_id = task_id_of(obs)
+                master = masters.get(task_id)
+                if master is None:
+                    raise ValueError(f'no master trained for task id {task_id}')
+                obs_t = torch.from_numpy(obs).unsqueeze(0)
+                k = master.greedy(obs_t)
+                choice = choices[key] = (k, subpolicies[k].greedy(obs_t))
+            return choice
         return act
 
     def _payload(self, inline_replay=True) -> dict:
