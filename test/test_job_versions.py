@@ -91,3 +91,15 @@ def test_update_refuses_a_page_without_the_marker(tmp_path, capsys):
         job_versions.main([str(tmp_path), '--update', str(page)])
     assert exit_info.value.code == 2 and 'no line starting' in capsys.readouterr().err
     assert page.read_text() == 'no table here\n'
+
+
+def test_update_puts_the_table_under_a_marker_on_the_pages_last_line(tmp_path):
+    write_summary(tmp_path, 'summary.json', '2026-12-24 09:00:00', ['hrl'], 300)
+    page = tmp_path / 'versions.md'
+    page.write_text('# Versions\n<!-- job versions: hrl_job_versions runs -->')  # no newline
+    assert job_versions.main([str(tmp_path), '--update', str(page)]) == 0
+    table = job_versions.markdown(job_versions.version_rows(tmp_path))
+    wanted = '# Versions\n<!-- job versions: hrl_job_versions runs -->\n' + table
+    assert page.read_text() == wanted
+    assert job_versions.main([str(tmp_path), '--update', str(page)]) == 0  # idempotent
+    assert page.read_text() == wanted

@@ -70,7 +70,10 @@ def with_table(page: str, table: str) -> str:
     start = page.find(MARKER)
     if start < 0:
         raise ValueError(f'no line starting {MARKER!r} to put the table after')
-    begin = page.index('\n', start) + 1
+    newline = page.find('\n', start)
+    if newline < 0:  # the marker is the page's last line
+        return page + '\n' + table.rstrip('\n') + '\n'
+    begin = newline + 1
     end = page.find('\n\n', begin)
     end = len(page.rstrip('\n')) if end < 0 else end
     return page[:begin] + table.rstrip('\n') + page[end:]

@@ -141,9 +141,10 @@ def observation_key(obs) -> bytes:
 def subpolicy_prior(subpolicies, initial_value: float):
     """``key -> values`` of a master that starts from what its sub-policies know.
 
-    For each k (a list of floats), the best value sub-policy k has at ``key``; where k has
-    never acted, just under ``initial_value``, so that a tie goes to a sub-policy that has
-    acted there (one sub-policy explores a new state instead of all K in turn).
+    The prior is a list of floats, one per k: the best value sub-policy k has at ``key``;
+    where k has never acted, just under ``initial_value``, so that a tie goes to a
+    sub-policy that has acted there (one sub-policy explores a new state instead of all K
+    in turn).
 
     :param subpolicies: tables, or anything with a ``table`` attribute holding one
     """
