@@ -2725,15 +2725,56 @@ def test_the_slow_hour_rerun_trained_alike_and_is_quoted_from_its_summary():
         f"{training_s(slow, 'hrl'):.0f} s against {training_s(latest, 'hrl'):.0f} s" in text
 
 
+# the main job's run of the table hierarchy's hot path, on a slow hour
+TABLE_HOT_PATH_JOB = REPO / 'results/main_job/table_hot_path_2026-12-24T11-09_summary.json'
+
+
+def test_the_table_hot_path_run_trained_as_the_version_before_and_is_quoted():
+    same_job_rerun(TABLE_HOT_PATH_JOB, json.loads(SCHEDULE_JOB.read_text()))
+    text = ' '.join(README.split())
+    assert 'whose run on a slower hour ' + run_quote(TABLE_HOT_PATH_JOB) in text
+    assert 'The version before that, with the same training, ' + run_quote(SCHEDULE_JOB) \
+        in text
+
+
 def test_the_latest_run_trained_as_the_version_before_and_is_quoted_against_it():
-    before = json.loads(SCHEDULE_JOB.read_text())
+    before = json.loads(TABLE_HOT_PATH_JOB.read_text())
     now = same_job_rerun(REPO / 'results/main_job/summary.json', before)
     text = ' '.join(README.split())
-    hierarchy, flat = (training_s(now, agent) / training_s(before, agent)
-                       for agent in ('hrl', 'dqn'))
-    assert f'took {hierarchy:.2f}x (the hierarchy) and {flat:.2f}x (the flat agent) as long' \
-        in text
-    assert 'That run ' + run_quote(SCHEDULE_JOB) in text
+    ratios = {agent: training_s(now, agent) / training_s(before, agent)
+              for agent in now['metrics']}
+    assert f'took {min(ratios.values()):.2f}-{max(ratios.values()):.2f}x as long as there, ' \
+        f"the flat agent's, whose training code did not change, {ratios['dqn']:.2f}x" in text
+
+
+def test_the_hierarchys_step_figures_are_its_side_by_side_stages():
+    folder = REPO / 'results/hierarchy_speed'
+    stages = ('4.1.2', '4.1.4', '4.1.5', '4.1.6')
+    runs = {name: [json.loads((folder / name / f'hrl_{stage}_result.json').read_text())
+                   for stage in stages] for name in ('now', 'before')}
+    for now, before in zip(runs['now'], runs['before']):
+        for name in ('steps_to_threshold', 'total_steps', 'episodes', 'evaluation', 'usage',
+                     'retention', 'accuracy'):
+            assert now[name] == before[name], (now['stage'], name)
+
+    def total(name, field):
+        return sum(result[field] for result in runs[name])
+    wall = {name: total(name, 'stage_wall_s') for name in runs}
+    train = {name: total(name, 'train_s') for name in runs}
+    around = {name: wall[name] - train[name] for name in runs}
+    first = {name: runs[name][0]['time_to_threshold_s'] for name in runs}
+    text = ' '.join((REPO / 'docs/agents.md').read_text(encoding='utf-8').split())
+
+    def pair(values) -> str:
+        return f"{values['now']:.1f} s against {values['before']:.1f} s"
+    assert f"the four stages took {pair(wall)} ({wall['now'] / wall['before']:.2f}x): " \
+        f"{pair(train).replace(' s against', ' s of training against', 1)} " \
+        f"({train['now'] / train['before']:.2f}x; 4.1.2 to its threshold {pair(first)}), and " \
+        f"{around['now']:.1f} s around it (evaluation, usage figures, checkpoints) against " \
+        f"{around['before']:.1f} s ({around['now'] / around['before']:.2f}x)" in text
+    readme = ' '.join(README.split())
+    assert f"this version's hierarchy took {wall['now'] / wall['before']:.2f}x the seconds of " \
+        'the one before over its stages 4.1.2 and 4.1.4-4.1.6' in readme
 
 
 def test_the_table_hierarchys_hot_path_figures_are_its_runs():
