@@ -12,7 +12,8 @@ from hrl_agent.learn.policy import task_ids
 from hrl_agent.learn.replay import path_buffer, ReplayBuffer
 from hrl_agent.learn.schedules import epsilon
 from hrl_agent.learn.tabular import QTable
-from hrl_agent.learn.trainer import mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
+from hrl_agent.learn.trainer import asked_once, mean_or_none, remove_unlisted, REPLAY_DIR, \
+    Trainer
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE, OBS_TASK_START
 
 
@@ -348,15 +349,7 @@ class DQNTrainer(Trainer):
         again): ask for a new one after the network or its count tables change.
         """
         learner = self.agent.q
-        choices = {}  # observation bytes -> (0, a)
-
-        def act(obs, step=None):
-            key = obs.tobytes()
-            choice = choices.get(key)
-            if choice is None:
-                choice = choices[key] = (0, learner.greedy(torch.from_numpy(obs).unsqueeze(0)))
-            return choice
-        return act
+        return asked_once(lambda obs: (0, learner.greedy(torch.from_numpy(obs).unsqueeze(0))))
 
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()

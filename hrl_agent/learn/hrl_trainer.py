@@ -15,7 +15,8 @@ from hrl_agent.learn.metrics import greedy_episode, SuccessTracker
 from hrl_agent.learn.policy import task_id_of
 from hrl_agent.learn.replay import path_buffer, ReplayBuffer
 from hrl_agent.learn.schedules import epsilon
-from hrl_agent.learn.trainer import locked, mean_or_none, remove_unlisted, REPLAY_DIR, Trainer
+from hrl_agent.learn.trainer import asked_once, locked, mean_or_none, remove_unlisted, \
+    REPLAY_DIR, Trainer
 from kitchen_sim.vocabulary import NUM_ACTIONS, OBS_SIZE
 
 
@@ -592,21 +593,16 @@ class HRLTrainer(Trainer):
         """
         masters = self.agent.masters
         subpolicies = self.agent.subpolicies
-        choices = {}  # observation bytes -> (k, a)
 
-        def act(obs, step=None):  # the neural master chooses every step
-            key = obs.tobytes()
-            choice = choices.get(key)
-            if choice is None:
-                task_id = task_id_of(obs)
-                master = masters.get(task_id)
-                if master is None:
-                    raise ValueError(f'no master trained for task id {task_id}')
-                obs_t = torch.from_numpy(obs).unsqueeze(0)
-                k = master.greedy(obs_t)
-                choice = choices[key] = (k, subpolicies[k].greedy(obs_t))
-            return choice
-        return act
+        def choose(obs):  # the neural master chooses every step
+            task_id = task_id_of(obs)
+            master = masters.get(task_id)
+            if master is None:
+                raise ValueError(f'no master trained for task id {task_id}')
+            obs_t = torch.from_numpy(obs).unsqueeze(0)
+            k = master.greedy(obs_t)
+            return k, subpolicies[k].greedy(obs_t)
+        return asked_once(choose)
 
     def _payload(self, inline_replay=True) -> dict:
         state = self._common_state()

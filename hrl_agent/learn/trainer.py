@@ -632,6 +632,23 @@ def _ways_finished_at(finished, where):
     return finished
 
 
+def asked_once(choose):
+    """``act(obs, step)`` giving ``choose(obs)``, asked once per observation it meets.
+
+    For a greedy policy whose networks and count tables stay as they are while it is used
+    (a greedy episode that loops meets the same observations again and again).
+    """
+    choices = {}  # observation bytes -> choose's answer
+
+    def act(obs, step=None):
+        key = obs.tobytes()
+        choice = choices.get(key)
+        if choice is None:
+            choice = choices[key] = choose(obs)
+        return choice
+    return act
+
+
 def remove_unlisted(folder, keep):
     """Delete the replay files the latest checkpoint no longer names."""
     for stale in folder.glob('*.pt'):
