@@ -184,7 +184,8 @@ def test_detour_table_matches_its_file():
                                   'dqn_main_alone', 'fast_open_house', 'dqn_graph_bound',
                                   'pasta_alone_pair_ways', 'world_open_house',
                                   'goal_walk_open_house', 'settled_open_house',
-                                  'settled_alone', 'near_alone', 'once_met_open_house'])
+                                  'settled_alone', 'near_alone', 'once_met_open_house',
+                                  'main_hierarchy_alone'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -2809,3 +2810,29 @@ def test_the_probes_make_pasta_tail_is_quoted_from_its_records():
              if r['task'] == 'make_pasta' and r['mode'] == 'cells'] + pasta
     late = [seed for seed, steps in enumerate(first) if steps > 25000]
     assert late == [3, 5] and 'on two of the eight seeds 0-7 (3 and 5) its first' in text
+
+
+def test_the_main_hierarchy_set_alone_is_quoted_from_its_records():
+    def records(name):
+        data = json.loads((REPO / f'results/competence/{name}.json').read_text())
+        return {(r['task'], r['seed']): r for r in data['records']}
+    main, lost = records('main_hierarchy_alone'), records('lost_goals_alone_hrl')
+    assert {r['hparams'] for r in main.values()} == {'hrl_fast_lifelong_quarter_updates'}
+    pasta = [main['make_pasta', seed] for seed in (0, 2)]
+    omelette = main['make_omelette', 0]
+    misses = [main['make_pasta', 1], main['make_omelette', 1], main['make_omelette', 2]]
+    assert all(r['threshold_steps'] is None and r['steps'] == 50000 and
+               not any(rate for _, rate in r['success_curve']) for r in misses)
+    text = ' '.join((REPO / 'docs/lab_notes.md').read_text(encoding='utf-8').split())
+    assert 'make_pasta meets the threshold on seeds 0 and 2 ({:,} and {:,} steps; greedy ' \
+        '100% from {:,} and {:,}, {:.2f}x and {:.2f}x the optimum there), make_omelette on ' \
+        'seed 0 alone ({:,}; greedy 100% from {:,}, at the optimum)'.format(
+            *(r['threshold_steps'] for r in pasta), *(r['greedy_steps'] for r in pasta),
+            *(r['greedy_length_ratio'] for r in pasta), omelette['threshold_steps'],
+            omelette['greedy_steps']) in text
+    assert omelette['greedy_length_ratio'] == 1.0
+    assert lost['make_pasta', 1]['threshold_steps'] is None
+    assert f"(none in {lost['make_pasta', 1]['steps']:,} with `hrl_fast_lost_goals`)" in text
+    assert 'which the lost-goal set met at {:,} and {:,}'.format(
+        lost['make_omelette', 1]['threshold_steps'],
+        lost['make_omelette', 2]['threshold_steps']) in text
