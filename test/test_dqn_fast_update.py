@@ -303,6 +303,23 @@ def test_an_update_asks_its_prior_once_for_both_observations():
     assert all(torch.equal(a, b) for a, b in zip(weights(learner), weights(twin)))
 
 
+@pytest.mark.parametrize('switches', [
+    {}, {'sparse_first_layer': True, 'input_encoding': 'one_hot_cell'}])
+def test_a_deep_copied_learner_updates_as_the_original_does(switches):
+    learner = QLearner(config(**switches), 29 if switches else OBS, ACTIONS,
+                       torch.Generator().manual_seed(0))
+    buffer = kitchen_buffer() if switches else filled_buffer()
+    learner.update(buffer.gather(np.arange(8)))  # state, moments and cached views in use
+    twin = copy.deepcopy(learner)
+    assert twin.backprop.net is twin.online
+    for start in range(8, 40, 8):
+        batch = buffer.gather(np.arange(start, start + 8))
+        assert learner.update(batch) == twin.update(batch)
+    assert all(torch.equal(a, b) for a, b in zip(weights(learner), weights(twin)))
+    assert not any(a.data_ptr() == b.data_ptr() for a, b in
+                   zip(learner.online.parameters(), twin.online.parameters()))
+
+
 def test_terminal_rows_do_not_bootstrap():
     learner = QLearner(config(), OBS, ACTIONS, torch.Generator().manual_seed(0))
     obs = np.arange(8 * OBS, dtype=np.uint8).reshape(8, OBS)

@@ -1,5 +1,6 @@
 """Q-networks: ReLU MLPs, seeded init, output growth, written-out backprop, numpy forward."""
 
+import copy
 import math
 import typing
 
@@ -217,6 +218,15 @@ class MLPBackprop:
         # column views of the biases (optimisers and load_state_dict write them in place)
         self._bias_columns = [layer.bias.detach().unsqueeze(1) for layer in self.layers]
         self._cells = None  # the last forward's CellInput, None after a dense input
+
+    def __deepcopy__(self, memo):
+        """A backprop made afresh on the copied network.
+
+        A plain copy would turn the bias column views into tensors of their own, which the
+        copy's optimiser never writes. Scratch buffers and the last forward's input are not
+        carried over.
+        """
+        return MLPBackprop(copy.deepcopy(self.net, memo))
 
     def _buffers(self, batch: int):
         if batch != self._batch:
