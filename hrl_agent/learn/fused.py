@@ -17,6 +17,7 @@ the serial updates. Only learners ``fusable`` covers take this path; the runner
 import numpy as np
 import torch
 
+from hrl_agent.learn.adam import FusedAdamStep
 from hrl_agent.learn.networks import CellInput, encode_cells, linear_layers, MLPBackprop
 
 
@@ -251,9 +252,7 @@ def fused_update(learners, batches) -> list:
     for k in range(shape[0]):
         grad_out[k, rows, actions[k]] = grad_q[k]
     _backward(layers, outputs, inputs, shape, torch.from_numpy(grad_out))
-    # FusedAdamStep.step_all, reached through an instance: dqn imports this module
-    learners[0].adam_step.step_all([(learner.adam_step, learner.optimizer)
-                                    for learner in learners])
+    FusedAdamStep.step_all([(learner.adam_step, learner.optimizer) for learner in learners])
     for learner in learners:
         learner.count_update()
     return losses
