@@ -2748,6 +2748,19 @@ def test_the_latest_run_trained_as_the_version_before_and_is_quoted_against_it()
         f"the flat agent's, whose training code did not change, {ratios['dqn']:.2f}x" in text
 
 
+def test_the_second_run_of_this_version_trained_alike_and_is_quoted():
+    path = REPO / 'results/main_job/rerun_2026-12-24T15-36_summary.json'
+    latest = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    slower = same_job_rerun(path, latest)
+    text = ' '.join(README.split())
+    assert 'A second run of this version on a fresh clone, on a slower hour, ' + \
+        run_quote(path) in text
+    ratios = [training_s(slower, agent) / training_s(latest, agent) for agent in latest['metrics']]
+    assert f'thresholds {min(ratios):.2f}-{max(ratios):.2f}x as long as in the quick run (the ' \
+        f"hierarchy {training_s(slower, 'hrl'):.0f} s against {training_s(latest, 'hrl'):.0f} s)" \
+        in text
+
+
 def test_the_hierarchys_step_figures_are_its_side_by_side_stages():
     folder = REPO / 'results/hierarchy_speed'
     stages = ('4.1.2', '4.1.4', '4.1.5', '4.1.6')
