@@ -22,10 +22,13 @@
 # known way or where a fact the goal needs false looks permanent (lost goals), and whose
 # updates in a lifelong stage run after every fourth step: dqn_main_lifelong_quarter_updates;
 # each neural
-# stage capped so that the job stays within ten minutes on two cores: the hierarchy at
-# 25,000 environment steps (its 4.1.2 meets the threshold past 20,000, and its finishing
-# pass comes after that), the flat agent, whose steps cost about a quarter of the
-# hierarchy's and whose make_omelette in 4.1.3 takes longest to find, at 60,000.
+# stage capped: the hierarchy at 40,000 environment steps (its 4.1.2 meets the threshold
+# past 20,000 here; under other float arithmetic its make_pasta can come later, and with
+# MKL's compatible mode it stood at 83% of the last 100 at 25,000, just short, so the cap
+# leaves room: docs/lab_notes.md, "Other float arithmetic"), the flat agent, whose steps
+# cost about a quarter of the hierarchy's and whose make_omelette in 4.1.3 takes longest
+# to find, at 60,000. A stage that meets its threshold stops there, so the caps decide
+# the job's time only where a stage misses.
 name: main
 description: 'Whole curriculum, tabular references and efficient neural sets, one seed.'
 seeds: [0]
@@ -36,7 +39,7 @@ hparams:
   dqn_table: dqn_table
   hrl: hrl_fast_lifelong_quarter_updates
   dqn: dqn_main_lifelong_quarter_updates
-max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 2.5e4, dqn: 6e4}
+max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 4e4, dqn: 6e4}
 stop_at_threshold: true
 stop_at_greedy: true   # a stage met in training goes on until greedy episodes solve it too
 # a hierarchy's cycle ends its collection at the episode that meets the threshold, instead
