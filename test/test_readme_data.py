@@ -2734,13 +2734,19 @@ def test_the_table_hot_path_run_trained_as_the_version_before_and_is_quoted():
     same_job_rerun(TABLE_HOT_PATH_JOB, json.loads(SCHEDULE_JOB.read_text()))
     text = ' '.join(README.split())
     assert 'whose run on a slower hour ' + run_quote(TABLE_HOT_PATH_JOB) in text
-    assert 'The version before that, with the same training, ' + run_quote(SCHEDULE_JOB) \
+    assert 'The version before those, with the same training, ' + run_quote(SCHEDULE_JOB) \
         in text
 
 
-def test_the_latest_run_trained_as_the_version_before_and_is_quoted_against_it():
+# the main job's quick run of the hierarchy's bit-exact step (the master's prior asked once)
+PRIOR_ONCE_JOB = REPO / 'results/main_job/prior_once_2026-12-24T13-00_summary.json'
+
+
+def test_the_prior_once_run_trained_as_the_version_before_and_is_quoted_against_it():
     before = json.loads(TABLE_HOT_PATH_JOB.read_text())
-    now = same_job_rerun(REPO / 'results/main_job/summary.json', before)
+    now = same_job_rerun(PRIOR_ONCE_JOB, before)
+    assert "That version's run on a quick hour " + run_quote(PRIOR_ONCE_JOB) in \
+        ' '.join(README.split())
     text = ' '.join(README.split())
     ratios = {agent: training_s(now, agent) / training_s(before, agent)
               for agent in now['metrics']}
@@ -2748,17 +2754,34 @@ def test_the_latest_run_trained_as_the_version_before_and_is_quoted_against_it()
         f"the flat agent's, whose training code did not change, {ratios['dqn']:.2f}x" in text
 
 
-def test_the_second_run_of_this_version_trained_alike_and_is_quoted():
+def test_the_second_run_of_the_prior_once_version_trained_alike_and_is_quoted():
     path = REPO / 'results/main_job/rerun_2026-12-24T15-36_summary.json'
-    latest = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    latest = json.loads(PRIOR_ONCE_JOB.read_text())
     slower = same_job_rerun(path, latest)
     text = ' '.join(README.split())
-    assert 'A second run of this version on a fresh clone, on a slower hour, ' + \
-        run_quote(path) in text
+    assert 'A second run of it on a fresh clone, on a slower hour, ' + run_quote(path) in text
     ratios = [training_s(slower, agent) / training_s(latest, agent) for agent in latest['metrics']]
     assert f'thresholds {min(ratios):.2f}-{max(ratios):.2f}x as long as in the quick run (the ' \
         f"hierarchy {training_s(slower, 'hrl'):.0f} s against {training_s(latest, 'hrl'):.0f} s)" \
         in text
+
+
+def test_the_latest_run_raised_the_hierarchys_cap_alone_and_trained_alike():
+    before = json.loads(PRIOR_ONCE_JOB.read_text())
+    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    caps = (now['profile']['max_steps'].pop('hrl'), before['profile']['max_steps'].pop('hrl'))
+    assert caps == (40000, 25000)
+    assert now['profile'] == before['profile'] and now['metrics'] == before['metrics']
+    assert_trained_alike(now, before)
+    text = ' '.join(README.split())
+    assert "raises only the hierarchy's stage cap, from 25,000 steps to 40,000" in text
+    ratios = [training_s(now, agent) / training_s(before, agent) for agent in now['metrics']]
+    assert f'its thresholds took {min(ratios):.2f}-{max(ratios):.2f}x as long as in the ' \
+        'quickest run of the same training' in text
+    slowest = json.loads(TABLE_HOT_PATH_JOB.read_text())
+    ratios = [training_s(slowest, agent) / training_s(before, agent)
+              for agent in now['metrics']]
+    assert f'to its thresholds took {min(ratios):.2f}-{max(ratios):.2f}x as long. ' in text
 
 
 def test_the_hierarchys_step_figures_are_its_side_by_side_stages():
@@ -2787,7 +2810,7 @@ def test_the_hierarchys_step_figures_are_its_side_by_side_stages():
         f"{around['now']:.1f} s around it (evaluation, usage figures, checkpoints) against " \
         f"{around['before']:.1f} s ({around['now'] / around['before']:.2f}x)" in text
     readme = ' '.join(README.split())
-    assert f"this version's hierarchy took {wall['now'] / wall['before']:.2f}x the seconds of " \
+    assert f"that version's hierarchy took {wall['now'] / wall['before']:.2f}x the seconds of " \
         'the one before over its stages 4.1.2 and 4.1.4-4.1.6' in readme
 
 
