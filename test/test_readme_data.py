@@ -2872,3 +2872,27 @@ def test_the_main_hierarchy_set_alone_is_quoted_from_its_records():
     assert 'which the lost-goal set met at {:,} and {:,}'.format(
         lost['make_omelette', 1]['threshold_steps'],
         lost['make_omelette', 2]['threshold_steps']) in text
+
+
+def test_the_float_arithmetic_stage_table_is_quoted_from_its_results():
+    folder = REPO / 'results/float_arithmetic'
+    runs = {"this machine's": REPO / 'results/hierarchy_speed/now/hrl_4.1.2_result.json',
+            '`ATEN_CPU_CAPABILITY=default`': folder / 'hrl_4.1.2_cap25k_aten_default/result.json',
+            '`MKL_CBWR=COMPATIBLE`': folder / 'hrl_4.1.2_cap25k_mkl_cbwr_compatible/result.json'}
+    rows = table_after('<!-- float arithmetic 4.1.2: results/float_arithmetic -->')
+    assert [row[0] for row in rows] == list(runs)
+    for (_, threshold, steps, accuracy), path in zip(rows, runs.values()):
+        result = json.loads(path.read_text())
+        assert (result['stage'], result['profile']) == ('4.1.2', 'main')
+        assert threshold == ('-' if result['steps_to_threshold'] is None
+                             else f"{result['steps_to_threshold']:,}")
+        assert steps == f"{result['total_steps']:,}"
+        assert accuracy == f"{result['accuracy']:.0f}%"
+    last = json.loads((folder / 'hrl_4.1.2_cap25k_mkl_cbwr_compatible/progress.jsonl')
+                      .read_text().splitlines()[-1])
+    pasta = last['success_rate']['make_pasta']
+    solved = [(n, round(pasta * n)) for n in range(1, 101) if abs(pasta * n - round(pasta * n))
+              < 1e-9]
+    text = ' '.join((REPO / 'docs/lab_notes.md').read_text(encoding='utf-8').split())
+    assert f'{solved[0][1]} of its {solved[0][0]} make_pasta episodes solved' in text
+    assert last['steps'] == result['total_steps'] and not last['threshold_reached']

@@ -23,9 +23,10 @@
 # updates in a lifelong stage run after every fourth step: dqn_main_lifelong_quarter_updates;
 # each neural
 # stage capped: the hierarchy at 40,000 environment steps (its 4.1.2 meets the threshold
-# past 20,000 here; under other float arithmetic its make_pasta can come later, and with
-# MKL's compatible mode it stood at 83% of the last 100 at 25,000, just short, so the cap
-# leaves room: docs/lab_notes.md, "Other float arithmetic"), the flat agent, whose steps
+# past 20,000 here; under other float arithmetic its make_pasta can come later: with MKL's
+# compatible mode it had solved 67 of its 81 make_pasta episodes at 25,413 steps, short of
+# 75 of the last 100, so the cap leaves room: docs/lab_notes.md, "Other float
+# arithmetic"), the flat agent, whose steps
 # cost about a quarter of the hierarchy's and whose make_omelette in 4.1.3 takes longest
 # to find, at 60,000. A stage that meets its threshold stops there, so the caps decide
 # the job's time only where a stage misses.
