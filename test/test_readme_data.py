@@ -2896,3 +2896,50 @@ def test_the_float_arithmetic_stage_table_is_quoted_from_its_results():
     text = ' '.join((REPO / 'docs/lab_notes.md').read_text(encoding='utf-8').split())
     assert f'{solved[0][1]} of its {solved[0][0]} make_pasta episodes solved' in text
     assert last['steps'] == result['total_steps'] and not last['threshold_reached']
+
+
+FLOAT_JOBS = {name: REPO / f'results/float_arithmetic/main_job_{name}_summary.json'
+              for name in ('aten_default', 'mkl_cbwr_compatible')}
+
+
+def test_the_float_arithmetic_jobs_are_quoted_from_their_summaries():
+    here = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    jobs = [here] + [json.loads(path.read_text()) for path in FLOAT_JOBS.values()]
+    for job in jobs[1:]:
+        assert job['profile'] == here['profile'] and job['run_time']['complete']
+        for stage, by in job['stages'].items():  # the tables do no torch arithmetic
+            for agent in ('hrl_table', 'dqn_table'):
+                assert by[agent]['steps'] == here['stages'][stage][agent]['steps']
+
+    def cell(found):
+        return f"{found['steps'][0]:,.0f}" if found['steps'] else '-'
+    rows = table_after('<!-- float arithmetic jobs: results/float_arithmetic -->')
+    assert rows == [[stage] + [cell(job['stages'][stage][agent]) for agent in ('hrl', 'dqn')
+                               for job in jobs] for stage in here['stages']]
+    met = [sum(found['reached'] for by in job['stages'].values() for found in by.values())
+           for job in jobs[1:]]
+    assert met == [23, 24]
+    text = ' '.join((REPO / 'docs/lab_notes.md').read_text(encoding='utf-8').split())
+    missed = json.loads((REPO / 'results/float_arithmetic/'
+                         'main_job_aten_default_hrl_4.1.3_result.json').read_text())
+    assert missed['steps_to_threshold'] is None and missed['evaluation']['make_omelette'][
+        'accuracy'] == 0
+    assert f"finds no make_omelette in {missed['total_steps']:,} steps (greedy accuracy " \
+        f"{missed['accuracy']:.0f}% at the end" in text
+    for job in jobs[1:]:
+        for agent in ('hrl', 'dqn'):
+            final = job['metrics'][agent]['evaluation_matrix']['4.1.6']
+            assert len(final) == 5 and all(values == [100.0] for values in final.values())
+            kept = job['stages']['4.1.6'][agent]['retention'][0]
+            assert kept[0] == kept[1]
+        soup = job['metrics']['hrl']['optimality_ratio']['make_soup'][0]
+        assert f'{soup:.2f}x the optimum under both' in text and soup > 1.1
+    ratios = []  # how far the neural stages' steps moved, where both runs met them
+    for job in jobs[1:]:
+        for stage, by in here['stages'].items():
+            for agent in ('hrl', 'dqn'):
+                there = job['stages'][stage][agent]['steps']
+                if there:
+                    steps = (there[0], by[agent]['steps'][0])
+                    ratios.append(max(steps) / min(steps))
+    assert f'by up to {max(ratios):.2f}x either way where both met' in text
