@@ -2919,6 +2919,7 @@ def test_the_float_arithmetic_jobs_are_quoted_from_their_summaries():
     met = [sum(found['reached'] for by in job['stages'].values() for found in by.values())
            for job in jobs[1:]]
     assert met == [23, 24]
+    assert f'the job met {max(met)} and {min(met)} of its 24 stages' in ' '.join(README.split())
     text = ' '.join((REPO / 'docs/lab_notes.md').read_text(encoding='utf-8').split())
     missed = json.loads((REPO / 'results/float_arithmetic/'
                          'main_job_aten_default_hrl_4.1.3_result.json').read_text())
