@@ -2745,9 +2745,8 @@ PRIOR_ONCE_JOB = REPO / 'results/main_job/prior_once_2026-12-24T13-00_summary.js
 def test_the_prior_once_run_trained_as_the_version_before_and_is_quoted_against_it():
     before = json.loads(TABLE_HOT_PATH_JOB.read_text())
     now = same_job_rerun(PRIOR_ONCE_JOB, before)
-    assert "That version's run on a quick hour " + run_quote(PRIOR_ONCE_JOB) in \
-        ' '.join(README.split())
     text = ' '.join(README.split())
+    assert "That version's run on a quick hour " + run_quote(PRIOR_ONCE_JOB) in text
     ratios = {agent: training_s(now, agent) / training_s(before, agent)
               for agent in now['metrics']}
     assert f'took {min(ratios.values()):.2f}-{max(ratios.values()):.2f}x as long as there, ' \
@@ -2890,11 +2889,10 @@ def test_the_float_arithmetic_stage_table_is_quoted_from_its_results():
         assert accuracy == f"{result['accuracy']:.0f}%"
     last = json.loads((folder / 'hrl_4.1.2_cap25k_mkl_cbwr_compatible/progress.jsonl')
                       .read_text().splitlines()[-1])
-    pasta = last['success_rate']['make_pasta']
-    solved = [(n, round(pasta * n)) for n in range(1, 101) if abs(pasta * n - round(pasta * n))
-              < 1e-9]
+    rate = last['success_rate']['make_pasta']  # over its (fewer than 100) episodes so far
+    episodes = next(n for n in range(1, 101) if abs(rate * n - round(rate * n)) < 1e-9)
     text = ' '.join((REPO / 'docs/lab_notes.md').read_text(encoding='utf-8').split())
-    assert f'{solved[0][1]} of its {solved[0][0]} make_pasta episodes solved' in text
+    assert f'{round(rate * episodes)} of its {episodes} make_pasta episodes solved' in text
     assert last['steps'] == result['total_steps'] and not last['threshold_reached']
 
 
