@@ -676,6 +676,34 @@ def test_near_cell_guesses_wait_for_the_threshold_then_one_pass_shortens_with_th
     assert len(trainer._best_stored_way(stove, start)) >= optimal
 
 
+@pytest.mark.parametrize('finish_cap, rounds', [(0, 2), (4, 4), (50, 7)])
+def test_the_finishing_pass_settles_up_to_its_own_cap_and_the_cycles_up_to_theirs(
+        finish_cap, rounds):
+    trainer = build_trainer('hrl', near_once_met(settle_ways=True, settle_max_updates=2,
+                                                 finish_settle_max_updates=finish_cap),
+                            ['clean_stove'], seed=0)
+    stove = trainer.train_tasks[0]
+    trainer.agent.reset_master(stove.id, 0)
+    store_padded_episode(trainer, stove)
+    meet_threshold(trainer, stove)
+    behind = []
+
+    def run(jobs):  # a way stays behind for seven rounds, then every one leads
+        behind.append(len(jobs))
+        return [1.0 if len(behind) <= 7 else 0.0] * len(jobs)
+    trainer._updates.run = run
+    assert trainer._finish_ways()['settle_rounds'] == rounds
+    assert len(behind) == rounds + (rounds == 7) and all(behind)
+    trainer._imprint(stove)
+    behind.clear()
+    assert trainer._settle_ways(stove) == 2  # a cycle's settling keeps settle_max_updates
+
+
+def test_a_negative_finishing_cap_is_refused_by_name():
+    with pytest.raises(ValueError, match='finish_settle_max_updates'):
+        load_hparams(near_once_met(settle_ways=True, finish_settle_max_updates=-1), 'hrl')
+
+
 @pytest.mark.parametrize('once_met', [False, True])
 def test_a_run_stopped_at_the_threshold_waits_for_the_finishing_pass(once_met):
     config = near_once_met() if once_met else fast(

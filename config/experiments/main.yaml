@@ -13,7 +13,8 @@
 # trying an action from cells one known move from where it was seen working, and settles
 # them, and whose walks take a task's goal as known once any step the run has taken, for
 # any task, reached it, and whose per-step updates with a new task (algorithm 3) run
-# after every fourth collected step: hrl_fast_lifelong_quarter_updates);
+# after every fourth collected step, and whose finishing pass settles the kept ways for up
+# to 5,000 rounds: hrl_fast_settled_finish);
 # the flat agent: dqn_main imprinting its best stored ways, shortened the same
 # way, with the same cap, cells, both walks, goals from the known moves and finishing pass,
 # which takes margin steps on the ways until each leads, whose learner counts a move seen
@@ -38,7 +39,7 @@ stages: ['4.1.1', '4.1.2', '4.1.3', '4.1.4', '4.1.5', '4.1.6']
 hparams:
   hrl_table: hrl_table
   dqn_table: dqn_table
-  hrl: hrl_fast_lifelong_quarter_updates
+  hrl: hrl_fast_settled_finish
   dqn: dqn_main_lifelong_quarter_updates
 max_steps: {hrl_table: 6e6, dqn_table: 6e6, hrl: 4e4, dqn: 6e4}
 stop_at_threshold: true

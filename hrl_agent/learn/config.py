@@ -296,6 +296,12 @@ class HRLConfig:
     settle_max_updates: int = 500
     """The most rounds of ``settle_ways`` per cycle (a round: one margin step on each way
     still behind somewhere)."""
+    finish_settle_max_updates: int = 0
+    """The most rounds of the finishing pass's settling (``near_cells_once_met`` with
+    ``settle_ways``); 0: ``settle_max_updates``. The pass comes once per stage, after
+    every TD update of the stage has set Adam's scale, so a master's margin step there moves
+    its outputs by thousandths and a way can need thousands of rounds to lead; the greedy
+    episodes that evaluate the stage come after it."""
     shorten_ways: bool = False
     """Before a best stored way from the fixed start is recorded (``imprint_new_way``,
     ``imprint_cycle_way``, ``path_source: best_stored``), edits of it are tried in the world
@@ -508,6 +514,8 @@ class HRLConfig:
                  'is kept to settle)')
         _require(self.settle_max_updates >= 1, 'settle_max_updates', self.settle_max_updates,
                  '>= 1')
+        _require(self.finish_settle_max_updates >= 0, 'finish_settle_max_updates',
+                 self.finish_settle_max_updates, '>= 0 (0: settle_max_updates)')
         _require(not self.imprint_on_success or self.imprint_new_way or self.imprint_cycle_way,
                  'imprint_on_success', self.imprint_on_success,
                  'false without imprint_new_way or imprint_cycle_way (nothing is imprinted)')

@@ -154,13 +154,13 @@ class HRLTrainer(Trainer):
 
     def _settle_ways(self, task) -> int:
         """``settle_ways``: margin rounds until every kept way leads; returns the rounds run."""
-        return self._settle(self._kept_ways(task))
+        return self._settle(self._kept_ways(task), self.config.settle_max_updates)
 
-    def _settle(self, ways) -> int:
+    def _settle(self, ways, max_rounds: int) -> int:
         """Margin rounds on (task, way) pairs until every way leads; returns the rounds run."""
         jobs = [job for other, way in ways for job in self._path_jobs(other, way)]
         rounds = 0
-        while jobs and rounds < self.config.settle_max_updates:
+        while jobs and rounds < max_rounds:
             if not any(self._updates.run(jobs)):
                 break  # a margin job that takes no step returns 0: every way leads
             rounds += 1
@@ -515,7 +515,9 @@ class HRLTrainer(Trainer):
             way = self._known_way(task, start) if task.id in self.agent.masters else None
             if way is not None:
                 ways.append((task, path_buffer(way)))
-        rounds = self._settle(ways) if self.config.settle_ways else 0
+        cfg = self.config
+        cap = cfg.finish_settle_max_updates or cfg.settle_max_updates
+        rounds = self._settle(ways, cap) if cfg.settle_ways else 0
         return {'cycles': self.cycle, 'algorithm': self.algorithm,
                 **self._after_finishing_pass(ways, rounds), **self._progress_common()}
 
