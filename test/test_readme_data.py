@@ -5,6 +5,7 @@ versions, the lab notes), read as one text: a figure is checked wherever it is q
 """
 
 import csv
+import dataclasses
 import json
 import os
 import pathlib
@@ -13,6 +14,7 @@ import re
 import pytest
 
 from hrl_agent.lab import job_versions
+from hrl_agent.learn.config import load_hparams
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 EVIDENCE_PAGES = ('README.md', 'docs/main_job.md', 'docs/lab_notes.md')
@@ -32,7 +34,7 @@ def repo_relative_links(page: str) -> str:
 
 README = '\n'.join(repo_relative_links(page) for page in EVIDENCE_PAGES)
 LABELS = {'HRL (tables)': 'hrl_table', 'Q-learning (tables)': 'dqn_table',
-          'HRL (hrl_fast_lifelong_quarter_updates)': 'hrl',
+          'HRL (hrl_fast_settled_finish)': 'hrl',
           'Q-learning (dqn_main_lifelong_quarter_updates)': 'dqn'}
 
 
@@ -1620,7 +1622,8 @@ def test_the_settled_from_scratch_sentences_are_quoted_from_their_files():
         job = json.loads(path.read_text())
         hierarchy = job['profile']['hparams'].get('hrl')
         if hierarchy not in ('hrl_fast_settled_ways', 'hrl_fast_near_once_met',
-                             'hrl_fast_known_goals', 'hrl_fast_lifelong_quarter_updates'):
+                             'hrl_fast_known_goals', 'hrl_fast_lifelong_quarter_updates',
+                             'hrl_fast_settled_finish'):
             stage = job['stages']['4.1.3']  # nor any earlier main job's neural agent
             assert all(not stage[agent]['steps'] for agent in ('hrl', 'dqn') if agent in stage)
 
@@ -2765,9 +2768,13 @@ def test_the_second_run_of_the_prior_once_version_trained_alike_and_is_quoted():
         in text
 
 
-def test_the_latest_run_raised_the_hierarchys_cap_alone_and_trained_alike():
+# the main job's run with the hierarchy's cap at 40,000, before the finishing pass's own cap
+CAP_40K_JOB = REPO / 'results/main_job/cap_40k_2026-12-24T16-19_summary.json'
+
+
+def test_the_cap_run_raised_the_hierarchys_cap_alone_and_trained_alike():
     before = json.loads(PRIOR_ONCE_JOB.read_text())
-    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    now = json.loads(CAP_40K_JOB.read_text())
     caps = (now['profile']['max_steps'].pop('hrl'), before['profile']['max_steps'].pop('hrl'))
     assert caps == (40000, 25000)
     assert now['profile'] == before['profile'] and now['metrics'] == before['metrics']
@@ -2781,6 +2788,39 @@ def test_the_latest_run_raised_the_hierarchys_cap_alone_and_trained_alike():
     ratios = [training_s(slowest, agent) / training_s(before, agent)
               for agent in now['metrics']]
     assert f'to its thresholds took {min(ratios):.2f}-{max(ratios):.2f}x as long. ' in text
+
+
+FINISH_SETTLING = REPO / 'results/finish_settling'
+
+
+def finishing_rounds(run: str, stage: str) -> int:
+    """The settling rounds of a hierarchy stage's finishing pass, from its progress lines."""
+    path = FINISH_SETTLING / f'{run}_hrl_{stage}_progress.jsonl'
+    lines = [json.loads(line) for line in path.read_text().splitlines()]
+    return next(line['settle_rounds'] for line in lines if line.get('finishing_pass'))
+
+
+def test_the_settled_finish_run_trained_as_the_cap_version_and_is_quoted():
+    now = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    before = json.loads(CAP_40K_JOB.read_text())
+    sets = (now['profile']['hparams'].pop('hrl'), before['profile']['hparams'].pop('hrl'))
+    assert sets == ('hrl_fast_settled_finish', 'hrl_fast_lifelong_quarter_updates')
+    assert now['profile'] == before['profile']
+    assert_trained_alike(now, before)
+    assert dataclasses.replace(load_hparams(sets[1], 'hrl'), finish_settle_max_updates=5000) \
+        == load_hparams(sets[0], 'hrl')
+    for run, summary in (('main_job_now', now), ('main_job_before', before)):
+        for stage in ('4.1.4', '4.1.6'):  # the progress lines are those of the summary's run
+            result = json.loads((FINISH_SETTLING / f'{run}_hrl_{stage}_result.json').read_text())
+            assert result['steps_to_threshold'] == summary['stages'][stage]['hrl']['steps'][0]
+    rounds = [finishing_rounds('main_job_now', stage) for stage in ('4.1.4', '4.1.6')]
+    assert [finishing_rounds('main_job_before', stage) for stage in ('4.1.4', '4.1.6')] == \
+        [500, 500] and max(rounds) < 5000
+    text = ' '.join(README.split())
+    assert 'finishing passes of 4.1.4 and 4.1.6 ran {} and {} rounds, where the version before ' \
+        'stopped both at 500'.format(*rounds) in text
+    assert 'The version before it (`hrl_fast_lifelong_quarter_updates` with its 40,000-step ' \
+        'cap) ' + run_quote(CAP_40K_JOB) in text
 
 
 def test_the_hierarchys_step_figures_are_its_side_by_side_stages():
@@ -2901,7 +2941,7 @@ FLOAT_JOBS = {name: REPO / f'results/float_arithmetic/main_job_{name}_summary.js
 
 
 def test_the_float_arithmetic_jobs_are_quoted_from_their_summaries():
-    here = json.loads((REPO / 'results/main_job/summary.json').read_text())
+    here = json.loads(CAP_40K_JOB.read_text())  # the version they ran
     jobs = [here] + [json.loads(path.read_text()) for path in FLOAT_JOBS.values()]
     for job in jobs[1:]:
         assert job['profile'] == here['profile'] and job['run_time']['complete']
