@@ -2823,6 +2823,50 @@ def test_the_settled_finish_run_trained_as_the_cap_version_and_is_quoted():
         'cap) ' + run_quote(CAP_40K_JOB) in text
 
 
+FINISH_RUNS = (("this machine's", 'main_job'), ('`ATEN_CPU_CAPABILITY=default`', 'aten_default'),
+               ('`MKL_CBWR=COMPATIBLE`', 'mkl_cbwr_compatible'))
+
+
+def test_the_finishing_pass_table_is_read_from_its_runs():
+    def row(arithmetic, name, version, hparams):
+        run = f'{name}_{version}'
+        after = [json.loads((FINISH_SETTLING / f'{run}_hrl_{stage}_result.json').read_text())
+                 for stage in ('4.1.4', '4.1.6')]
+        assert {result['profile'] for result in after} == {'main'}
+        soup = after[0]['evaluation']['make_soup']
+        final = after[1]['evaluation'].values()
+        ratios = [task['optimality_ratio'] for task in final]
+        return [arithmetic, f'`{hparams}`', f"{finishing_rounds(run, '4.1.4'):,}",
+                f"{soup['mean_length']:.0f} / {soup['optimal_length']:.0f}",
+                f"{finishing_rounds(run, '4.1.6'):,}",
+                f"{sum(task['accuracy'] == 100 for task in final)}/{len(ratios)}",
+                f'{min(ratios):.2f}-{max(ratios):.2f}x']
+    expected = [row(arithmetic, name, version, hparams) for arithmetic, name in FINISH_RUNS
+                for version, hparams in (('before', 'hrl_fast_lifelong_quarter_updates'),
+                                         ('now', 'hrl_fast_settled_finish'))]
+    assert table_after('<!-- finish settling: results/finish_settling -->') == expected
+    settled = expected[1::2]
+    assert all(number(line[4]) < 5000 and number(line[2]) < 5000 for line in settled)
+    text = ' '.join(README.split())
+    first = sorted(number(line[2]) for line in settled)
+    assert f'after {first[0]:.0f}-{first[-1]:,.0f} rounds in 4.1.4 and {settled[0][4]} in ' \
+        "this machine's 4.1.6" in text
+
+    def training(run):
+        return json.loads((FINISH_SETTLING / f'{run}_hrl_4.1.4_result.json').read_text())[
+            'train_s']
+    assert "whose pass took {:,.0f} rounds, 4.1.4's training took {:.1f} s against {:.1f} s " \
+        'before'.format(first[-1], training('aten_default_now'),
+                        training('aten_default_before')) in text
+    detours = json.loads((FINISH_SETTLING / 'mkl_cbwr_compatible_before_hrl_4.1.4_detours.json')
+                         .read_text())
+    soup = next(r for runs in detours['runs'].values() for r in runs if r['task'] == 'make_soup')
+    assert (soup['length'], soup['known_length'], soup['waste']['move']) == (13, 11, 2)
+    assert expected[2][3] == expected[4][3] == '13 / 11'  # before, under both settings
+    assert 'on this machine {:.1f} s against {:.1f} s'.format(
+        training('main_job_now'), training('main_job_before')) in text
+
+
 def test_the_hierarchys_step_figures_are_its_side_by_side_stages():
     folder = REPO / 'results/hierarchy_speed'
     stages = ('4.1.2', '4.1.4', '4.1.5', '4.1.6')
