@@ -348,3 +348,49 @@ def test_a_resumed_run_walks_the_cells_moves_again(world, tmp_path):
     assert resumed.known_moves._cell_moves == trainer.known_moves._cell_moves
     plain = build_trainer('dqn', dqn_frontier_set(), ['make_tea'], world=world)
     assert not plain.known_moves._cell_moves
+
+
+def test_lost_goals_grace_needs_lost_goals_and_no_negative_count():
+    with pytest.raises(ValueError, match='lost_goals_grace'):
+        load_hparams(frontier_set(end_at_dead_end=True, lost_goals_grace=5), 'hrl')
+    with pytest.raises(ValueError, match='lost_goals_grace'):
+        load_hparams(frontier_set(end_at_dead_end=True, lost_goals_after=2,
+                                  lost_goals_grace=-1), 'hrl')
+
+
+def test_lost_states_count_like_any_other_for_the_episodes_grace(world):
+    config = frontier_set(end_at_dead_end=True, lost_goals_after=2, lost_goals_grace=2)
+    trainer = build_trainer('hrl', config, ['make_omelette'], world=world)
+    omelette = world.recipes.task('make_omelette')
+    trainer.agent.master(omelette.id)
+    milk = 1 << world.recipes.facts.index('has_milk')
+    start = world.initial_state()
+    with_milk = [start | milk, world.encode((4, 3)) | milk]
+    trainer._record_move(start, 0, with_milk[0])
+    trainer._record_move(with_milk[0], Action.MOVE_RIGHT, with_milk[1])
+    assert not trainer._has_untried(with_milk, omelette).any()  # lost, no grace left
+    trainer.lost_grace_left = 2
+    assert trainer._has_untried(with_milk, omelette).all()
+    trainer._spend_lost_grace(start, omelette)  # a step outside the lost states is free
+    assert trainer.lost_grace_left == 2
+    trainer._spend_lost_grace(with_milk[0], omelette)
+    assert trainer.lost_grace_left == 1 and trainer._has_untried(with_milk, omelette).all()
+    trainer._spend_lost_grace(with_milk[1], omelette)
+    assert trainer.lost_grace_left == 0 and not trainer._has_untried(with_milk, omelette).any()
+    trainer._spend_lost_grace(with_milk[1], omelette)
+    assert trainer.lost_grace_left == 0
+
+
+def test_every_episode_starts_with_the_whole_grace(world, monkeypatch):
+    config = frontier_set(end_at_dead_end=True, lost_goals_after=2, lost_goals_grace=7,
+                          cycles=1, collect_steps=30, finish_episode=True,
+                          env={'max_episode_steps': 10})
+    trainer = build_trainer('hrl', config, ['make_tea'], world=world)
+    graces = []
+
+    def spending(state, task):  # every step spends one, lost or not
+        graces.append(trainer.lost_grace_left)
+        trainer.lost_grace_left -= 1
+    monkeypatch.setattr(trainer, '_spend_lost_grace', spending)
+    trainer.run()
+    assert graces == list(range(7, -3, -1)) * 3

@@ -412,6 +412,12 @@ class HRLConfig:
     lost fact, the task's lost states count like any other (until another fact counts as
     lost), so a fact wrongly taken for permanent delays the search instead of ending it
     (needs ``lost_goals_after``)."""
+    lost_goals_grace: int = 0
+    """Above 0: each episode may take this many steps in the lost states of
+    ``lost_goals_after`` before they count as having nothing left to try: until then they
+    count like any other, so a fact wrongly taken for permanent is explored a little further
+    every episode, while a true dead end costs at most this many steps of an episode (needs
+    ``lost_goals_after``)."""
     shared_counts: bool = False
     """The sub-policies share one table of tried actions and of costly no-ops: an action is
     untried at an observation until some sub-policy has tried it (with ``count_optimism``,
@@ -514,6 +520,10 @@ class HRLConfig:
                  'is kept to settle)')
         _require(self.settle_max_updates >= 1, 'settle_max_updates', self.settle_max_updates,
                  '>= 1')
+        _require(self.lost_goals_grace >= 0 and (
+            not self.lost_goals_grace or self.lost_goals_after), 'lost_goals_grace',
+            self.lost_goals_grace, '>= 0, and 0 without lost_goals_after (it spends steps in '
+            'those states)')
         _require(self.finish_settle_max_updates >= 0, 'finish_settle_max_updates',
                  self.finish_settle_max_updates, '>= 0 (0: settle_max_updates)')
         _require(not self.imprint_on_success or self.imprint_new_way or self.imprint_cycle_way,

@@ -208,6 +208,7 @@ class HRLTrainer(Trainer):
         episode = []
         episode_taken = {}  # observation key -> actions taken from it in this episode
         state = self._start_state()
+        self.lost_grace_left = cfg.lost_goals_grace
         key, obs, obs_t = self._observe(state, task.id)
         length, total = 0, 0.0
         collected = 0
@@ -252,6 +253,8 @@ class HRLTrainer(Trainer):
             next_state, reward, terminated = self._env_step(state, action, task)
             if cfg.frontier_walk:
                 self._record_move(state, action, next_state)
+            if cfg.lost_goals_grace:
+                self._spend_lost_grace(state, task)
             next_key, next_obs, next_obs_t = self._observe(next_state, task.id)
             if not self._retraining:
                 subpolicies[k].mark(obs, action, reward, next_obs)
@@ -282,6 +285,7 @@ class HRLTrainer(Trainer):
                 rewards.append(total)
                 lengths.append(length)
                 state = self._start_state()
+                self.lost_grace_left = cfg.lost_goals_grace
                 key, obs, obs_t = self._observe(state, task.id)
                 length, total = 0, 0.0
                 episode_taken = {}

@@ -91,6 +91,7 @@ class Trainer:
         self._goals_in_moves = {}
         self.at_dead_end = False  # end_at_dead_end: what the last walk step found
         self._fact_history = None  # lost_goals_after: FactHistory of the known moves
+        self.lost_grace_left = 0  # lost_goals_grace: the episode's steps left in lost states
         # lost_goals_last: task id -> the lost facts under which its kept frontier ran out
         self._lost_exhausted = {}
         self.resumed = False
@@ -203,9 +204,15 @@ class Trainer:
         if self._fact_history is None:
             self._fact_history = FactHistory.of_moves(self.known_moves, self.world.num_facts)
         lost = self._lost_facts(task)
-        if self._lost_exhausted.get(task.id) == lost:
+        if self._lost_exhausted.get(task.id) == lost or self.lost_grace_left > 0:
             lost = 0
         return np.array([bool(state & lost) for state in states], np.bool_)
+
+    def _spend_lost_grace(self, state, task):
+        """``lost_goals_grace``: count a step taken in a lost state against the episode's."""
+        if self.lost_grace_left > 0 and self._fact_history is not None and \
+                state & self._lost_facts(task):
+            self.lost_grace_left -= 1
 
     def _lost_facts(self, task) -> int:
         """``lost_goals_after``: the permanent facts (a bit mask) the task's goal needs false."""
