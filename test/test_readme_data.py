@@ -187,7 +187,7 @@ def test_detour_table_matches_its_file():
                                   'pasta_alone_pair_ways', 'world_open_house',
                                   'goal_walk_open_house', 'settled_open_house',
                                   'settled_alone', 'near_alone', 'once_met_open_house',
-                                  'main_hierarchy_alone'])
+                                  'main_hierarchy_alone', 'lost_grace_alone_hrl'])
 def test_competence_table_matches_its_records(name):
     summary = json.loads((REPO / f'results/competence/{name}.json').read_text())['summary']
     marker = f'<!-- competence: results/competence/{name}.json -->'
@@ -2955,6 +2955,40 @@ def test_the_main_hierarchy_set_alone_is_quoted_from_its_records():
     assert 'which the lost-goal set met at {:,} and {:,}'.format(
         lost['make_omelette', 1]['threshold_steps'],
         lost['make_omelette', 2]['threshold_steps']) in text
+
+
+def test_the_lost_grace_sentences_are_quoted_from_their_records():
+    def records(name):
+        data = json.loads((REPO / f'results/competence/{name}.json').read_text())
+        return {(r['task'], r['seed']): r for r in data['records']}
+    grace, lost = records('lost_grace_alone_hrl'), records('lost_goals_alone_hrl')
+    assert {r['hparams'] for r in grace.values()} == {'hrl_fast_lost_grace'}
+    text = ' '.join((REPO / 'docs/lab_notes.md').read_text(encoding='utf-8').split())
+    pasta = [grace['make_pasta', seed]['threshold_steps'] for seed in (1, 0, 2)]
+    assert 'seed 1, which every hierarchy set before missed, at {:,} steps, and seeds 0 and 2 ' \
+        'at {:,} and {:,}, step for step as with `hrl_fast_lost_goals`'.format(*pasta) in text
+    assert [lost['make_pasta', seed]['threshold_steps'] for seed in (0, 2)] == pasta[1:]
+    assert lost['make_pasta', 1]['threshold_steps'] is None
+    omelette = [(grace['make_omelette', seed], lost['make_omelette', seed]) for seed in range(3)]
+    assert omelette[1][0]['threshold_steps'] is None
+    assert '{:,} steps on seed 0 ({:,} without the grace), {:,} on seed 2 ({:,}) and none in ' \
+        '{:,} on seed 1 ({:,})'.format(
+            omelette[0][0]['threshold_steps'], omelette[0][1]['threshold_steps'],
+            omelette[2][0]['threshold_steps'], omelette[2][1]['threshold_steps'],
+            omelette[1][0]['steps'], omelette[1][1]['threshold_steps']) in text
+    met = sum(r['threshold_steps'] is not None for r in grace.values())
+    assert met == sum(r['threshold_steps'] is not None for r in lost.values()) == 5
+    assert 'on five (seed, task) pairs of six, as with the lost goals alone' in text
+    joint = json.loads((REPO / 'results/lost_goals/hrl_4.1.2_seed0_lost_grace.json').read_text())
+    alone = json.loads((REPO / 'results/lost_goals/hrl_make_pasta_seed1_lost_grace.json')
+                       .read_text())
+    before = json.loads((REPO / 'results/lost_goals/chain_seed0/hrl_4.1.2.json').read_text())
+    assert joint['tasks'] == ['make_tea', 'make_pasta'] and alone['tasks'] == ['make_pasta']
+    assert before['steps_to_threshold'] is None
+    assert f"meets the threshold at {joint['steps_to_threshold']:,} steps, where the lost " \
+        f"goals alone found no make_pasta in {before['total_steps']:,}" in text
+    assert f"met it at {alone['steps_to_threshold']:,} steps, as in the three-seed run" in text
+    assert alone['steps_to_threshold'] == pasta[0]
 
 
 def test_the_float_arithmetic_stage_table_is_quoted_from_its_results():
