@@ -238,12 +238,11 @@ def test_lost_goals_last_needs_lost_goals():
         load_hparams(dqn_frontier_set(end_at_dead_end=True, lost_goals_last=True), 'dqn')
 
 
-@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
-@pytest.mark.parametrize('last', [True, False])
-def test_lost_states_are_explored_once_nothing_else_is_left_from_the_start(
-        world, agent, last):
-    options = {'end_at_dead_end': True, 'lost_goals_after': 2, 'lost_goals_last': last}
-    config = frontier_set(**options) if agent == 'hrl' else dqn_frontier_set(**options)
+def milk_lost_for_omelette(world, agent, config) -> tuple:
+    """A trainer for make_omelette whose known moves hold the milk in two states.
+
+    With ``lost_goals_after`` 2 those states are lost: (trainer, omelette, the two states).
+    """
     trainer = build_trainer(agent, config, ['make_omelette'], world=world)
     omelette = world.recipes.task('make_omelette')
     if agent == 'hrl':
@@ -254,6 +253,17 @@ def test_lost_states_are_explored_once_nothing_else_is_left_from_the_start(
     trainer._record_move(start, 0, with_milk[0])
     trainer._record_move(with_milk[0], Action.MOVE_RIGHT, with_milk[1])
     assert not trainer._has_untried(with_milk, omelette).any()  # lost: milk held twice
+    return trainer, omelette, with_milk
+
+
+@pytest.mark.parametrize('agent', ['hrl', 'dqn'])
+@pytest.mark.parametrize('last', [True, False])
+def test_lost_states_are_explored_once_nothing_else_is_left_from_the_start(
+        world, agent, last):
+    options = {'end_at_dead_end': True, 'lost_goals_after': 2, 'lost_goals_last': last}
+    config = frontier_set(**options) if agent == 'hrl' else dqn_frontier_set(**options)
+    trainer, omelette, with_milk = milk_lost_for_omelette(world, agent, config)
+    milk = 1 << world.recipes.facts.index('has_milk')
     # the start still has something left to try: the lost state is a dead end either way
     assert trainer._walk_step(with_milk[0], omelette, False) is None and trainer.at_dead_end
     assert trainer._kept_frontier_ran_out(omelette) is False
@@ -360,15 +370,9 @@ def test_lost_goals_grace_needs_lost_goals_and_no_negative_count():
 
 def test_lost_states_count_like_any_other_for_the_episodes_grace(world):
     config = frontier_set(end_at_dead_end=True, lost_goals_after=2, lost_goals_grace=2)
-    trainer = build_trainer('hrl', config, ['make_omelette'], world=world)
-    omelette = world.recipes.task('make_omelette')
-    trainer.agent.master(omelette.id)
-    milk = 1 << world.recipes.facts.index('has_milk')
+    trainer, omelette, with_milk = milk_lost_for_omelette(world, 'hrl', config)
     start = world.initial_state()
-    with_milk = [start | milk, world.encode((4, 3)) | milk]
-    trainer._record_move(start, 0, with_milk[0])
-    trainer._record_move(with_milk[0], Action.MOVE_RIGHT, with_milk[1])
-    assert not trainer._has_untried(with_milk, omelette).any()  # lost, no grace left
+    assert trainer.lost_grace_left == 0  # no episode started: no grace
     trainer.lost_grace_left = 2
     assert trainer._has_untried(with_milk, omelette).all()
     trainer._spend_lost_grace(start, omelette)  # a step outside the lost states is free

@@ -2931,11 +2931,15 @@ def test_the_probes_make_pasta_tail_is_quoted_from_its_records():
     assert late == [3, 5] and 'on two of the eight seeds 0-7 (3 and 5) its first' in text
 
 
+def task_seed_records(name: str) -> dict:
+    """A committed competence file's records by (task, seed)."""
+    data = json.loads((REPO / f'results/competence/{name}.json').read_text())
+    return {(r['task'], r['seed']): r for r in data['records']}
+
+
 def test_the_main_hierarchy_set_alone_is_quoted_from_its_records():
-    def records(name):
-        data = json.loads((REPO / f'results/competence/{name}.json').read_text())
-        return {(r['task'], r['seed']): r for r in data['records']}
-    main, lost = records('main_hierarchy_alone'), records('lost_goals_alone_hrl')
+    main = task_seed_records('main_hierarchy_alone')
+    lost = task_seed_records('lost_goals_alone_hrl')
     assert {r['hparams'] for r in main.values()} == {'hrl_fast_lifelong_quarter_updates'}
     pasta = [main['make_pasta', seed] for seed in (0, 2)]
     omelette = main['make_omelette', 0]
@@ -2958,10 +2962,8 @@ def test_the_main_hierarchy_set_alone_is_quoted_from_its_records():
 
 
 def test_the_lost_grace_sentences_are_quoted_from_their_records():
-    def records(name):
-        data = json.loads((REPO / f'results/competence/{name}.json').read_text())
-        return {(r['task'], r['seed']): r for r in data['records']}
-    grace, lost = records('lost_grace_alone_hrl'), records('lost_goals_alone_hrl')
+    grace = task_seed_records('lost_grace_alone_hrl')
+    lost = task_seed_records('lost_goals_alone_hrl')
     assert {r['hparams'] for r in grace.values()} == {'hrl_fast_lost_grace'}
     text = ' '.join((REPO / 'docs/lab_notes.md').read_text(encoding='utf-8').split())
     pasta = [grace['make_pasta', seed]['threshold_steps'] for seed in (1, 0, 2)]
